@@ -1,0 +1,1 @@
+//! dom-planner (being written)

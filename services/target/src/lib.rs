@@ -1,0 +1,1 @@
+//! dom-target (being written)

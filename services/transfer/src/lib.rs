@@ -1,0 +1,1 @@
+//! dom-transfer (being written)

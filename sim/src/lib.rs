@@ -1,0 +1,1 @@
+//! dom-sim (being written)
