@@ -33,3 +33,6 @@ pub use pathset::{PathSet, PointPath};
 pub use rng::Rng;
 pub use scenario::{Scenario, ScenarioError};
 pub use scene::{Obstacle, Scene};
+pub mod keys;
+pub mod msg;
+pub mod wire;

@@ -86,7 +86,8 @@ fn full_file_parses_integers_as_floats() {
 
 #[test]
 fn bare_pivot_problem() {
-    let s = Scenario::from_toml_str(&format!("start = [1, 1]\ngoal = [600, 400]\n{MINIMAL}")).unwrap();
+    let s =
+        Scenario::from_toml_str(&format!("start = [1, 1]\ngoal = [600, 400]\n{MINIMAL}")).unwrap();
     assert_eq!(
         s.problem().unwrap(),
         Problem::Pivot {
@@ -131,7 +132,10 @@ fn wrong_types_name_key_and_value() {
     assert!(e.to_string().contains("wide"), "{e}");
     let e = err(&FULL.replace("cost = \"length\"", "cost = \"shortest\""));
     assert_eq!(e.key(), Some("planner.cost"));
-    assert!(e.to_string().contains("shortest") && e.to_string().contains("composite"), "{e}");
+    assert!(
+        e.to_string().contains("shortest") && e.to_string().contains("composite"),
+        "{e}"
+    );
     let e = err(&FULL.replace("kind = \"sheet\"", "kind = \"blob\""));
     assert_eq!(e.key(), Some("object.kind"));
     let e = err(&FULL.replace("kind = \"point\"", "kind = \"curvature\""));
@@ -143,18 +147,63 @@ fn wrong_types_name_key_and_value() {
 fn bad_values_name_key_value_expected() {
     let cases: &[(&str, &str, &str, &str)] = &[
         ("width = 640", "width = -640", "workspace.width", "-640"),
-        ("px_per_m = 1000.0", "px_per_m = 0", "workspace.px_per_m", "0"),
+        (
+            "px_per_m = 1000.0",
+            "px_per_m = 0",
+            "workspace.px_per_m",
+            "0",
+        ),
         ("size = [120, 80]", "size = [120, 0]", "object.size[1]", "0"),
-        ("at = [0, 40]", "at = [0, 400]", "object.grasps[0].at", "[0, 400]"),
-        ("at = [100, 20]", "at = [-1, 20]", "object.feedback[0].at", "[-1, 20]"),
-        ("target = [520, 240]", "target = [900, 240]", "task.features[0].target", "[900, 240]"),
+        (
+            "at = [0, 40]",
+            "at = [0, 400]",
+            "object.grasps[0].at",
+            "[0, 400]",
+        ),
+        (
+            "at = [100, 20]",
+            "at = [-1, 20]",
+            "object.feedback[0].at",
+            "[-1, 20]",
+        ),
+        (
+            "target = [520, 240]",
+            "target = [900, 240]",
+            "task.features[0].target",
+            "[900, 240]",
+        ),
         ("pivot = \"s1\"", "pivot = \"s2\"", "task.pivot", "\"s2\""),
-        ("do_obstacle_px = 15", "do_obstacle_px = -1", "constraints.do_obstacle_px", "-1"),
-        ("max_change = 0.02", "max_change = -0.5", "constraints.shape[0].max_change", "-0.5"),
-        ("b = \"s2\", max_change", "b = \"s9\", max_change", "constraints.shape[0]", "\"s9\""),
+        (
+            "do_obstacle_px = 15",
+            "do_obstacle_px = -1",
+            "constraints.do_obstacle_px",
+            "-1",
+        ),
+        (
+            "max_change = 0.02",
+            "max_change = -0.5",
+            "constraints.shape[0].max_change",
+            "-0.5",
+        ),
+        (
+            "b = \"s2\", max_change",
+            "b = \"s9\", max_change",
+            "constraints.shape[0]",
+            "\"s9\"",
+        ),
         ("xi = 0.05", "xi = 0", "control.xi", "0"),
-        ("seed = 7", "seed = 7\ngoal_bias = 1.5", "planner.goal_bias", "1.5"),
-        ("seed = 7", "seed = 7\niterations = 0", "planner.iterations", "0"),
+        (
+            "seed = 7",
+            "seed = 7\ngoal_bias = 1.5",
+            "planner.goal_bias",
+            "1.5",
+        ),
+        (
+            "seed = 7",
+            "seed = 7\niterations = 0",
+            "planner.iterations",
+            "0",
+        ),
     ];
     for (from, to, key, value) in cases {
         assert!(FULL.contains(from), "test case {from}");
@@ -168,15 +217,23 @@ fn bad_values_name_key_value_expected() {
 
 #[test]
 fn bad_obstacles() {
-    let e = err(&with("[[obstacles]]\nname = \"E1\"\npolygon = [[0,0],[1,0],[1,1]]"));
+    let e = err(&with(
+        "[[obstacles]]\nname = \"E1\"\npolygon = [[0,0],[1,0],[1,1]]",
+    ));
     assert_eq!(e.key(), Some("obstacles[1].name"));
     assert!(e.to_string().contains("\"E1\""), "{e}");
-    let e = err(&with("[[obstacles]]\nname = \"E2\"\npolygon = [[0,0],[1,0]]"));
+    let e = err(&with(
+        "[[obstacles]]\nname = \"E2\"\npolygon = [[0,0],[1,0]]",
+    ));
     assert_eq!(e.key(), Some("obstacles[1].polygon"), "{e}");
     assert!(e.to_string().contains("at least 3 vertices"), "{e}");
-    let e = err(&with("[[obstacles]]\nname = \"E2\"\npolygon = [[0,0],[1,0],[2,0]]"));
+    let e = err(&with(
+        "[[obstacles]]\nname = \"E2\"\npolygon = [[0,0],[1,0],[2,0]]",
+    ));
     assert!(e.to_string().contains("zero area"), "{e}");
-    let e = err(&with("[[obstacles]]\nname = \"wall_top\"\npolygon = [[0,0],[1,0],[1,1]]"));
+    let e = err(&with(
+        "[[obstacles]]\nname = \"wall_top\"\npolygon = [[0,0],[1,0],[1,1]]",
+    ));
     assert!(e.to_string().contains("reserved"), "{e}");
 }
 
@@ -192,7 +249,10 @@ fn inconsistent_sections() {
     assert_eq!(e.key(), Some("start"));
     assert!(e.to_string().contains("E1"), "{e}");
     // start/goal together with an object
-    let e = err(&format!("start = [1, 1]\ngoal = [2, 2]\n{}", FULL.trim_start()));
+    let e = err(&format!(
+        "start = [1, 1]\ngoal = [2, 2]\n{}",
+        FULL.trim_start()
+    ));
     assert_eq!(e.key(), Some("start"));
     // a task feature naming an unknown point
     let e = err(&FULL.replace("point = \"s1\"", "point = \"s7\""));
