@@ -1,48 +1,133 @@
 //! Scenario sections read by the simulated plant and by actuation: the object's material,
 //! the camera, and each arm's calibration (image → arm base frame) and limits.
 
-use super::{non_negative, positive, ArmName, Scenario, ScenarioError, Workspace};
+use super::{non_negative, positive, ArmName, ObjectKind, Scenario, ScenarioError, Workspace};
 use crate::geom::Point;
 use serde::{Deserialize, Serialize};
 
-/// Material parameters of the deformable object (XPBD compliances are in px/N-like
-/// simulation units: 0 is rigid, larger is softer).
+/// Material parameters of the deformable object and the settings of its simulation.
+///
+/// The object is simulated with XPBD on particles of unit mass. A compliance α is the inverse
+/// stiffness of one constraint in px per unit force (force = unit mass × px/s²): 0 is rigid,
+/// larger is softer. The effective softness at the substep h is α / h². Compliances that are
+/// absent take the default of the object's kind ([`MaterialSpec::compliances`]): a `sheet` is
+/// stiff in stretch and soft under compression (it squeezes through a gap narrower than
+/// itself), a `strip` (foam) resists compression and bends, a `cable` is a stiff chain that
+/// bends.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MaterialSpec {
     /// Simulation grid nodes along the length and across the width; absent means chosen from
     /// the size (about one node per 10 px, at least 2 × 2; one row for a cable).
     pub resolution: Option<[usize; 2]>,
-    /// Compliance of edges under stretch (small: stiff in stretch).
-    pub stretch_compliance: f64,
-    /// Compliance of edges under compression (large: a sheet squeezes easily).
-    pub compression_compliance: f64,
-    /// Compliance of shear (diagonal) edges.
-    pub shear_compliance: f64,
-    /// Compliance of bending.
-    pub bend_compliance: f64,
-    /// Compliance of triangle area preservation.
-    pub area_compliance: f64,
-    /// Velocity damping per second, in [0, 1).
+    /// Compliance of edges under stretch (small: stiff in stretch), px per unit force.
+    pub stretch_compliance: Option<f64>,
+    /// Compliance of edges under compression (large: a sheet squeezes easily), px per unit
+    /// force.
+    pub compression_compliance: Option<f64>,
+    /// Compliance of shear (diagonal) edges under stretch, px per unit force.
+    pub shear_compliance: Option<f64>,
+    /// Compliance of in-plane bending (turning angle between consecutive segments along the
+    /// length), rad per unit force·px. Used by `strip` and `cable`; a sheet has no bending
+    /// term.
+    pub bend_compliance: Option<f64>,
+    /// Compliance of triangle area under compression (the area term resists area loss
+    /// softly; stretch is held by the edges), px² per unit force.
+    pub area_compliance: Option<f64>,
+    /// Smallest triangle area as a fraction of its rest area, in (0, 1): below it the area
+    /// term is rigid, so triangles never collapse or invert.
+    pub min_area_ratio: f64,
+    /// Velocity damping: the fraction of a particle's velocity removed per second, in [0, 1).
     pub damping: f64,
-    /// Coulomb friction coefficient against obstacles.
+    /// Coulomb friction coefficient against obstacles (≥ 0).
     pub friction: f64,
-    /// Table friction: the fraction of a free particle's velocity removed per second.
+    /// Viscous table drag: the fraction of a free particle's velocity removed per second,
+    /// in [0, 1).
     pub table_friction: f64,
+    /// Coulomb friction coefficient of the object on the table (≥ 0): a free particle's
+    /// speed drops by `table_mu · g` per second, g = 9.81 m/s² scaled by `px_per_m`.
+    pub table_mu: f64,
+    /// Largest stretch strain an arm can pull the object to, in (0, 1): an arm's force limit.
+    /// When the material next to a grasp is stretched beyond it, the arm does not move
+    /// further in the direction that stretches it (it stalls against the taut object).
+    pub pull_limit_strain: f64,
+    /// Simulation substep rate, Hz (≥ 500).
+    pub substep_hz: f64,
+    /// Constraint solver iterations per substep (1 … 50).
+    pub iterations: usize,
 }
 
 impl Default for MaterialSpec {
     fn default() -> Self {
         MaterialSpec {
             resolution: None,
-            stretch_compliance: 1e-7,
-            compression_compliance: 1e-3,
-            shear_compliance: 1e-4,
-            bend_compliance: 1e-2,
-            area_compliance: 1e-3,
+            stretch_compliance: None,
+            compression_compliance: None,
+            shear_compliance: None,
+            bend_compliance: None,
+            area_compliance: None,
+            min_area_ratio: 0.2,
             damping: 0.5,
             friction: 0.3,
             table_friction: 0.9,
+            table_mu: 0.3,
+            pull_limit_strain: 0.02,
+            substep_hz: 1000.0,
+            iterations: 2,
+        }
+    }
+}
+
+/// The compliances of a material once the kind's defaults are filled in (see
+/// [`MaterialSpec`] for units).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Compliances {
+    pub stretch: f64,
+    pub compression: f64,
+    pub shear: f64,
+    pub bend: f64,
+    pub area: f64,
+}
+
+impl Compliances {
+    /// Defaults of an object kind.
+    pub fn default_for(kind: ObjectKind) -> Compliances {
+        match kind {
+            ObjectKind::Sheet => Compliances {
+                stretch: 1e-8,
+                compression: 2e-4,
+                shear: 1e-6,
+                bend: 0.0,
+                area: 1e-2,
+            },
+            ObjectKind::Strip => Compliances {
+                stretch: 1e-8,
+                compression: 1e-6,
+                shear: 1e-7,
+                bend: 2e-6,
+                area: 1e-5,
+            },
+            ObjectKind::Cable => Compliances {
+                stretch: 1e-8,
+                compression: 1e-7,
+                shear: 1e-7,
+                bend: 5e-6,
+                area: 1e-5,
+            },
+        }
+    }
+}
+
+impl MaterialSpec {
+    /// The compliances with the absent ones taken from the defaults of `kind`.
+    pub fn compliances(&self, kind: ObjectKind) -> Compliances {
+        let d = Compliances::default_for(kind);
+        Compliances {
+            stretch: self.stretch_compliance.unwrap_or(d.stretch),
+            compression: self.compression_compliance.unwrap_or(d.compression),
+            shear: self.shear_compliance.unwrap_or(d.shear),
+            bend: self.bend_compliance.unwrap_or(d.bend),
+            area: self.area_compliance.unwrap_or(d.area),
         }
     }
 }
@@ -96,6 +181,21 @@ pub struct ArmSpec {
     /// A command stream silent for longer than this brings the arm to rest and faults it, ms.
     #[serde(default = "default_timeout")]
     pub command_timeout_ms: f64,
+    /// A command older than this when it arrives (sim time − its stamp) is rejected as late,
+    /// ms.
+    #[serde(default = "default_max_age")]
+    pub max_command_age_ms: f64,
+    /// This many late commands in a row fault the arm (`TooManyLateCommands`).
+    #[serde(default = "default_max_late")]
+    pub max_late_commands: u32,
+    /// Radius of the end-effector seen from the top, px: an obstacle closer than this to the
+    /// end-effector's centre is a collision (0: the centre touching an obstacle).
+    #[serde(default = "default_ee_radius")]
+    pub ee_radius_px: f64,
+    /// Radius of the gripper's jaws on the object, px: every simulation node within it of
+    /// the grasp point is held rigidly (at least the nodes around the grasp point).
+    #[serde(default = "default_gripper_radius")]
+    pub gripper_radius_px: f64,
 }
 
 fn default_max_speed() -> f64 {
@@ -106,6 +206,18 @@ fn default_max_accel() -> f64 {
 }
 fn default_timeout() -> f64 {
     100.0
+}
+fn default_max_age() -> f64 {
+    100.0
+}
+fn default_max_late() -> u32 {
+    5
+}
+fn default_ee_radius() -> f64 {
+    2.0
+}
+fn default_gripper_radius() -> f64 {
+    6.0
 }
 
 impl ArmSpec {
@@ -124,6 +236,10 @@ impl ArmSpec {
             max_accel_m_s2: default_max_accel(),
             workspace_m: None,
             command_timeout_ms: default_timeout(),
+            max_command_age_ms: default_max_age(),
+            max_late_commands: default_max_late(),
+            ee_radius_px: default_ee_radius(),
+            gripper_radius_px: default_gripper_radius(),
         }
     }
     /// Image directions (unit, px) of the base x and y axes.
@@ -173,6 +289,11 @@ impl ArmSpec {
     }
 }
 
+/// Slowest simulation substep rate accepted, Hz.
+pub const MIN_SUBSTEP_HZ: f64 = 500.0;
+/// Most solver iterations per substep accepted.
+pub const MAX_ITERATIONS: usize = 50;
+
 pub(super) fn validate(s: &Scenario) -> Result<(), ScenarioError> {
     let c = &s.camera;
     positive("camera.rate_hz", c.rate_hz)?;
@@ -201,9 +322,38 @@ pub(super) fn validate(s: &Scenario) -> Result<(), ScenarioError> {
             ("shear_compliance", m.shear_compliance),
             ("bend_compliance", m.bend_compliance),
             ("area_compliance", m.area_compliance),
-            ("friction", m.friction),
         ] {
-            non_negative(&format!("object.material.{k}"), v)?;
+            if let Some(v) = v {
+                non_negative(&format!("object.material.{k}"), v)?;
+            }
+        }
+        non_negative("object.material.friction", m.friction)?;
+        non_negative("object.material.table_mu", m.table_mu)?;
+        for (k, v) in [
+            ("min_area_ratio", m.min_area_ratio),
+            ("pull_limit_strain", m.pull_limit_strain),
+        ] {
+            if !(v > 0.0 && v < 1.0) {
+                return Err(ScenarioError::invalid(
+                    format!("object.material.{k}"),
+                    v,
+                    "a fraction in (0, 1)",
+                ));
+            }
+        }
+        if !(m.substep_hz.is_finite() && m.substep_hz >= MIN_SUBSTEP_HZ) {
+            return Err(ScenarioError::invalid(
+                "object.material.substep_hz",
+                m.substep_hz,
+                "a rate of at least 500 Hz",
+            ));
+        }
+        if !(1..=MAX_ITERATIONS).contains(&m.iterations) {
+            return Err(ScenarioError::invalid(
+                "object.material.iterations",
+                m.iterations,
+                "1 to 50 iterations per substep",
+            ));
         }
         for (k, v) in [("damping", m.damping), ("table_friction", m.table_friction)] {
             if !(0.0..1.0).contains(&v) {
@@ -239,6 +389,19 @@ pub(super) fn validate(s: &Scenario) -> Result<(), ScenarioError> {
             &format!("arms[{i}].command_timeout_ms"),
             a.command_timeout_ms,
         )?;
+        positive(
+            &format!("arms[{i}].max_command_age_ms"),
+            a.max_command_age_ms,
+        )?;
+        if a.max_late_commands == 0 {
+            return Err(ScenarioError::invalid(
+                format!("arms[{i}].max_late_commands"),
+                0,
+                "at least 1",
+            ));
+        }
+        non_negative(&format!("arms[{i}].ee_radius_px"), a.ee_radius_px)?;
+        non_negative(&format!("arms[{i}].gripper_radius_px"), a.gripper_radius_px)?;
         if let Some(b) = a.workspace_m {
             if !(b[0][0] < b[1][0] && b[0][1] < b[1][1]) {
                 return Err(ScenarioError::invalid(
