@@ -35,4 +35,5 @@ pub use scenario::{Scenario, ScenarioError};
 pub use scene::{Obstacle, Scene};
 pub mod keys;
 pub mod msg;
+pub mod svg;
 pub mod wire;
