@@ -1,0 +1,113 @@
+//! Planner benchmarks as a pure function: the CLI prints them as `{"benchmarks": [...]}`.
+//! Speed goals are read from these figures, never asserted in tests.
+
+use crate::scenes::{random_scene, SceneGenConfig};
+use crate::{find_passages, plan_pivot, BARE_PIVOT_CLEARANCE_PX};
+use dom_proto::scenario::{CostKind, PlannerParams};
+use serde::Serialize;
+use std::time::Instant;
+
+/// Random scenes per benchmark (seeds 1..=BENCH_SCENES).
+pub const BENCH_SCENES: u64 = 3;
+/// Planner seeds per scene.
+pub const BENCH_SEEDS: u64 = 3;
+/// RRT* iterations of the `_10k` benchmarks.
+pub const BENCH_ITERATIONS: usize = 10_000;
+/// Repetitions of the passage-finding benchmark per scene.
+pub const BENCH_PASSAGE_REPEATS: usize = 5;
+
+/// One benchmark's timing.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct BenchFigure {
+    /// Benchmark name, e.g. `rrt_composite_10k`.
+    pub name: String,
+    /// Median wall-clock time of one run, ms.
+    pub median_ms: f64,
+    /// Fastest run, ms.
+    pub min_ms: f64,
+    /// Number of timed runs.
+    pub runs: usize,
+}
+
+fn figure(name: &str, mut times: Vec<f64>) -> BenchFigure {
+    times.sort_by(f64::total_cmp);
+    let n = times.len();
+    let median = if n == 0 {
+        f64::NAN
+    } else if n % 2 == 1 {
+        times[n / 2]
+    } else {
+        0.5 * (times[n / 2 - 1] + times[n / 2])
+    };
+    BenchFigure {
+        name: name.to_string(),
+        median_ms: median,
+        min_ms: times.first().copied().unwrap_or(f64::NAN),
+        runs: n,
+    }
+}
+
+/// Runs the planner benchmarks whose name contains `filter` (all with `None`) and returns
+/// their figures:
+///
+/// * `passages_60` — [`find_passages`] on a random 500×300 scene with 60 obstacles;
+/// * `rrt_composite_10k` — a whole [`plan_pivot`] (passages, clearance map, 10,000 RRT*
+///   iterations with the composite cost, crossings) from (1, 1) to (499, 299) on such a scene,
+///   δ = 2 px, time budget off;
+/// * `rrt_length_10k` — the same with the length cost.
+///
+/// Each RRT benchmark runs [`BENCH_SCENES`] scenes × [`BENCH_SEEDS`] seeds. A run that finds
+/// no path is still timed (the work was done).
+pub fn bench_plan(filter: Option<&str>) -> Vec<BenchFigure> {
+    let wanted = |name: &str| filter.is_none_or(|f| name.contains(f));
+    let cfg = SceneGenConfig::default();
+    let scenes: Vec<_> = (1..=BENCH_SCENES)
+        .filter_map(|s| random_scene(s, &cfg).ok())
+        .collect();
+    let mut out = Vec::new();
+    if wanted("passages_60") {
+        let mut times = Vec::new();
+        for scene in &scenes {
+            for _ in 0..BENCH_PASSAGE_REPEATS {
+                let t = Instant::now();
+                let ps = find_passages(scene);
+                times.push(t.elapsed().as_secs_f64() * 1e3);
+                std::hint::black_box(ps);
+            }
+        }
+        out.push(figure("passages_60", times));
+    }
+    for (name, cost) in [
+        ("rrt_composite_10k", CostKind::Composite),
+        ("rrt_length_10k", CostKind::Length),
+    ] {
+        if !wanted(name) {
+            continue;
+        }
+        let mut times = Vec::new();
+        for scene in &scenes {
+            for seed in 1..=BENCH_SEEDS {
+                let params = PlannerParams {
+                    seed,
+                    cost,
+                    iterations: BENCH_ITERATIONS,
+                    time_budget_ms: 1e9,
+                    ..PlannerParams::default()
+                };
+                let t = Instant::now();
+                let plan = plan_pivot(
+                    scene,
+                    cfg.start,
+                    cfg.goal,
+                    &params,
+                    cost,
+                    BARE_PIVOT_CLEARANCE_PX,
+                );
+                times.push(t.elapsed().as_secs_f64() * 1e3);
+                std::hint::black_box(plan.ok());
+            }
+        }
+        out.push(figure(name, times));
+    }
+    out
+}

@@ -1,0 +1,126 @@
+//! Node costs of the pivot planner: path length, or the composite cost Len/f_P of
+//! eq. (10)–(11) with the minimum passage width of Algorithm 2.
+
+use dom_proto::scenario::{CostKind, PlannerParams};
+use serde::{Deserialize, Serialize};
+
+/// The minimum passage width of a path that crosses no passage (P_σ = ∅).
+pub const NO_PASSAGE: f64 = f64::INFINITY;
+
+/// How a node's cost is computed from its path length L (px) and the minimum width w (px) of
+/// the valid passages its path from the root crosses ([`NO_PASSAGE`] if none).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CostModel {
+    /// Which cost.
+    pub kind: CostKind,
+    /// f̲_P of eq. (11), px: passages at most this wide count as too narrow.
+    pub min_passage_px: f64,
+    /// ε̲_P of eq. (11): f_P of a path through a too-narrow passage.
+    pub eps_narrow: f64,
+    /// ε̄_P of eq. (11): f_P of a path through no passage, px.
+    pub eps_open: f64,
+    /// The largest f_P any path can get: `max(ε̄_P, ε̲_P, widest valid passage)`; used for
+    /// the cost lower bound that lets choose-parent and rewire skip hopeless candidates.
+    f_max: f64,
+}
+
+impl CostModel {
+    /// The cost model of `params` for `kind`. `eps_open` defaults to the image diagonal
+    /// (`diagonal_px`); `widest_passage` is the widest valid passage of the scene, px (0 if
+    /// none). Parameter ranges are validated by the caller ([`crate::PlanError`]).
+    pub fn new(
+        kind: CostKind,
+        params: &PlannerParams,
+        diagonal_px: f64,
+        widest_passage: f64,
+    ) -> CostModel {
+        let eps_open = params.eps_open_px.unwrap_or(diagonal_px);
+        CostModel {
+            kind,
+            min_passage_px: params.min_passage_px,
+            eps_narrow: params.eps_narrow,
+            eps_open,
+            f_max: eps_open.max(params.eps_narrow).max(widest_passage),
+        }
+    }
+
+    /// Whether this cost needs the passage crossings of edges (only the composite one does).
+    pub fn uses_passages(&self) -> bool {
+        self.kind == CostKind::Composite
+    }
+
+    /// f_P of eq. (11) for minimum crossed width `w` ([`NO_PASSAGE`] if none), px.
+    pub fn f_p(&self, w: f64) -> f64 {
+        if w == NO_PASSAGE {
+            self.eps_open
+        } else if w <= self.min_passage_px {
+            self.eps_narrow
+        } else {
+            w
+        }
+    }
+
+    /// The cost of a node with path length `len` px and minimum crossed width `w`.
+    pub fn cost(&self, len: f64, w: f64) -> f64 {
+        match self.kind {
+            CostKind::Composite => len / self.f_p(w),
+            CostKind::Length | CostKind::Clearance => len,
+        }
+    }
+
+    /// A lower bound of the cost of any path of length `len` whose prefix has minimum width
+    /// `w`: crossing more passages can only lower the width, so f_P is at most the largest
+    /// value it takes on widths ≤ `w`.
+    pub fn lower_bound(&self, len: f64, w: f64) -> f64 {
+        match self.kind {
+            CostKind::Composite => {
+                let f_up = if w == NO_PASSAGE {
+                    self.f_max
+                } else {
+                    self.f_p(w).max(self.eps_narrow)
+                };
+                len / f_up
+            }
+            CostKind::Length | CostKind::Clearance => len,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn model() -> CostModel {
+        let p = PlannerParams {
+            min_passage_px: 10.0,
+            eps_narrow: 1e-3,
+            ..PlannerParams::default()
+        };
+        CostModel::new(CostKind::Composite, &p, 500.0, 120.0)
+    }
+
+    #[test]
+    fn f_p_follows_eq_11() {
+        let m = model();
+        assert_eq!(m.f_p(NO_PASSAGE), 500.0);
+        assert_eq!(m.f_p(10.0), 1e-3);
+        assert_eq!(m.f_p(4.0), 1e-3);
+        assert_eq!(m.f_p(42.0), 42.0);
+        assert_eq!(m.cost(420.0, 42.0), 10.0);
+        assert_eq!(m.cost(500.0, NO_PASSAGE), 1.0);
+    }
+
+    #[test]
+    fn lower_bound_never_exceeds_a_reachable_cost() {
+        let m = model();
+        for &w0 in &[NO_PASSAGE, 120.0, 50.0, 11.0, 5.0] {
+            for &w1 in &[NO_PASSAGE, 120.0, 80.0, 50.0, 11.0, 5.0] {
+                let w = w0.min(w1);
+                assert!(m.lower_bound(100.0, w0) <= m.cost(100.0, w), "{w0} {w1}");
+            }
+        }
+        let l = CostModel::new(CostKind::Length, &PlannerParams::default(), 500.0, 0.0);
+        assert_eq!(l.cost(12.5, 3.0), 12.5);
+        assert!(!l.uses_passages());
+    }
+}

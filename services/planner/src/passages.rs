@@ -1,0 +1,304 @@
+//! Valid passages of a scene (§III-B) and a grid index for crossing tests.
+//!
+//! For every pair of obstacles (E_i, E_j) of the scene — the four border walls included — the
+//! passage segment joins the closest points of the two polygons and its width is the segment's
+//! length. The pair is a *valid* passage when
+//!
+//! * the width is larger than [`MIN_PASSAGE_WIDTH_PX`] (touching or overlapping obstacles leave
+//!   no gap), and
+//! * the segment is free of every *other* obstacle (the visibility condition of [52]): it may
+//!   touch its own two obstacles at its ends, but touching a third one invalidates it.
+//!
+//! Walls: adjacent walls overlap at the image corners (width 0), so they never form a passage.
+//! Opposite walls (top–bottom, left–right) are kept only if valid like any pair; their closest
+//! points are found at an image corner, outside the image, where the segment runs along a side
+//! wall, so the visibility condition rejects them — in practice wall–wall pairs are never
+//! passages, which is intended: a "passage" as wide as the image carries no information.
+//! An obstacle–wall pair is a passage like any other (the gap between an obstacle and the
+//! image border).
+
+use crate::grid::Grid;
+use dom_proto::{Passage, Scene, Segment};
+
+/// Narrowest gap counted as a passage, px: obstacles closer than this touch.
+pub const MIN_PASSAGE_WIDTH_PX: f64 = 1e-9;
+
+/// Side of the cells of the [`PassageIndex`], px. Passage segments are registered in every
+/// cell they touch; an edge of ≤ one steer step then tests only the few passages registered
+/// along its way.
+pub const PASSAGE_CELL_PX: f64 = 16.0;
+
+/// All valid passages of `scene`, walls included, ordered by obstacle pair (a < b by scene
+/// index). See the module docs for what counts as valid. Never fails: a scene without a
+/// valid pair gives an empty list.
+pub fn find_passages(scene: &Scene) -> Vec<Passage> {
+    let obs = scene.obstacles();
+    let mut out = Vec::new();
+    for i in 0..obs.len() {
+        for j in (i + 1)..obs.len() {
+            let (pa, pb, width) = obs[i].polygon.closest_points_to_polygon(&obs[j].polygon);
+            if !(width > MIN_PASSAGE_WIDTH_PX) || !width.is_finite() {
+                continue;
+            }
+            let segment = Segment::new(pa, pb);
+            if !visible(scene, &segment, i, j) {
+                continue;
+            }
+            out.push(Passage {
+                a: obs[i].name.clone(),
+                b: obs[j].name.clone(),
+                a_index: i,
+                b_index: j,
+                segment,
+                width,
+            });
+        }
+    }
+    out
+}
+
+/// The visibility condition: `segment` touches no obstacle other than `i` and `j`.
+pub fn visible(scene: &Scene, segment: &Segment, i: usize, j: usize) -> bool {
+    let bb = segment.aabb();
+    scene.obstacles().iter().enumerate().all(|(k, o)| {
+        k == i
+            || k == j
+            || !o.polygon.aabb().overlaps(&bb)
+            || !o.polygon.intersects_segment(segment)
+    })
+}
+
+/// A uniform-grid index of passage segments, so that the crossing test of an edge
+/// (Algorithm 2, line 5) looks only at the passages registered in the cells the edge passes
+/// through instead of at every valid passage.
+#[derive(Clone, Debug)]
+pub struct PassageIndex {
+    grid: Grid,
+    /// `starts[c]..starts[c+1]` indexes `items` for cell c.
+    starts: Vec<u32>,
+    items: Vec<u32>,
+    segments: Vec<Segment>,
+    widths: Vec<f64>,
+}
+
+impl PassageIndex {
+    /// Indexes `passages` over the image of `scene`. Only the part of a passage segment inside
+    /// the image is registered: the edges it is tested against lie in the image.
+    pub fn new(scene: &Scene, passages: &[Passage]) -> PassageIndex {
+        let grid = Grid::new(scene.width, scene.height, PASSAGE_CELL_PX);
+        let mut per_cell: Vec<Vec<u32>> = vec![Vec::new(); grid.len()];
+        for (k, p) in passages.iter().enumerate() {
+            if let Some(s) = clip_to_image(&p.segment, scene.width, scene.height) {
+                grid.for_each_touching(&s, |c| per_cell[c].push(k as u32));
+            }
+        }
+        let mut starts = Vec::with_capacity(grid.len() + 1);
+        let mut items = Vec::new();
+        for v in &per_cell {
+            starts.push(items.len() as u32);
+            items.extend_from_slice(v);
+        }
+        starts.push(items.len() as u32);
+        PassageIndex {
+            grid,
+            starts,
+            items,
+            segments: passages.iter().map(|p| p.segment).collect(),
+            widths: passages.iter().map(|p| p.width).collect(),
+        }
+    }
+
+    /// Number of indexed passages.
+    pub fn len(&self) -> usize {
+        self.segments.len()
+    }
+
+    /// Whether no passage is indexed.
+    pub fn is_empty(&self) -> bool {
+        self.segments.is_empty()
+    }
+
+    /// The width of the narrowest indexed passage that the edge crosses (shares a point
+    /// with), px, or `f64::INFINITY` when it crosses none.
+    pub fn min_crossed_width(&self, edge: &Segment) -> f64 {
+        let mut best = f64::INFINITY;
+        if self.segments.is_empty() {
+            return best;
+        }
+        self.grid.walk(edge, |c| {
+            for &k in &self.items[self.starts[c] as usize..self.starts[c + 1] as usize] {
+                let w = self.widths[k as usize];
+                if w < best && crosses(edge, &self.segments[k as usize]) {
+                    best = w;
+                }
+            }
+            true
+        });
+        best
+    }
+
+    /// Indices of the passages the edge crosses, sorted, without repeats.
+    pub fn crossed(&self, edge: &Segment) -> Vec<usize> {
+        let mut out = Vec::new();
+        self.grid.walk(edge, |c| {
+            for &k in &self.items[self.starts[c] as usize..self.starts[c + 1] as usize] {
+                if crosses(edge, &self.segments[k as usize]) {
+                    out.push(k as usize);
+                }
+            }
+            true
+        });
+        out.sort_unstable();
+        out.dedup();
+        out
+    }
+}
+
+/// Whether an edge crosses a passage segment: the two closed segments share a point, and they
+/// are not collinear (sliding along a passage segment is not passing through it).
+pub fn crosses(edge: &Segment, passage: &Segment) -> bool {
+    edge.intersection_params(passage).is_some()
+}
+
+/// The part of `s` inside `[0, w] × [0, h]` (Liang–Barsky), if any.
+fn clip_to_image(s: &Segment, w: f64, h: f64) -> Option<Segment> {
+    let d = s.b - s.a;
+    let (mut t0, mut t1) = (0.0_f64, 1.0_f64);
+    for (p, q) in [
+        (-d.x, s.a.x),
+        (d.x, w - s.a.x),
+        (-d.y, s.a.y),
+        (d.y, h - s.a.y),
+    ] {
+        if p == 0.0 {
+            if q < 0.0 {
+                return None;
+            }
+        } else {
+            let r = q / p;
+            if p < 0.0 {
+                t0 = t0.max(r);
+            } else {
+                t1 = t1.min(r);
+            }
+            if t0 > t1 {
+                return None;
+            }
+        }
+    }
+    Some(Segment::new(s.a.lerp(s.b, t0), s.a.lerp(s.b, t1)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use dom_proto::{Obstacle, Point, Polygon, Rng};
+
+    fn rect(name: &str, x: f64, y: f64, w: f64, h: f64) -> Obstacle {
+        Obstacle {
+            name: name.into(),
+            polygon: Polygon::rect(Point::new(x, y), Point::new(w, h)),
+        }
+    }
+
+    fn find<'a>(ps: &'a [Passage], a: &str, b: &str) -> Option<&'a Passage> {
+        ps.iter()
+            .find(|p| (p.a == a && p.b == b) || (p.a == b && p.b == a))
+    }
+
+    #[test]
+    fn two_boxes_make_a_passage_with_the_right_width() {
+        let s = Scene::new(
+            200.0,
+            100.0,
+            vec![
+                rect("A", 20.0, 20.0, 30.0, 30.0),
+                rect("B", 80.0, 25.0, 30.0, 30.0),
+            ],
+        );
+        let ps = find_passages(&s);
+        let ab = find(&ps, "A", "B").expect("A–B is a passage");
+        assert!((ab.width - 30.0).abs() < 1e-12);
+        assert_eq!(ab.segment.a.x, 50.0);
+        assert_eq!(ab.segment.b.x, 80.0);
+        // obstacle–wall passages exist: A is 20 px from the top wall
+        let at = find(&ps, "A", "wall_top").expect("A–wall_top");
+        assert!((at.width - 20.0).abs() < 1e-12);
+        // no wall–wall passages
+        assert!(ps
+            .iter()
+            .all(|p| !(s.is_wall(p.a_index) && s.is_wall(p.b_index))));
+    }
+
+    #[test]
+    fn empty_scene_has_no_passages() {
+        let s = Scene::new(640.0, 480.0, vec![]);
+        assert!(find_passages(&s).is_empty());
+    }
+
+    #[test]
+    fn a_third_obstacle_blocks_visibility() {
+        let open = vec![
+            rect("A", 20.0, 40.0, 20.0, 20.0),
+            rect("B", 120.0, 40.0, 20.0, 20.0),
+        ];
+        let s = Scene::new(200.0, 100.0, open.clone());
+        assert!(find(&find_passages(&s), "A", "B").is_some());
+        let mut blocked = open;
+        blocked.push(rect("C", 70.0, 30.0, 10.0, 40.0));
+        let s = Scene::new(200.0, 100.0, blocked);
+        let ps = find_passages(&s);
+        assert!(find(&ps, "A", "B").is_none(), "C sits on the A–B segment");
+        assert!(find(&ps, "A", "C").is_some());
+        assert!(find(&ps, "C", "B").is_some());
+    }
+
+    #[test]
+    fn touching_obstacles_form_no_passage() {
+        let s = Scene::new(
+            200.0,
+            100.0,
+            vec![
+                rect("A", 20.0, 20.0, 30.0, 30.0),
+                rect("B", 50.0, 20.0, 30.0, 30.0),
+            ],
+        );
+        assert!(find(&find_passages(&s), "A", "B").is_none());
+    }
+
+    #[test]
+    fn index_agrees_with_brute_force() {
+        let mut obs = Vec::new();
+        let mut rng = Rng::new(9);
+        for k in 0..30 {
+            let x = rng.range(0.0, 280.0);
+            let y = rng.range(0.0, 180.0);
+            obs.push(rect(
+                &format!("R{k}"),
+                x,
+                y,
+                rng.range(3.0, 15.0),
+                rng.range(3.0, 15.0),
+            ));
+        }
+        let s = Scene::new(300.0, 200.0, obs);
+        let ps = find_passages(&s);
+        assert!(ps.len() > 20);
+        let idx = PassageIndex::new(&s, &ps);
+        for _ in 0..3000 {
+            let a = Point::new(rng.range(0.0, 300.0), rng.range(0.0, 200.0));
+            let b = a + Point::new(rng.range(0.0, 50.0), 0.0).rotated(rng.range(0.0, 6.3));
+            let b = Point::new(b.x.clamp(0.0, 300.0), b.y.clamp(0.0, 200.0));
+            let e = Segment::new(a, b);
+            let brute: Vec<usize> = (0..ps.len())
+                .filter(|&k| crosses(&e, &ps[k].segment))
+                .collect();
+            assert_eq!(idx.crossed(&e), brute);
+            let w = brute
+                .iter()
+                .map(|&k| ps[k].width)
+                .fold(f64::INFINITY, f64::min);
+            assert_eq!(idx.min_crossed_width(&e), w);
+        }
+    }
+}
