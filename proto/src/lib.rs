@@ -33,6 +33,7 @@ pub use pathset::{PathSet, PointPath};
 pub use rng::Rng;
 pub use scenario::{Scenario, ScenarioError};
 pub use scene::{Obstacle, Scene};
+pub mod bench;
 pub mod keys;
 pub mod msg;
 pub mod svg;
