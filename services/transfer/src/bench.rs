@@ -1,0 +1,141 @@
+//! Timing figures of path-set generation (the `pathset_k{K}` benchmarks).
+//!
+//! The case is the Fig. 13(a) scene (640×480, two columns of three obstacles, 120 px passages)
+//! with K feedback points on a grid over a 60×40 px patch of the object, the pivot at the grid
+//! point nearest the patch centre, and a hand-made pivot path through the passages (E2, E3) and
+//! (E5, E6). No δ_p pivot path is given, so the general procedure (repositioning, deformable
+//! transfer, resolution, smoothing, homotopy check) is timed, after the pivot path is given.
+
+use crate::fixtures::{crossings, rect, valid_passages};
+use crate::{generate_path_set, MethodChoice, TransferInput};
+use dom_proto::scenario::PlannerParams;
+use dom_proto::{Obstacle, Path, Point, Scene};
+use serde::Serialize;
+use std::time::Instant;
+
+/// Timed runs for K < [`BENCH_LARGE_K`].
+pub const BENCH_RUNS: usize = 21;
+
+/// Timed runs for K ≥ [`BENCH_LARGE_K`] (a run takes much longer: K² homotopy pairs).
+pub const BENCH_RUNS_LARGE: usize = 3;
+
+/// From this K on, [`BENCH_RUNS_LARGE`] runs are timed.
+pub const BENCH_LARGE_K: usize = 64;
+
+/// Size of the patch the feedback points are spread over, px.
+pub const BENCH_PATCH_PX: [f64; 2] = [60.0, 40.0];
+
+/// One timing figure.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct BenchFigure {
+    /// `pathset_k{K}`.
+    pub name: String,
+    pub median_ms: f64,
+    pub min_ms: f64,
+    pub runs: usize,
+}
+
+/// The benchmark input for K feedback points (K ≥ 1).
+pub fn bench_input(k: usize) -> TransferInput {
+    let k = k.max(1);
+    let names = ["E1", "E2", "E3", "E4", "E5", "E6"];
+    let rects = [
+        rect(220.0, 0.0, 260.0, 60.0),
+        rect(220.0, 100.0, 260.0, 240.0),
+        rect(220.0, 360.0, 260.0, 480.0),
+        rect(400.0, 0.0, 440.0, 60.0),
+        rect(400.0, 100.0, 440.0, 240.0),
+        rect(400.0, 360.0, 440.0, 480.0),
+    ];
+    let scene = Scene::new(
+        640.0,
+        480.0,
+        names
+            .iter()
+            .zip(rects)
+            .map(|(n, p)| Obstacle {
+                name: (*n).to_string(),
+                polygon: p,
+            })
+            .collect(),
+    );
+    // grid of K points over the patch
+    let cols = ((k as f64 * BENCH_PATCH_PX[0] / BENCH_PATCH_PX[1])
+        .sqrt()
+        .ceil() as usize)
+        .max(1);
+    let rows = k.div_ceil(cols);
+    let origin = Point::new(90.0, 270.0);
+    let target_shift = Point::new(420.0, 0.0);
+    let cell = |n: usize, len: f64| if n > 1 { len / (n - 1) as f64 } else { 0.0 };
+    let (dx, dy) = (cell(cols, BENCH_PATCH_PX[0]), cell(rows, BENCH_PATCH_PX[1]));
+    let mut s0 = Vec::with_capacity(k);
+    for i in 0..k {
+        let (c, r) = (i % cols, i / cols);
+        s0.push(origin + Point::new(c as f64 * dx, r as f64 * dy));
+    }
+    let centre = origin + Point::new(0.5 * BENCH_PATCH_PX[0], 0.5 * BENCH_PATCH_PX[1]);
+    let pivot = (0..k)
+        .min_by(|&a, &b| s0[a].dist(centre).total_cmp(&s0[b].dist(centre)))
+        .unwrap_or(0);
+    // targets: translated and slightly spread out (so the set deforms)
+    let sd: Vec<Point> = s0
+        .iter()
+        .map(|&p| centre + target_shift + (p - centre) * 1.2)
+        .collect();
+    let (a, b) = (s0[pivot], sd[pivot]);
+    let pivot_path = Path::new(vec![
+        a,
+        Point::new(200.0, 335.0),
+        Point::new(280.0, 335.0),
+        Point::new(380.0, 335.0),
+        Point::new(460.0, 335.0),
+        b,
+    ])
+    .expect("constant, finite points make a valid path");
+    let passages = valid_passages(&scene);
+    let cr = crossings(&pivot_path, &passages);
+    TransferInput {
+        scene,
+        passages,
+        ids: (1..=k).map(|i| format!("s{i}")).collect(),
+        s0,
+        sd,
+        pivot: format!("s{}", pivot + 1),
+        pivot_path,
+        crossings: cr,
+        pivot_path_delta_p: None,
+        params: PlannerParams::default(),
+        method: MethodChoice::Auto,
+    }
+}
+
+/// Times [`generate_path_set`] for K feedback points (see the module docs) and returns the
+/// median and minimum wall-clock time in ms, named `pathset_k{K}`. Runs that fail (they do
+/// not, for this input) are not counted.
+pub fn bench_pathset(k: usize) -> BenchFigure {
+    let input = bench_input(k);
+    let runs = if k >= BENCH_LARGE_K {
+        BENCH_RUNS_LARGE
+    } else {
+        BENCH_RUNS
+    };
+    // one warm-up run
+    let _ = generate_path_set(&input);
+    let mut times: Vec<f64> = (0..runs)
+        .filter_map(|_| {
+            let t = Instant::now();
+            generate_path_set(&input)
+                .ok()
+                .map(|_| t.elapsed().as_secs_f64() * 1e3)
+        })
+        .collect();
+    times.sort_by(f64::total_cmp);
+    let median = times.get(times.len() / 2).copied().unwrap_or(f64::NAN);
+    BenchFigure {
+        name: format!("pathset_k{k}"),
+        median_ms: median,
+        min_ms: times.first().copied().unwrap_or(f64::NAN),
+        runs: times.len(),
+    }
+}
