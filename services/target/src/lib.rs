@@ -194,9 +194,13 @@ pub fn determine_target(
         }
     }
     let (s_d, sum, mut status, iterations) = best.ok_or(TargetError::NoFeedbackPoints)?;
-    // Never call a point that misses the tolerance converged (e.g. fixed complete points
-    // that violate c₁, or an inconsistent task on the complete points).
-    if matches!(status, SolveStatus::Converged) && !sum.feasible(params.tolerance) {
+    // Never call a point that misses the tolerance converged; and when the fixed part of the
+    // problem (complete points: their c₁, and feature / shape terms that read only complete
+    // points) is violated, no solver can help: the problem is infeasible.
+    if (matches!(status, SolveStatus::Converged) && !sum.feasible(params.tolerance))
+        || (!matches!(status, SolveStatus::SolverFailed { .. })
+            && sum.fixed_violation > 10.0 * params.tolerance)
+    {
         status = SolveStatus::Infeasible;
     }
     let named = |v: &[Point]| -> Vec<(String, Point)> {
@@ -220,6 +224,8 @@ struct Summary {
     residual: f64,
     max_violation: f64,
     objective: f64,
+    /// Largest residual or violation of the terms that read complete points only.
+    fixed_violation: f64,
 }
 
 impl Summary {
@@ -240,14 +246,31 @@ impl Summary {
 }
 
 fn summarise(p: &solve::Problem<'_>, s: &[Point]) -> Result<Summary, TargetError> {
-    let residual = p.features.error(s)?.norm();
+    let is_fixed = |pts: &[usize]| pts.iter().all(|&i| p.fixed[i].is_some());
+    let err = p.features.error(s)?;
+    let residual = err.norm();
+    let mut fixed_violation: f64 = 0.0;
+    for (r, pts) in p.features.row_points().iter().enumerate() {
+        if is_fixed(pts) {
+            fixed_violation = fixed_violation.max(err[r].abs());
+        }
+    }
     let mut max_violation: f64 = 0.0;
-    for q in s {
+    for (i, q) in s.iter().enumerate() {
         let (d, _) = p.scene.clearance(*q);
         max_violation = max_violation.max(p.clearance_px - d);
+        if p.fixed[i].is_some() {
+            fixed_violation = fixed_violation.max(p.clearance_px - d);
+        }
     }
     if p.shape.dim() > 0 {
-        max_violation = max_violation.max(p.shape.violation(s)?.max());
+        let v = p.shape.violation(s)?;
+        max_violation = max_violation.max(v.max());
+        for (k, t) in p.shape.terms().iter().enumerate() {
+            if is_fixed(&t.points()) {
+                fixed_violation = fixed_violation.max(v[k]);
+            }
+        }
     }
     let free: Vec<usize> = (0..s.len()).filter(|&i| p.fixed[i].is_none()).collect();
     let objective = if free.is_empty() {
@@ -262,6 +285,7 @@ fn summarise(p: &solve::Problem<'_>, s: &[Point]) -> Result<Summary, TargetError
         residual,
         max_violation: max_violation.max(0.0),
         objective,
+        fixed_violation,
     })
 }
 
