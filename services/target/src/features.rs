@@ -622,10 +622,8 @@ impl ShapeMap {
                 ShapeTerm::LengthRatio {
                     a, b, rest_length, ..
                 } => s[*a].dist(s[*b]) / rest_length,
-                ShapeTerm::AngleRange { vertex, a, b, .. } => {
-                    angle_value(s[*vertex], s[*a], s[*b])
-                        .ok_or_else(|| self.degenerate(k, "an angle side has zero length"))?
-                }
+                ShapeTerm::AngleRange { vertex, a, b, .. } => angle_value(s[*vertex], s[*a], s[*b])
+                    .ok_or_else(|| self.degenerate(k, "an angle side has zero length"))?,
             };
         }
         Ok(h)

@@ -204,7 +204,10 @@ pub fn determine_target(
         status = SolveStatus::Infeasible;
     }
     let named = |v: &[Point]| -> Vec<(String, Point)> {
-        ids.iter().map(|s| s.to_string()).zip(v.iter().copied()).collect()
+        ids.iter()
+            .map(|s| s.to_string())
+            .zip(v.iter().copied())
+            .collect()
     };
     Ok(TargetResult {
         pivot: ids[pivot].to_string(),
@@ -238,9 +241,7 @@ impl Summary {
             (true, false) => true,
             (false, true) => false,
             (true, true) => self.objective < o.objective,
-            (false, false) => {
-                self.residual + self.max_violation < o.residual + o.max_violation
-            }
+            (false, false) => self.residual + self.max_violation < o.residual + o.max_violation,
         }
     }
 }

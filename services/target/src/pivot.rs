@@ -125,9 +125,6 @@ mod tests {
     fn no_complete_point_is_an_error() {
         let s0 = [p(0.0, 0.0), p(10.0, 0.0), p(0.0, 10.0)];
         let map = FeatureMap::new(&IDS, &[angle("s1", "s2", "s3")]).unwrap();
-        assert_eq!(
-            select_pivot(&map, &s0, None),
-            Err(TargetError::NotComplete)
-        );
+        assert_eq!(select_pivot(&map, &s0, None), Err(TargetError::NotComplete));
     }
 }

@@ -110,8 +110,9 @@ pub(crate) fn solve(qp: &Qp) -> Result<QpSolution, QpFailure> {
         .build()
         .map_err(|_| QpFailure::Setup)?;
     let q: Vec<f64> = qp.q.iter().copied().collect();
-    let mut solver = DefaultSolver::new(&csc(&qp.p, true), &q, &csc(&a, false), &b, &cones, settings)
-        .map_err(|_| QpFailure::Setup)?;
+    let mut solver =
+        DefaultSolver::new(&csc(&qp.p, true), &q, &csc(&a, false), &b, &cones, settings)
+            .map_err(|_| QpFailure::Setup)?;
     solver.solve();
     if let Some(f) = QpFailure::from_status(solver.solution.status) {
         return Err(f);
@@ -146,7 +147,8 @@ mod tests {
         let s = solve(&qp).unwrap();
         assert!((s.x[0] - 0.2).abs() < 1e-6 && (s.x[1] - 0.8).abs() < 1e-6);
         // KKT: P x + q + A_eqᵀ z_eq + A_inᵀ z_in = 0.
-        let r = &qp.p * &s.x + &qp.q + qp.a_eq.transpose() * &s.z_eq + qp.a_in.transpose() * &s.z_in;
+        let r =
+            &qp.p * &s.x + &qp.q + qp.a_eq.transpose() * &s.z_eq + qp.a_in.transpose() * &s.z_in;
         assert!(r.norm() < 1e-6);
         assert!(s.z_in[0] > 0.0);
     }

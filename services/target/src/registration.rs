@@ -83,13 +83,14 @@ pub fn reference_configuration(
             got: targets.len(),
         });
     }
-    let sdp = targets
-        .get(pivot)
-        .copied()
-        .flatten()
-        .ok_or_else(|| TargetError::PivotNotComplete {
-            id: format!("#{pivot}"),
-        })?;
+    let sdp =
+        targets
+            .get(pivot)
+            .copied()
+            .flatten()
+            .ok_or_else(|| TargetError::PivotNotComplete {
+                id: format!("#{pivot}"),
+            })?;
     let (src, dst): (Vec<Point>, Vec<Point>) = s0
         .iter()
         .zip(targets)
@@ -143,7 +144,10 @@ mod tests {
 
     #[test]
     fn one_point_gives_identity() {
-        assert_eq!(extract_rotation(&[p(1.0, 2.0)], &[p(50.0, 7.0)]).unwrap(), 0.0);
+        assert_eq!(
+            extract_rotation(&[p(1.0, 2.0)], &[p(50.0, 7.0)]).unwrap(),
+            0.0
+        );
         let s0 = [p(10.0, 10.0), p(20.0, 10.0), p(10.0, 30.0)];
         let targets = [Some(p(110.0, 60.0)), None, None];
         let (r, th) = reference_configuration(&s0, &targets, 0).unwrap();
@@ -167,7 +171,10 @@ mod tests {
     #[test]
     fn bad_input_is_typed() {
         assert!(matches!(
-            extract_rotation(&[p(f64::NAN, 0.0), p(1.0, 1.0)], &[p(0.0, 0.0), p(1.0, 1.0)]),
+            extract_rotation(
+                &[p(f64::NAN, 0.0), p(1.0, 1.0)],
+                &[p(0.0, 0.0), p(1.0, 1.0)]
+            ),
             Err(TargetError::NonFinite { .. })
         ));
         assert!(matches!(

@@ -174,6 +174,9 @@ impl Eval {
     }
 }
 
+/// A QP step and the multiplier estimates (λ for the equalities, ν for the inequalities).
+type Step = (DVector<f64>, DVector<f64>, DVector<f64>);
+
 /// Index bookkeeping: which coordinates are free and which constraint rows involve them.
 struct Layout {
     free: Vec<usize>,
@@ -326,9 +329,7 @@ impl<'a> Problem<'a> {
             return DMatrix::identity(n, n);
         }
         let eig = SymmetricEigen::new(sym);
-        let vals = eig
-            .eigenvalues
-            .map(|v| v.clamp(HESS_MIN_EIG, HESS_MAX_EIG));
+        let vals = eig.eigenvalues.map(|v| v.clamp(HESS_MIN_EIG, HESS_MAX_EIG));
         &eig.eigenvectors * DMatrix::from_diagonal(&vals) * eig.eigenvectors.transpose()
     }
 
@@ -340,12 +341,7 @@ impl<'a> Problem<'a> {
     }
 
     /// The elastic QP: variables [p (n), t⁺ (m_e), t⁻ (m_e), r (m_i)].
-    fn qp_step(
-        e: &Eval,
-        b: &DMatrix<f64>,
-        mu: f64,
-        delta: f64,
-    ) -> Result<(DVector<f64>, DVector<f64>, DVector<f64>), QpFailure> {
+    fn qp_step(e: &Eval, b: &DMatrix<f64>, mu: f64, delta: f64) -> Result<Step, QpFailure> {
         let n = e.g.len();
         let (me, mi) = (e.ce.len(), e.ci.len());
         let nv = n + 2 * me + mi;

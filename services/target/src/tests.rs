@@ -103,7 +103,10 @@ fn check_bending_solution(scene: &Scene, r: &TargetResult, clearance: f64) {
     );
     for s in [s2, s3] {
         let ratio = s.dist(s1) / 80.0;
-        assert!((0.98 - 1e-6..=1.02 + 1e-6).contains(&ratio), "ratio {ratio}");
+        assert!(
+            (0.98 - 1e-6..=1.02 + 1e-6).contains(&ratio),
+            "ratio {ratio}"
+        );
     }
     for s in [s1, s2, s3] {
         let (d, _) = scene.clearance(s);
@@ -241,7 +244,10 @@ fn every_point_complete_gives_the_targets_without_a_solve() {
         &TargetParams::default(),
     )
     .unwrap();
-    assert_eq!(r.s_d, named(&[("a", p(100.0, 100.0)), ("b", p(100.0, 140.0))]));
+    assert_eq!(
+        r.s_d,
+        named(&[("a", p(100.0, 100.0)), ("b", p(100.0, 140.0))])
+    );
     assert_eq!(r.iterations, 0);
     assert_eq!(r.objective, 0.0);
     assert_eq!(r.status, SolveStatus::Converged);
@@ -307,7 +313,10 @@ fn impossible_task_is_reported_infeasible() {
     };
     let r = determine_target(&scene, &s0, &task, &constraints, &TargetParams::default()).unwrap();
     assert!(
-        matches!(r.status, SolveStatus::Infeasible | SolveStatus::MaxIterations),
+        matches!(
+            r.status,
+            SolveStatus::Infeasible | SolveStatus::MaxIterations
+        ),
         "{r:?}"
     );
     // The ℓ1 merit trades the two off; what is left is clearly not feasible.
@@ -461,14 +470,7 @@ fn shipped_bending_move_scenario() {
     let (object, task) = sc.closed_loop().unwrap();
     let scene = sc.scene();
     let s0 = object.rest_feedback();
-    let r = determine_target(
-        &scene,
-        &s0,
-        task,
-        &sc.constraints,
-        &TargetParams::default(),
-    )
-    .unwrap();
+    let r = determine_target(&scene, &s0, task, &sc.constraints, &TargetParams::default()).unwrap();
     assert_eq!(r.status, SolveStatus::Converged, "{r:?}");
     assert_eq!(r.pivot, "s1");
     let (s1, s2, s3) = (get(&r.s_d, "s1"), get(&r.s_d, "s2"), get(&r.s_d, "s3"));

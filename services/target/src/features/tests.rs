@@ -32,7 +32,11 @@ fn fd_jacobian(
         }
         let d = f(&sp) - f(&sm);
         for r in 0..m {
-            let dr = if angle_rows[r] { wrap_angle(d[r]) } else { d[r] };
+            let dr = if angle_rows[r] {
+                wrap_angle(d[r])
+            } else {
+                d[r]
+            };
             j[(r, c)] = dr / (2.0 * h);
         }
     }
@@ -202,10 +206,13 @@ fn straight_angle_has_a_usable_one_sided_gradient() {
     let y = map.eval(&s).unwrap();
     assert!((y[0] - PI).abs() < 1e-12);
     let j = map.jacobian(&s).unwrap();
-    assert!(j.norm() > 1e-3, "gradient must not vanish at a straight angle");
+    assert!(
+        j.norm() > 1e-3,
+        "gradient must not vanish at a straight angle"
+    );
     // Moving s2 along the one-sided gradient's negative bends the angle below π.
     let mut s2 = s;
-    s2[1] = s2[1] - Point::new(j[(0, 2)], j[(0, 3)]) * 10.0;
+    s2[1] -= Point::new(j[(0, 2)], j[(0, 3)]) * 10.0;
     assert!(map.eval(&s2).unwrap()[0] < PI - 1e-3);
 }
 
@@ -280,7 +287,10 @@ fn bad_input_gives_typed_errors() {
     ));
     assert!(matches!(
         map.eval(&[p(0.0, 0.0)]),
-        Err(TargetError::WrongLength { expected: 3, got: 1 })
+        Err(TargetError::WrongLength {
+            expected: 3,
+            got: 1
+        })
     ));
     assert!(matches!(
         map.jacobian(&[p(0.0, 0.0), p(0.0, 0.0), p(1.0, 1.0)]),
@@ -323,7 +333,10 @@ fn shape_violation_is_zero_inside_and_positive_outside() {
         &s0,
     )
     .unwrap();
-    assert_eq!(map.violation(&[p(0.0, 0.0), p(101.0, 0.0)]).unwrap()[0], 0.0);
+    assert_eq!(
+        map.violation(&[p(0.0, 0.0), p(101.0, 0.0)]).unwrap()[0],
+        0.0
+    );
     let v = map.violation(&[p(0.0, 0.0), p(110.0, 0.0)]).unwrap()[0];
     assert!((v - 0.08).abs() < 1e-12);
 }
