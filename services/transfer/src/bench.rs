@@ -8,10 +8,9 @@
 
 use crate::fixtures::{crossings, rect, valid_passages};
 use crate::{generate_path_set, MethodChoice, TransferInput};
+pub use dom_proto::bench::BenchFigure;
 use dom_proto::scenario::PlannerParams;
 use dom_proto::{Obstacle, Path, Point, Scene};
-use serde::Serialize;
-use std::time::Instant;
 
 /// Timed runs for K < [`BENCH_LARGE_K`].
 pub const BENCH_RUNS: usize = 21;
@@ -24,16 +23,6 @@ pub const BENCH_LARGE_K: usize = 64;
 
 /// Size of the patch the feedback points are spread over, px.
 pub const BENCH_PATCH_PX: [f64; 2] = [60.0, 40.0];
-
-/// One timing figure.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct BenchFigure {
-    /// `pathset_k{K}`.
-    pub name: String,
-    pub median_ms: f64,
-    pub min_ms: f64,
-    pub runs: usize,
-}
 
 /// The benchmark input for K feedback points (K ≥ 1).
 pub fn bench_input(k: usize) -> TransferInput {
@@ -110,9 +99,9 @@ pub fn bench_input(k: usize) -> TransferInput {
     }
 }
 
-/// Times [`generate_path_set`] for K feedback points (see the module docs) and returns the
-/// median and minimum wall-clock time in ms, named `pathset_k{K}`. Runs that fail (they do
-/// not, for this input) are not counted.
+/// Times [`generate_path_set`] for K feedback points (see the module docs) after one untimed
+/// warm-up and returns the median and minimum wall-clock time in ms, named `pathset_k{K}`
+/// (the shared [`BenchFigure`] shape of `dom bench --json`).
 pub fn bench_pathset(k: usize) -> BenchFigure {
     let input = bench_input(k);
     let runs = if k >= BENCH_LARGE_K {
@@ -120,22 +109,7 @@ pub fn bench_pathset(k: usize) -> BenchFigure {
     } else {
         BENCH_RUNS
     };
-    // one warm-up run
-    let _ = generate_path_set(&input);
-    let mut times: Vec<f64> = (0..runs)
-        .filter_map(|_| {
-            let t = Instant::now();
-            generate_path_set(&input)
-                .ok()
-                .map(|_| t.elapsed().as_secs_f64() * 1e3)
-        })
-        .collect();
-    times.sort_by(f64::total_cmp);
-    let median = times.get(times.len() / 2).copied().unwrap_or(f64::NAN);
-    BenchFigure {
-        name: format!("pathset_k{k}"),
-        median_ms: median,
-        min_ms: times.first().copied().unwrap_or(f64::NAN),
-        runs: times.len(),
-    }
+    dom_proto::bench::time_runs(&format!("pathset_k{k}"), runs, |_| {
+        let _ = std::hint::black_box(generate_path_set(&input));
+    })
 }
