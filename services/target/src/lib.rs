@@ -114,9 +114,15 @@ pub struct TargetResult {
     pub rotation_rad: f64,
     /// ‖F(S_d) − y_d‖₂ (angle components wrapped; mixed px / rad).
     pub residual: f64,
-    /// Largest violation of c₁ (px below the clearance threshold, over all points) and c₃
-    /// (distance outside [h̲, h̄]) at S_d; 0 when all hold.
+    /// Largest violation of c₁ for the incomplete points (px below the clearance threshold)
+    /// and of c₃ (distance outside [h̲, h̄]) at S_d; 0 when all hold. These are the
+    /// constraints the solve is responsible for.
     pub max_violation: f64,
+    /// Largest c₁ violation, px, of the complete points at their given targets (0 when they
+    /// all keep the clearance). The task fixes these points, so this does not affect
+    /// `status`; a task may well put a target close to an obstacle (e.g. into a slot), and
+    /// constraint regulation relaxes c₁ there.
+    pub complete_clearance_violation: f64,
     /// J(S₀, S_d) = (1 − λ) D − λ d with exact norms and clearances, px (0 when every point
     /// is complete).
     pub objective: f64,
@@ -195,8 +201,8 @@ pub fn determine_target(
     }
     let (s_d, sum, mut status, iterations) = best.ok_or(TargetError::NoFeedbackPoints)?;
     // Never call a point that misses the tolerance converged; and when the fixed part of the
-    // problem (complete points: their c₁, and feature / shape terms that read only complete
-    // points) is violated, no solver can help: the problem is infeasible.
+    // problem (feature / shape terms that read only complete points) is violated, no solver
+    // can help: the task is inconsistent, hence infeasible.
     if (matches!(status, SolveStatus::Converged) && !sum.feasible(params.tolerance))
         || (!matches!(status, SolveStatus::SolverFailed { .. })
             && sum.fixed_violation > 10.0 * params.tolerance)
@@ -216,6 +222,7 @@ pub fn determine_target(
         rotation_rad,
         residual: sum.residual,
         max_violation: sum.max_violation,
+        complete_clearance_violation: sum.complete_clearance,
         objective: sum.objective,
         iterations,
         status,
@@ -229,6 +236,8 @@ struct Summary {
     objective: f64,
     /// Largest residual or violation of the terms that read complete points only.
     fixed_violation: f64,
+    /// Largest c₁ violation of the complete points.
+    complete_clearance: f64,
 }
 
 impl Summary {
@@ -257,11 +266,13 @@ fn summarise(p: &solve::Problem<'_>, s: &[Point]) -> Result<Summary, TargetError
         }
     }
     let mut max_violation: f64 = 0.0;
+    let mut complete_clearance: f64 = 0.0;
     for (i, q) in s.iter().enumerate() {
         let (d, _) = p.scene.clearance(*q);
-        max_violation = max_violation.max(p.clearance_px - d);
         if p.fixed[i].is_some() {
-            fixed_violation = fixed_violation.max(p.clearance_px - d);
+            complete_clearance = complete_clearance.max(p.clearance_px - d);
+        } else {
+            max_violation = max_violation.max(p.clearance_px - d);
         }
     }
     if p.shape.dim() > 0 {
@@ -287,6 +298,7 @@ fn summarise(p: &solve::Problem<'_>, s: &[Point]) -> Result<Summary, TargetError
         max_violation: max_violation.max(0.0),
         objective,
         fixed_violation,
+        complete_clearance: complete_clearance.max(0.0),
     })
 }
 

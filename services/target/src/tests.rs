@@ -131,7 +131,6 @@ fn bending_move_satisfies_angle_lengths_and_clearance() {
     let (s1, s2, s3) = (get(&r.s_d, "s1"), get(&r.s_d, "s2"), get(&r.s_d, "s3"));
     assert!(s2.y < s1.y && s3.y < s1.y, "{s2:?} {s3:?}");
     assert!(r.iterations > 0);
-    eprintln!("bending: {} iterations, S_d = {:?}", r.iterations, r.s_d);
     // The reported objective matches its definition.
     let d = (s2.dist(p(270.0, 320.0)) + s3.dist(p(430.0, 320.0))) / 2.0;
     let c = (scene.clearance(s2).0 + scene.clearance(s3).0) / 2.0;
@@ -322,7 +321,7 @@ fn impossible_task_is_reported_infeasible() {
     // The ℓ1 merit trades the two off; what is left is clearly not feasible.
     assert!(r.residual + r.max_violation > 0.5, "{r:?}");
 
-    // A complete target inside an obstacle cannot be fixed by the solver either.
+    // A complete target inside an obstacle is the task's choice: reported, not solved.
     let scene = Scene::new(640.0, 480.0, vec![rect("b", 280.0, 220.0, 40.0, 40.0)]);
     let task = TaskSpec {
         features: vec![FeatureSpec::Point {
@@ -339,8 +338,47 @@ fn impossible_task_is_reported_infeasible() {
         &TargetParams::default(),
     )
     .unwrap();
+    // The free point s2 is unconstrained and λ = 0.5 makes its objective flat along the ray
+    // away from the nearest wall, so it may stop on the iteration limit.
+    assert!(
+        matches!(
+            r.status,
+            SolveStatus::Converged | SolveStatus::MaxIterations
+        ),
+        "{r:?}"
+    );
+    assert!(r.complete_clearance_violation >= 15.0, "{r:?}");
+    assert_eq!(r.max_violation, 0.0);
+
+    // Two point targets that contradict a distance term between them: inconsistent task.
+    let task = TaskSpec {
+        features: vec![
+            FeatureSpec::Point {
+                point: "s1".into(),
+                target: p(100.0, 100.0),
+            },
+            FeatureSpec::Point {
+                point: "s2".into(),
+                target: p(150.0, 100.0),
+            },
+            FeatureSpec::Distance {
+                a: "s1".into(),
+                b: "s2".into(),
+                target: 80.0,
+            },
+        ],
+        pivot: None,
+    };
+    let r = determine_target(
+        &scene,
+        &s0,
+        &task,
+        &Constraints::default(),
+        &TargetParams::default(),
+    )
+    .unwrap();
     assert_eq!(r.status, SolveStatus::Infeasible);
-    assert!(r.max_violation >= 15.0);
+    assert!((r.residual - 30.0).abs() < 1e-9);
 }
 
 #[test]
@@ -477,5 +515,57 @@ fn shipped_bending_move_scenario() {
     assert!((angle_at(s1, s2, s3) - 100f64.to_radians()).abs() < 1e-4);
     for s in [s1, s2, s3] {
         assert!(scene.clearance(s).0 >= sc.constraints.do_obstacle_px - 1e-5);
+    }
+}
+
+mod props {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn coord() -> impl Strategy<Value = f64> {
+        prop_oneof![
+            8 => 0.0..640.0f64,
+            1 => Just(f64::NAN),
+            1 => Just(f64::INFINITY),
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
+
+        /// Arbitrary (possibly non-finite) input never panics: it gives a result or a typed
+        /// error, and a result always has S_d finite and complete points at their targets.
+        #[test]
+        fn never_panics(
+            pts in proptest::collection::vec((coord(), coord()), 3),
+            target in (coord(), coord()),
+            deg in prop_oneof![0.0..180.0f64, Just(f64::NAN), Just(270.0)],
+            lambda in prop_oneof![0.0..=1.0f64, Just(-0.1), Just(f64::NAN)],
+        ) {
+            let scene = box_scene();
+            let s0: Vec<(String, Point)> = pts
+                .iter()
+                .enumerate()
+                .map(|(i, (x, y))| (format!("s{}", i + 1), p(*x, *y)))
+                .collect();
+            let task = TaskSpec {
+                features: vec![
+                    FeatureSpec::Point { point: "s1".into(), target: p(target.0, target.1) },
+                    FeatureSpec::Angle {
+                        vertex: "s1".into(),
+                        a: "s2".into(),
+                        b: "s3".into(),
+                        target_deg: deg,
+                    },
+                ],
+                pivot: None,
+            };
+            let (_, _, constraints) = bending();
+            let params = TargetParams { lambda, max_iterations: 30, ..TargetParams::default() };
+            if let Ok(r) = determine_target(&scene, &s0, &task, &constraints, &params) {
+                prop_assert!(r.s_d.iter().all(|(_, q)| q.is_finite()));
+                prop_assert_eq!(get(&r.s_d, "s1"), p(target.0, target.1));
+            }
+        }
     }
 }
