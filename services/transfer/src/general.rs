@@ -346,6 +346,14 @@ pub struct PassageCompression {
     pub colliding: Vec<usize>,
 }
 
+/// The feedback points of a transfer: S₀ and S_d (parallel slices, px) and the pivot's index.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Feedback<'a> {
+    pub s0: &'a [Point],
+    pub sd: &'a [Point],
+    pub pivot: usize,
+}
+
 /// One crossing of σ_p* to deform transferred paths at: passage index and τ on σ_p*.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StarCrossing {
@@ -367,18 +375,26 @@ pub struct StarCrossing {
 /// whichever obstacle is nearer; for a point between the pivot and E_k both agree). Each path
 /// is then repositioned with the linear mapping (21) between its shifted crossing points (zero
 /// shift at passages that needed no compression, so they stay put), and its end knot is set to
-/// s_d,i, so no concatenation is needed. `s0`, `sd` are parallel, `pivot` indexes them; the
-/// pivot's own path is σ_p* itself.
+/// s_d,i, so no concatenation is needed. The pivot's own path is σ_p* itself.
+///
+/// Fails when a crossing names a passage, or a passage an obstacle, that does not exist, or
+/// when the pivot index is out of range.
 pub fn deformable_transfer(
     scene: &Scene,
     passages: &[Passage],
     star_crossings: &[StarCrossing],
     pivot_star: &Path,
-    s0: &[Point],
-    sd: &[Point],
-    pivot: usize,
+    fb: Feedback<'_>,
     clearance: f64,
 ) -> Result<(Vec<Path>, Vec<PassageCompression>), TransferError> {
+    let Feedback { s0, sd, pivot } = fb;
+    if sd.len() != s0.len() {
+        return Err(TransferError::LengthMismatch {
+            ids: s0.len(),
+            s0: s0.len(),
+            sd: sd.len(),
+        });
+    }
     let s0p = *s0.get(pivot).ok_or(TransferError::NoFeedbackPoints)?;
     let k = s0.len();
     let offsets: Vec<Point> = s0.iter().map(|&p| p - s0p).collect();

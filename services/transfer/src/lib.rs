@@ -314,9 +314,11 @@ fn run_general(
         &input.passages,
         &star,
         &pivot_star,
-        &input.s0,
-        &input.sd,
-        pivot,
+        general::Feedback {
+            s0: &input.s0,
+            sd: &input.sd,
+            pivot,
+        },
         clearance,
     )?;
     let t_res = Instant::now();

@@ -159,6 +159,7 @@ fn fig13a_assumptions_fail_but_general_procedure_is_feasible() {
     assert!(adj.iter().all(|a| (a.chord - 70.0).abs() < 1.0));
     assert_ends(&out, &inp);
     assert_all_free(&out, &inp);
+    assert!(out.strong_homotopic_like, "{:?}", out.homotopy);
     // the repositioned pivot moved up, away from E3 and E6
     assert!(adj.iter().all(|a| a.shift.y < 0.0), "{adj:?}");
 }
@@ -172,6 +173,8 @@ fn k_2_4_8_sets_are_feasible_in_a_multi_passage_scene() {
         assert_eq!(out.raw.len(), k);
         assert_ends(&out, &inp);
         assert_all_free(&out, &inp);
+        assert!(out.strong_homotopic_like, "K={k}: {:?}", out.homotopy);
+        assert_eq!(out.homotopy.len(), k * (k - 1) / 2);
     }
 }
 
@@ -226,6 +229,7 @@ fn narrow_passage_case_of_section_vi_f() {
         })
         .unwrap();
     assert!(cross.y > 290.0 && cross.y < 400.0, "{cross:?}");
+    assert!(out.strong_homotopic_like, "{:?}", out.homotopy);
 }
 
 #[test]
@@ -246,6 +250,7 @@ fn foam_block_is_gone_round_on_the_pivot_side() {
     assert_eq!(s2.resolve.detours, vec!["foam".to_string()]);
     assert_ends(&out, &inp);
     assert_all_free(&out, &inp);
+    assert!(out.strong_homotopic_like, "{:?}", out.homotopy);
     // round the right-hand (pivot) side: some point of s2 passes right of the block
     let path2 = out.raw.get("s2").unwrap();
     assert!(path2.points().iter().any(|q| q.x > 300.0 && q.y < 230.0));
