@@ -335,3 +335,84 @@ fn pivot_path_within_goal_radius_is_completed() {
     assert!(out.strong_homotopic_like);
     assert!(out.homotopy.is_empty());
 }
+
+#[test]
+fn fig14_k8_set_is_feasible_with_pivot_s7() {
+    // sim/scenarios/fig14-k8.toml
+    let mut obs: Vec<Obstacle> = [
+        ("E1", [200.0, 0.0, 240.0, 110.0]),
+        ("E2", [200.0, 230.0, 240.0, 250.0]),
+        ("E3", [200.0, 380.0, 240.0, 480.0]),
+        ("E5", [450.0, 0.0, 490.0, 90.0]),
+        ("E6", [450.0, 220.0, 490.0, 480.0]),
+    ]
+    .iter()
+    .map(|(n, r)| Obstacle {
+        name: (*n).to_string(),
+        polygon: rect(r[0], r[1], r[2], r[3]),
+    })
+    .collect();
+    obs.insert(
+        3,
+        Obstacle {
+            name: "E4".into(),
+            polygon: dom_proto::Polygon::new(vec![
+                p(330.0, 140.0),
+                p(380.0, 120.0),
+                p(400.0, 170.0),
+                p(350.0, 190.0),
+            ])
+            .unwrap(),
+        },
+    );
+    let sc = Scene::new(640.0, 480.0, obs);
+    let at = [
+        (90.0, 20.0),
+        (90.0, 50.0),
+        (90.0, 80.0),
+        (60.0, 20.0),
+        (60.0, 80.0),
+        (30.0, 20.0),
+        (30.0, 50.0),
+        (30.0, 80.0),
+    ];
+    let tg = [
+        (570.0, 180.0),
+        (570.0, 210.0),
+        (570.0, 240.0),
+        (540.0, 180.0),
+        (540.0, 240.0),
+        (510.0, 180.0),
+        (510.0, 210.0),
+        (510.0, 240.0),
+    ];
+    let s0: Vec<Point> = at.iter().map(|&(x, y)| p(40.0 + x, 200.0 + y)).collect();
+    let sd: Vec<Point> = tg.iter().map(|&(x, y)| p(x, y)).collect();
+    // pivot s7 first
+    let order = [6usize, 0, 1, 2, 3, 4, 5, 7];
+    let ids: Vec<String> = order.iter().map(|i| format!("s{}", i + 1)).collect();
+    let s0: Vec<Point> = order.iter().map(|&i| s0[i]).collect();
+    let sd: Vec<Point> = order.iter().map(|&i| sd[i]).collect();
+    let pivot = Path::new(vec![
+        s0[0],
+        p(220.0, 300.0),
+        p(420.0, 250.0),
+        p(470.0, 160.0),
+        sd[0],
+    ])
+    .unwrap();
+    assert!(path_is_free(&sc, &pivot));
+    let id_refs: Vec<&str> = ids.iter().map(String::as_str).collect();
+    let inp = input(sc, &id_refs, s0, sd, pivot, None);
+    let out = generate_path_set(&inp).unwrap();
+    assert_eq!(out.method, Method::General);
+    assert!(!out.direct_transfer_colliding.is_empty());
+    assert_ends(&out, &inp);
+    assert_all_free(&out, &inp);
+    assert_eq!(out.homotopy.len(), 28);
+    assert!(
+        out.strong_homotopic_like,
+        "{:?}",
+        out.homotopy.iter().filter(|h| !h.ok).collect::<Vec<_>>()
+    );
+}
