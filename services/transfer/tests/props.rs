@@ -59,7 +59,7 @@ proptest! {
             if i == piv {
                 continue;
             }
-            inp.sd[i] = inp.sd[i] + Point::new(*x * 0.5, *y * 0.5);
+            inp.sd[i] += Point::new(*x * 0.5, *y * 0.5);
         }
         let out = generate_path_set(&inp).unwrap();
         for (i, pp) in out.raw.paths.iter().enumerate() {
