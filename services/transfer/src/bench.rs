@@ -113,3 +113,36 @@ pub fn bench_pathset(k: usize) -> BenchFigure {
         let _ = std::hint::black_box(generate_path_set(&input));
     })
 }
+
+/// The K values of the `pathset_k{K}` benchmarks.
+pub const BENCH_KS: [usize; 4] = [2, 8, 32, 128];
+
+/// Runs the `pathset_k{K}` benchmarks (K in [`BENCH_KS`]) whose name contains `filter` (all
+/// with `None`), for `dom bench`.
+pub fn bench_transfer(filter: Option<&str>) -> Vec<BenchFigure> {
+    BENCH_KS
+        .iter()
+        .filter(|k| filter.is_none_or(|f| format!("pathset_k{k}").contains(f)))
+        .map(|&k| bench_pathset(k))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bench_names_and_filter() {
+        let figs = bench_transfer(Some("pathset_k2"));
+        assert_eq!(figs.len(), 1);
+        assert_eq!(figs[0].name, "pathset_k2");
+        assert_eq!(figs[0].runs, BENCH_RUNS);
+        assert!(figs[0].min_ms <= figs[0].median_ms);
+        // a bench input is a valid problem for every K
+        for k in [1, 3, 5] {
+            let inp = bench_input(k);
+            assert_eq!(inp.ids.len(), k);
+            assert!(generate_path_set(&inp).is_ok());
+        }
+    }
+}

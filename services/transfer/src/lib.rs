@@ -28,7 +28,7 @@ pub mod resolve;
 pub mod smooth;
 
 pub use assumptions::{check_assumptions, delta_p, AssumptionReport};
-pub use bench::{bench_pathset, BenchFigure};
+pub use bench::{bench_pathset, bench_transfer, BenchFigure};
 pub use error::TransferError;
 pub use general::{PassageAdjustment, PassageCompression, RepositionAction};
 pub use homotopy::PairReport;
