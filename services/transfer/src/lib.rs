@@ -11,7 +11,7 @@
 //!   passage out of the obstacles, and the detour around an inflated obstacle (§VI-E);
 //! * [`homotopy`] — the strong homotopic-like check (eq. 14–15, Definition 1);
 //! * [`smooth`] — quadratic B-spline smoothing and densification for tracking;
-//! * [`bench`] — the `pathset_k{K}` timing figures.
+//! * [`bench`](mod@bench) — the `pathset_k{K}` timing figures.
 //!
 //! [`generate_path_set`] runs the whole pipeline. Everything is pure: no I/O, no async, f64 px
 //! in image space (origin top-left, y down).
@@ -86,7 +86,8 @@ pub struct TransferInput {
     pub sd: Vec<Point>,
     /// The pivot's feedback id s_p.
     pub pivot: String,
-    /// σ_p planned with a small δ (passage-aware), from s_0,p to s_d,p.
+    /// σ_p planned with a small δ (passage-aware), from s_0,p to s_d,p. The general procedure
+    /// always starts from this path (its crossings are the ones given).
     pub pivot_path: Path,
     /// Ordered crossings of `pivot_path` through `passages` (P_σp(1)).
     pub crossings: Vec<PassageCrossing>,
@@ -95,6 +96,7 @@ pub struct TransferInput {
     pub pivot_path_delta_p: Option<Path>,
     /// δ̲ (`reposition_clearance_px`) and `densify_px` are used.
     pub params: PlannerParams,
+    /// Which procedure to use ([`MethodChoice::Auto`] unless testing or comparing).
     #[serde(default)]
     pub method: MethodChoice,
 }
