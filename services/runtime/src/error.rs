@@ -1,0 +1,56 @@
+//! Errors of the runtime.
+
+/// Opening sessions, declaring entities, publishing.
+#[derive(Debug, thiserror::Error)]
+pub enum RuntimeError {
+    #[error("zenoh: {0}")]
+    Zenoh(#[source] zenoh::Error),
+    #[error("cannot read zenoh config {path}: {source}")]
+    Config {
+        path: String,
+        #[source]
+        source: zenoh::Error,
+    },
+    #[error("zenoh config key `{key}` = {value}: {source}")]
+    ConfigKey {
+        key: &'static str,
+        value: String,
+        #[source]
+        source: zenoh::Error,
+    },
+    #[error(transparent)]
+    Key(#[from] dom_proto::keys::KeyError),
+    /// A message we were about to send fails its own validation: it is not sent.
+    #[error("refusing to send {schema}: {invalid}")]
+    InvalidOutgoing {
+        schema: &'static str,
+        invalid: dom_proto::wire::Invalid,
+    },
+}
+
+impl RuntimeError {
+    pub(crate) fn zenoh(e: zenoh::Error) -> RuntimeError {
+        RuntimeError::Zenoh(e)
+    }
+}
+
+/// A query to another service that did not give a usable answer.
+#[derive(Debug, thiserror::Error)]
+pub enum QueryError {
+    #[error(transparent)]
+    Runtime(#[from] RuntimeError),
+    #[error("no reply on {key} within {timeout_ms} ms (is the service running?)")]
+    NoReply { key: String, timeout_ms: u64 },
+    #[error("reply on {key} does not decode: {source}")]
+    Decode {
+        key: String,
+        #[source]
+        source: dom_proto::wire::DecodeError,
+    },
+    #[error("{key} answered with an error ({kind}): {message}")]
+    Remote {
+        key: String,
+        kind: String,
+        message: String,
+    },
+}

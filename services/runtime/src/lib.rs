@@ -1,0 +1,27 @@
+//! # dom-runtime — the Zenoh plumbing every dom service shares
+//!
+//! * [`args`] — one [`CommonArgs`] for every binary, turned into a `zenoh::Config`, and the
+//!   [`embedded_config`] of `dom run` (peer mode, no scouting, no listening: nothing touches
+//!   the network).
+//! * [`node`] — a [`Node`]: a service's handle on a session, with its liveliness token, its
+//!   key builder and the counters of the input it rejected.
+//! * [`typed`] — publishers, subscribers, queries and queryables of dom-proto messages, using
+//!   the one encode/decode pair of `dom_proto::wire`. A subscriber never hands out a payload
+//!   that does not decode, has non-finite numbers, an unknown schema version or a stale seq:
+//!   it counts it, logs it with its key and goes on.
+//! * [`shutdown`] — a shutdown token and the SIGINT/SIGTERM listener.
+//!
+//! Every service is `async fn serve(node, config) -> Result<()>`; the same code runs embedded
+//! (all services on one in-process session) and distributed (`dom serve <service>`).
+
+pub mod args;
+pub mod error;
+pub mod node;
+pub mod shutdown;
+pub mod typed;
+
+pub use args::{embedded_config, CommonArgs, Mode};
+pub use error::{QueryError, RuntimeError};
+pub use node::{Node, Stats};
+pub use shutdown::Shutdown;
+pub use typed::{Publisher, Qos, Received, RpcFailure, Subscriber};

@@ -1,0 +1,301 @@
+//! Typed publish / subscribe / query over the one encode/decode pair of `dom_proto::wire`.
+
+use crate::error::{QueryError, RuntimeError};
+use crate::node::Stats;
+use dom_proto::wire::{decode, encode, Envelope, Message, SeqGuard, MIME_JSON};
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::marker::PhantomData;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+use zenoh::bytes::Encoding;
+use zenoh::handlers::FifoChannelHandler;
+use zenoh::qos::{CongestionControl, Priority};
+use zenoh::query::{Query, Queryable};
+use zenoh::sample::Sample;
+use zenoh::Session;
+
+/// Delivery class of a publisher (DESIGN.md: commands are reliable and block under
+/// congestion; telemetry may be dropped).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Qos {
+    /// Commands and state that must arrive: reliable, congestion control Block, high priority.
+    Command,
+    /// Telemetry: dropped under congestion. (Both classes use Zenoh's default reliable
+    /// transport; per-publisher reliability is an unstable Zenoh API.)
+    Telemetry,
+}
+
+/// The Zenoh encoding of message type `T`: `application/json;<schema>`.
+pub fn encoding_of<T: Message>() -> Encoding {
+    Encoding::from(MIME_JSON).with_schema(T::SCHEMA)
+}
+
+/// First sequence number of a publisher: microseconds since the Unix epoch at declaration,
+/// so that a restarted publisher continues above the seq its subscribers last accepted
+/// (they refuse stale or repeated seqs) without any handshake.
+fn initial_seq() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_micros() as u64)
+        .unwrap_or(0)
+}
+
+/// A publisher of `T` on one key, numbering its samples.
+pub struct Publisher<T> {
+    key: String,
+    inner: zenoh::pubsub::Publisher<'static>,
+    seq: AtomicU64,
+    _t: PhantomData<fn(T)>,
+}
+
+impl<T: Message> Publisher<T> {
+    pub(crate) async fn declare(
+        session: &Session,
+        key: String,
+        qos: Qos,
+    ) -> Result<Publisher<T>, RuntimeError> {
+        let (cc, prio) = match qos {
+            Qos::Command => (CongestionControl::Block, Priority::InteractiveHigh),
+            Qos::Telemetry => (CongestionControl::Drop, Priority::Data),
+        };
+        let inner = session
+            .declare_publisher(key.clone())
+            .encoding(encoding_of::<T>())
+            .congestion_control(cc)
+            .priority(prio)
+            .await
+            .map_err(RuntimeError::zenoh)?;
+        Ok(Publisher {
+            key,
+            inner,
+            seq: AtomicU64::new(initial_seq()),
+            _t: PhantomData,
+        })
+    }
+    pub fn key(&self) -> &str {
+        &self.key
+    }
+    /// Validates and publishes `body` stamped `stamp_ns`; returns the seq it was sent with.
+    /// A body that fails its own validation is not sent.
+    pub async fn put(&self, stamp_ns: u64, body: &T) -> Result<u64, RuntimeError> {
+        body.validate()
+            .map_err(|invalid| RuntimeError::InvalidOutgoing {
+                schema: T::SCHEMA,
+                invalid,
+            })?;
+        let seq = self.seq.fetch_add(1, Ordering::Relaxed);
+        self.inner
+            .put(encode(seq, stamp_ns, body))
+            .await
+            .map_err(RuntimeError::zenoh)?;
+        Ok(seq)
+    }
+}
+
+/// A decoded sample and the key it came on.
+#[derive(Clone, Debug)]
+pub struct Received<T> {
+    pub key: String,
+    pub msg: Envelope<T>,
+}
+
+/// A subscriber of `T`: decodes, validates and orders samples; refuses the rest.
+pub struct Subscriber<T> {
+    key: String,
+    inner: zenoh::pubsub::Subscriber<FifoChannelHandler<Sample>>,
+    guards: HashMap<String, SeqGuard>,
+    stats: Arc<Stats>,
+    _t: PhantomData<fn() -> T>,
+}
+
+impl<T: Message> Subscriber<T> {
+    pub(crate) async fn declare(
+        session: &Session,
+        key: String,
+        stats: Arc<Stats>,
+    ) -> Result<Subscriber<T>, RuntimeError> {
+        let inner = session
+            .declare_subscriber(key.clone())
+            .await
+            .map_err(RuntimeError::zenoh)?;
+        Ok(Subscriber {
+            key,
+            inner,
+            guards: HashMap::new(),
+            stats,
+            _t: PhantomData,
+        })
+    }
+    pub fn key(&self) -> &str {
+        &self.key
+    }
+    /// The next acceptable sample; `None` once the subscriber is closed.
+    pub async fn recv(&mut self) -> Option<Received<T>> {
+        loop {
+            let sample = self.inner.recv_async().await.ok()?;
+            if let Some(r) = self.accept(&sample) {
+                return Some(r);
+            }
+        }
+    }
+    /// The next acceptable sample already queued, without waiting.
+    pub fn try_recv(&mut self) -> Option<Received<T>> {
+        while let Ok(Some(sample)) = self.inner.try_recv() {
+            if let Some(r) = self.accept(&sample) {
+                return Some(r);
+            }
+        }
+        None
+    }
+    /// The newest acceptable sample already queued (older ones are consumed and dropped).
+    pub fn latest(&mut self) -> Option<Received<T>> {
+        let mut last = None;
+        while let Some(r) = self.try_recv() {
+            last = Some(r);
+        }
+        last
+    }
+    /// Forget the sequence numbers seen (e.g. after the publisher announced a restart).
+    pub fn reset_order(&mut self) {
+        self.guards.clear();
+    }
+
+    fn accept(&mut self, sample: &Sample) -> Option<Received<T>> {
+        let key = sample.key_expr().as_str().to_string();
+        let bytes = sample.payload().to_bytes();
+        match decode::<T>(&bytes) {
+            Ok(msg) => {
+                if self.guards.entry(key.clone()).or_default().accept(msg.seq) {
+                    Some(Received { key, msg })
+                } else {
+                    self.stats.reject(&key, "stale");
+                    tracing::warn!(%key, seq = msg.seq, "stale or repeated seq refused");
+                    None
+                }
+            }
+            Err(e) => {
+                self.stats.reject(&key, e.kind());
+                tracing::warn!(%key, error = %e, "payload refused");
+                None
+            }
+        }
+    }
+}
+
+/// The error body of a failed query (sent with `reply_err`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RpcFailure {
+    /// A stable machine-readable kind (`bad_request`, `infeasible`, `internal`, …).
+    pub kind: String,
+    /// What a person needs to know.
+    pub message: String,
+}
+
+impl Message for RpcFailure {
+    const SCHEMA: &'static str = "dom.RpcFailure";
+}
+
+/// Sends `req` to the queryable on `key` and decodes the first reply as `Rep`.
+pub async fn query<Req: Message, Rep: Message>(
+    session: &Session,
+    key: &str,
+    stamp_ns: u64,
+    req: &Req,
+    timeout: Duration,
+) -> Result<Envelope<Rep>, QueryError> {
+    req.validate().map_err(|invalid| {
+        QueryError::Runtime(RuntimeError::InvalidOutgoing {
+            schema: Req::SCHEMA,
+            invalid,
+        })
+    })?;
+    let replies = session
+        .get(key)
+        .payload(encode(0, stamp_ns, req))
+        .encoding(encoding_of::<Req>())
+        .timeout(timeout)
+        .await
+        .map_err(|e| QueryError::Runtime(RuntimeError::zenoh(e)))?;
+    match replies.recv_async().await {
+        Ok(reply) => match reply.result() {
+            Ok(sample) => {
+                decode::<Rep>(&sample.payload().to_bytes()).map_err(|source| QueryError::Decode {
+                    key: key.to_string(),
+                    source,
+                })
+            }
+            Err(err) => {
+                let bytes = err.payload().to_bytes();
+                match decode::<RpcFailure>(&bytes) {
+                    Ok(f) => Err(QueryError::Remote {
+                        key: key.to_string(),
+                        kind: f.body.kind,
+                        message: f.body.message,
+                    }),
+                    Err(_) => Err(QueryError::Remote {
+                        key: key.to_string(),
+                        kind: "unknown".into(),
+                        message: String::from_utf8_lossy(&bytes).into_owned(),
+                    }),
+                }
+            }
+        },
+        Err(_) => Err(QueryError::NoReply {
+            key: key.to_string(),
+            timeout_ms: timeout.as_millis() as u64,
+        }),
+    }
+}
+
+/// Declares a queryable on `key`.
+pub async fn queryable(
+    session: &Session,
+    key: String,
+) -> Result<Queryable<FifoChannelHandler<Query>>, RuntimeError> {
+    session
+        .declare_queryable(key)
+        .await
+        .map_err(RuntimeError::zenoh)
+}
+
+/// Decodes the request carried by a query, counting and logging a bad one.
+pub fn request_of<Req: Message>(query: &Query, stats: &Stats) -> Result<Envelope<Req>, RpcFailure> {
+    let key = query.key_expr().as_str().to_string();
+    let Some(payload) = query.payload() else {
+        stats.reject(&key, "empty");
+        return Err(RpcFailure {
+            kind: "bad_request".into(),
+            message: format!("a {} payload is required", Req::SCHEMA),
+        });
+    };
+    decode::<Req>(&payload.to_bytes()).map_err(|e| {
+        stats.reject(&key, e.kind());
+        tracing::warn!(%key, error = %e, "request refused");
+        RpcFailure {
+            kind: "bad_request".into(),
+            message: e.to_string(),
+        }
+    })
+}
+
+/// Answers a query with `Ok(reply)` or `Err(failure)`.
+pub async fn respond<Rep: Message>(
+    query: &Query,
+    stamp_ns: u64,
+    result: Result<Rep, RpcFailure>,
+) -> Result<(), RuntimeError> {
+    match result {
+        Ok(rep) => query
+            .reply(query.key_expr().clone(), encode(0, stamp_ns, &rep))
+            .encoding(encoding_of::<Rep>())
+            .await
+            .map_err(RuntimeError::zenoh),
+        Err(f) => query
+            .reply_err(encode(0, stamp_ns, &f))
+            .encoding(encoding_of::<RpcFailure>())
+            .await
+            .map_err(RuntimeError::zenoh),
+    }
+}
