@@ -17,7 +17,7 @@
 //! only skips the polygon test where the classification proves the outcome.
 
 use crate::grid::{Grid, CELL_MARGIN_PX};
-use dom_proto::{Point, Scene, Segment};
+use dom_proto::{Point, Polygon, Scene, Segment};
 
 /// Side of the classified cells, px. Smaller cells leave fewer "mixed" cells near obstacles
 /// (fewer exact tests per query) but take longer to build; 4 px measured best on the
@@ -161,7 +161,7 @@ impl<'s> ClearanceMap<'s> {
             Cell::Blocked => false,
             Cell::Mixed { start, end } => self.cands[start as usize..end as usize]
                 .iter()
-                .all(|&i| self.scene.obstacles()[i as usize].polygon.distance(p) >= self.delta),
+                .all(|&i| point_clear(&self.scene.obstacles()[i as usize].polygon, p, self.delta)),
         }
     }
 
@@ -202,7 +202,7 @@ impl<'s> ClearanceMap<'s> {
                         tested[n_tested] = i;
                         n_tested += 1;
                     }
-                    if obstacles[i as usize].polygon.dist_to_segment(s) < clearance {
+                    if !segment_clear(&obstacles[i as usize].polygon, s, clearance) {
                         return false;
                     }
                 }
@@ -215,19 +215,76 @@ impl<'s> ClearanceMap<'s> {
 /// How many already-tested obstacles one segment query remembers.
 const TESTED_BUFFER: usize = 16;
 
-/// Exact test against every obstacle (bounding boxes first): the segment keeps at least
-/// `clearance` px (> 0) from every obstacle and wall.
+/// Exact test against every obstacle: the segment keeps at least `clearance` px (> 0) from
+/// every obstacle and wall.
 pub fn exact_segment_free(scene: &Scene, s: &Segment, clearance: f64) -> bool {
-    let bb = s.aabb().inflated(clearance);
     scene
         .obstacles()
         .iter()
-        .all(|o| !o.polygon.aabb().overlaps(&bb) || o.polygon.dist_to_segment(s) >= clearance)
+        .all(|o| segment_clear(&o.polygon, s, clearance))
 }
 
-/// Exact clearance of a point: distance to the nearest obstacle or wall, px.
-pub fn exact_point_clearance(scene: &Scene, p: Point) -> f64 {
-    scene.clearance(p).0
+/// Whether the point is at least `c` px (> 0) from the solid polygon. Squared distances with
+/// early exits; the same answer as `polygon.distance(p) >= c`.
+pub fn point_clear(poly: &Polygon, p: Point, c: f64) -> bool {
+    if poly.aabb().dist_to_point_sq(p) >= c * c {
+        return true;
+    }
+    let c2 = c * c;
+    let v = poly.vertices();
+    let n = v.len();
+    for i in 0..n {
+        let e = Segment::new(v[i], v[(i + 1) % n]);
+        if e.dist_sq_to_point(p) < c2 {
+            return false;
+        }
+    }
+    !poly.contains(p)
+}
+
+/// Whether the segment keeps at least `c` px (> 0) from the solid polygon. Squared
+/// distances with early exits; the same answer as `polygon.dist_to_segment(s) >= c`.
+pub fn segment_clear(poly: &Polygon, s: &Segment, c: f64) -> bool {
+    let bb = poly.aabb().inflated(c);
+    let sb = s.aabb();
+    if !bb.overlaps(&sb) {
+        return true;
+    }
+    let c2 = c * c;
+    let v = poly.vertices();
+    let n = v.len();
+    for i in 0..n {
+        let e = Segment::new(v[i], v[(i + 1) % n]);
+        if segment_dist_sq(&e, s) < c2 {
+            return false;
+        }
+    }
+    // No edge within c: the segment is either wholly outside or wholly inside.
+    !poly.contains(s.a)
+}
+
+/// Squared distance between two closed segments.
+fn segment_dist_sq(e: &Segment, s: &Segment) -> f64 {
+    if e.intersects(s) {
+        return 0.0;
+    }
+    e.dist_sq_to_point(s.a)
+        .min(e.dist_sq_to_point(s.b))
+        .min(s.dist_sq_to_point(e.a))
+        .min(s.dist_sq_to_point(e.b))
+}
+
+/// Squared distance from a point to a box (0 inside).
+trait AabbDistSq {
+    fn dist_to_point_sq(&self, p: Point) -> f64;
+}
+
+impl AabbDistSq for dom_proto::Aabb {
+    fn dist_to_point_sq(&self, p: Point) -> f64 {
+        let dx = (self.min.x - p.x).max(0.0).max(p.x - self.max.x);
+        let dy = (self.min.y - p.y).max(0.0).max(p.y - self.max.y);
+        dx * dx + dy * dy
+    }
 }
 
 #[cfg(test)]
@@ -284,7 +341,10 @@ mod tests {
                 let inside = s.in_image(a) && s.in_image(b);
                 for c in [delta, delta * 0.5, delta + 2.0] {
                     let c_eff = c.max(MIN_CLEARANCE_PX);
-                    let exact = inside && exact_segment_free(&s, &seg, c_eff);
+                    let exact = inside
+                        && s.obstacles()
+                            .iter()
+                            .all(|o| o.polygon.dist_to_segment(&seg) >= c_eff);
                     assert_eq!(
                         m.segment_free_with(&seg, c),
                         exact,

@@ -1,7 +1,7 @@
 //! The ordered passage list P_σ(1) of a path (§III-B): where the path passes through valid
 //! passages, in order of the path parameter τ.
 
-use crate::passages::crosses;
+use crate::passages::crossing_params;
 use dom_proto::{Passage, PassageCrossing, Path};
 
 /// Every crossing of `path` through a segment of `passages`, ordered by τ (ties by passage
@@ -18,10 +18,10 @@ pub fn path_crossings(path: &Path, passages: &[Passage]) -> Vec<PassageCrossing>
         let (tau0, tau1) = (path.tau_of_vertex(i), path.tau_of_vertex(i + 1));
         let bb = seg.aabb();
         for (k, p) in passages.iter().enumerate() {
-            if !bb.overlaps(&p.segment.aabb()) || !crosses(&seg, &p.segment) {
+            if !bb.overlaps(&p.segment.aabb()) {
                 continue;
             }
-            let Some((t, u)) = seg.intersection_params(&p.segment) else {
+            let Some((t, u)) = crossing_params(&seg, &p.segment) else {
                 continue;
             };
             if t >= 1.0 && i + 1 < n_seg {

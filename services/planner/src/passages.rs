@@ -37,7 +37,7 @@ pub fn find_passages(scene: &Scene) -> Vec<Passage> {
     for i in 0..obs.len() {
         for j in (i + 1)..obs.len() {
             let (pa, pb, width) = obs[i].polygon.closest_points_to_polygon(&obs[j].polygon);
-            if !(width > MIN_PASSAGE_WIDTH_PX) || !width.is_finite() {
+            if !(width.is_finite() && width > MIN_PASSAGE_WIDTH_PX) {
                 continue;
             }
             let segment = Segment::new(pa, pb);
@@ -157,7 +157,28 @@ impl PassageIndex {
 /// Whether an edge crosses a passage segment: the two closed segments share a point, and they
 /// are not collinear (sliding along a passage segment is not passing through it).
 pub fn crosses(edge: &Segment, passage: &Segment) -> bool {
-    edge.intersection_params(passage).is_some()
+    crossing_params(edge, passage).is_some()
+}
+
+/// Relative size of the cross product below which two segments count as parallel (the
+/// tolerance of `Segment::intersection_params`).
+const PARALLEL_EPS_REL: f64 = 1e-12;
+
+/// Parameters `(t, u)` ∈ [0, 1]² of the point shared by `edge` (t) and `passage` (u), or
+/// `None` when they do not meet or are parallel. The same test as
+/// `Segment::intersection_params`, without square roots (it runs for every edge of the tree).
+pub fn crossing_params(edge: &Segment, passage: &Segment) -> Option<(f64, f64)> {
+    let r = edge.b - edge.a;
+    let s = passage.b - passage.a;
+    let den = r.cross(s);
+    let scale = r.norm_sq() * s.norm_sq();
+    if den * den <= PARALLEL_EPS_REL * PARALLEL_EPS_REL * scale || den == 0.0 {
+        return None;
+    }
+    let qp = passage.a - edge.a;
+    let t = qp.cross(s) / den;
+    let u = qp.cross(r) / den;
+    ((0.0..=1.0).contains(&t) && (0.0..=1.0).contains(&u)).then_some((t, u))
 }
 
 /// The part of `s` inside `[0, w] × [0, h]` (Liang–Barsky), if any.

@@ -176,7 +176,10 @@ impl Tree {
             }
         }
         let close = |a: f64, b: f64| {
-            (a == b) || (a - b).abs() <= INVARIANT_TOL_REL * (1.0 + a.abs().max(b.abs()))
+            a == b
+                || (a.is_finite()
+                    && b.is_finite()
+                    && (a - b).abs() <= INVARIANT_TOL_REL * (1.0 + a.abs().max(b.abs())))
         };
         let mut seen = vec![false; n];
         seen[0] = true;
@@ -519,23 +522,12 @@ impl<'s> RrtStar<'s> {
         let p = &self.params;
         let model = self.model;
         let mut rng = Rng::derive(p.seed, PLANNER_RNG_STREAM);
-        let mut nodes: Vec<TreeNode> = Vec::with_capacity(p.iterations.min(1 << 20) + 1);
-        nodes.push(TreeNode {
-            point: start,
-            parent: None,
-            children: Vec::new(),
-            edge_len: 0.0,
-            edge_width: NO_PASSAGE,
-            len: 0.0,
-            width: NO_PASSAGE,
-            cost: model.cost(0.0, NO_PASSAGE),
-            required_clearance: start_req,
-        });
+        let mut g = Growing::new(start, start_req, &model, p.iterations);
         let mut kd: KdTree<f64, 2> = KdTree::with_capacity(p.iterations.clamp(64, 1 << 20));
         kd.add(&[start.x, start.y], 0);
         let improves = |new: f64, old: f64| new < old - IMPROVEMENT_EPS_REL * (1.0 + old.abs());
-        let mut cands: Vec<(f64, usize, f64)> = Vec::new();
-        let mut stack: Vec<usize> = Vec::new();
+        let mut cands: Vec<(f64, u32, f64)> = Vec::new();
+        let mut stack: Vec<u32> = Vec::new();
         let mut iterations = 0usize;
         let budget = p.time_budget_ms;
         let mut goal_node: Option<usize> = None;
@@ -559,7 +551,7 @@ impl<'s> RrtStar<'s> {
             if d_near < DUPLICATE_EPS_PX {
                 continue;
             }
-            let from = nodes[nearest].point;
+            let from = g.pts[nearest];
             // Steer
             let new_p = if d_near <= p.step_px {
                 target
@@ -572,23 +564,19 @@ impl<'s> RrtStar<'s> {
                 continue;
             }
             // ObstacleFree(nearest, new)
-            let req = new_req.min(nodes[nearest].required_clearance);
+            let req = new_req.min(g.req[nearest]);
             if !self.map.segment_free_with(&Segment::new(from, new_p), req) {
                 continue;
             }
             // Near
-            let r = self.near_radius(nodes.len() + 1);
+            let r = self.near_radius(g.len() + 1);
             let near = kd.within_unsorted::<SquaredEuclidean>(&[new_p.x, new_p.y], r * r);
             // GetParent: the nearest node first (its edge is known free), then the others by
             // increasing cost lower bound, stopping once the bound cannot beat the best.
             let d0 = from.dist(new_p);
             let w0 = self.edge_width(from, new_p);
-            let mut best = (
-                nearest,
-                d0,
-                w0,
-                model.cost(nodes[nearest].len + d0, nodes[nearest].width.min(w0)),
-            );
+            let h0 = g.hot[nearest];
+            let mut best = (nearest, d0, w0, model.cost(h0.len + d0, h0.width.min(w0)));
             cands.clear();
             for nb in &near {
                 let i = nb.item as usize;
@@ -599,46 +587,53 @@ impl<'s> RrtStar<'s> {
                 if d < DUPLICATE_EPS_PX {
                     continue;
                 }
-                cands.push((model.lower_bound(nodes[i].len + d, nodes[i].width), i, d));
+                let h = g.hot[i];
+                let lb = model.lower_bound(h.len + d, h.width);
+                if improves(lb, best.3) {
+                    cands.push((lb, i as u32, d));
+                }
             }
-            cands.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            cands.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
             for &(lb, i, d) in &cands {
+                let i = i as usize;
                 if !improves(lb, best.3) {
                     break;
                 }
-                let w = self.edge_width(nodes[i].point, new_p);
-                let c = model.cost(nodes[i].len + d, nodes[i].width.min(w));
+                let w = self.edge_width(g.pts[i], new_p);
+                let h = g.hot[i];
+                let c = model.cost(h.len + d, h.width.min(w));
                 if !improves(c, best.3) {
                     continue;
                 }
-                let req = new_req.min(nodes[i].required_clearance);
+                let req = new_req.min(g.req[i]);
                 if self
                     .map
-                    .segment_free_with(&Segment::new(nodes[i].point, new_p), req)
+                    .segment_free_with(&Segment::new(g.pts[i], new_p), req)
                 {
                     best = (i, d, w, c);
                 }
             }
             let (parent, d, w, c) = best;
-            let new_i = nodes.len();
-            let len = nodes[parent].len + d;
-            nodes.push(TreeNode {
-                point: new_p,
-                parent: Some(parent),
-                children: Vec::new(),
-                edge_len: d,
-                edge_width: w,
-                len,
-                width: nodes[parent].width.min(w),
-                cost: c,
-                required_clearance: new_req,
-            });
-            nodes[parent].children.push(new_i);
+            let hp = g.hot[parent];
+            let new_i = g.push(
+                new_p,
+                parent,
+                d,
+                w,
+                Hot {
+                    len: hp.len + d,
+                    width: hp.width.min(w),
+                    cost: c,
+                },
+                new_req,
+            );
             kd.add(&[new_p.x, new_p.y], new_i as u64);
             if is_goal {
                 goal_node = Some(new_i);
             }
             // Rewire
+            let hn = g.hot[new_i];
+            let lb_scale = model.lower_bound(1.0, hn.width);
             for nb in &near {
                 let x = nb.item as usize;
                 if x == parent || x == 0 {
@@ -648,39 +643,30 @@ impl<'s> RrtStar<'s> {
                 if d < DUPLICATE_EPS_PX {
                     continue;
                 }
-                let (new_len, new_w) = (nodes[new_i].len, nodes[new_i].width);
-                if !improves(model.lower_bound(new_len + d, new_w), nodes[x].cost) {
+                let cost_x = g.hot[x].cost;
+                // the lower bound is linear in the length: (L + d) · lower_bound(1, w)
+                if !improves((hn.len + d) * lb_scale, cost_x) {
                     continue;
                 }
-                let w = self.edge_width(new_p, nodes[x].point);
-                let c = model.cost(new_len + d, new_w.min(w));
-                if !improves(c, nodes[x].cost) {
+                let w = self.edge_width(new_p, g.pts[x]);
+                let c = model.cost(hn.len + d, hn.width.min(w));
+                if !improves(c, cost_x) {
                     continue;
                 }
-                if is_ancestor(&nodes, x, new_i) {
+                if g.is_ancestor(x, new_i) {
                     continue; // would close a parent cycle
                 }
-                let req = new_req.min(nodes[x].required_clearance);
+                let req = new_req.min(g.req[x]);
                 if !self
                     .map
-                    .segment_free_with(&Segment::new(new_p, nodes[x].point), req)
+                    .segment_free_with(&Segment::new(new_p, g.pts[x]), req)
                 {
                     continue;
                 }
-                // re-link x under new_i
-                if let Some(old) = nodes[x].parent {
-                    if let Some(pos) = nodes[old].children.iter().position(|&k| k == x) {
-                        nodes[old].children.swap_remove(pos);
-                    }
-                }
-                nodes[x].parent = Some(new_i);
-                nodes[x].edge_len = d;
-                nodes[x].edge_width = w;
-                nodes[new_i].children.push(x);
-                propagate(&mut nodes, &model, x, &mut stack);
+                g.reparent(x, new_i, d, w, &model, &mut stack);
             }
         }
-        let tree = Tree { nodes, model };
+        let tree = g.into_tree(model);
         let best = self.best_goal_path(&tree, &kd, goal, goal_req, goal_node);
         Ok(RrtRun {
             best,
@@ -745,36 +731,219 @@ impl<'s> RrtStar<'s> {
     }
 }
 
-/// Whether `a` is `b` or one of its ancestors.
-fn is_ancestor(nodes: &[TreeNode], a: usize, b: usize) -> bool {
-    let mut cur = Some(b);
-    let mut steps = 0usize;
-    while let Some(k) = cur {
-        if k == a {
-            return true;
-        }
-        cur = nodes[k].parent;
-        steps += 1;
-        if steps > nodes.len() {
-            return true; // a cycle already: refuse anything more
-        }
-    }
-    false
+/// The per-node values the Near loops read, packed together for the cache.
+#[derive(Clone, Copy, Debug)]
+struct Hot {
+    len: f64,
+    width: f64,
+    cost: f64,
 }
 
-/// Recomputes L, the minimum width and the cost of `root` and its whole subtree from their
-/// parents.
-fn propagate(nodes: &mut [TreeNode], model: &CostModel, root: usize, stack: &mut Vec<usize>) {
-    stack.clear();
-    stack.push(root);
-    while let Some(x) = stack.pop() {
-        if let Some(p) = nodes[x].parent {
-            let (pl, pw) = (nodes[p].len, nodes[p].width);
-            let n = &mut nodes[x];
-            n.len = pl + n.edge_len;
-            n.width = pw.min(n.edge_width);
-            n.cost = model.cost(n.len, n.width);
+/// The tree while it grows, as parallel arrays (the Near loops touch only `hot` and `pts`).
+struct Growing {
+    pts: Vec<Point>,
+    hot: Vec<Hot>,
+    parent: Vec<u32>,
+    /// (edge length, edge width) from the parent
+    edge: Vec<(f64, f64)>,
+    children: Vec<Vec<u32>>,
+    req: Vec<f64>,
+}
+
+/// `parent` of the root.
+const NO_PARENT: u32 = u32::MAX;
+
+impl Growing {
+    fn new(start: Point, start_req: f64, model: &CostModel, capacity: usize) -> Growing {
+        let cap = capacity.min(1 << 20) + 1;
+        let mut g = Growing {
+            pts: Vec::with_capacity(cap),
+            hot: Vec::with_capacity(cap),
+            parent: Vec::with_capacity(cap),
+            edge: Vec::with_capacity(cap),
+            children: Vec::with_capacity(cap),
+            req: Vec::with_capacity(cap),
+        };
+        g.pts.push(start);
+        g.hot.push(Hot {
+            len: 0.0,
+            width: NO_PASSAGE,
+            cost: model.cost(0.0, NO_PASSAGE),
+        });
+        g.parent.push(NO_PARENT);
+        g.edge.push((0.0, NO_PASSAGE));
+        g.children.push(Vec::new());
+        g.req.push(start_req);
+        g
+    }
+
+    fn len(&self) -> usize {
+        self.pts.len()
+    }
+
+    fn push(&mut self, p: Point, parent: usize, d: f64, w: f64, hot: Hot, req: f64) -> usize {
+        let i = self.pts.len();
+        self.pts.push(p);
+        self.hot.push(hot);
+        self.parent.push(parent as u32);
+        self.edge.push((d, w));
+        self.children.push(Vec::new());
+        self.req.push(req);
+        self.children[parent].push(i as u32);
+        i
+    }
+
+    /// Whether `a` is `b` or one of its ancestors.
+    fn is_ancestor(&self, a: usize, b: usize) -> bool {
+        let mut k = b as u32;
+        let mut steps = 0usize;
+        while k != NO_PARENT {
+            if k as usize == a {
+                return true;
+            }
+            k = self.parent[k as usize];
+            steps += 1;
+            if steps > self.pts.len() {
+                return true; // a cycle already: refuse anything more
+            }
         }
-        stack.extend_from_slice(&nodes[x].children);
+        false
+    }
+
+    /// Re-links `x` under `new_parent` with the given edge and recomputes L, the minimum
+    /// width and the cost of `x` and of its whole subtree.
+    fn reparent(
+        &mut self,
+        x: usize,
+        new_parent: usize,
+        d: f64,
+        w: f64,
+        model: &CostModel,
+        stack: &mut Vec<u32>,
+    ) {
+        let old = self.parent[x];
+        if old != NO_PARENT {
+            let ch = &mut self.children[old as usize];
+            if let Some(pos) = ch.iter().position(|&k| k as usize == x) {
+                ch.swap_remove(pos);
+            }
+        }
+        self.parent[x] = new_parent as u32;
+        self.edge[x] = (d, w);
+        self.children[new_parent].push(x as u32);
+        stack.clear();
+        stack.push(x as u32);
+        while let Some(k) = stack.pop() {
+            let k = k as usize;
+            let hp = self.hot[self.parent[k] as usize];
+            let (el, ew) = self.edge[k];
+            let len = hp.len + el;
+            let width = hp.width.min(ew);
+            self.hot[k] = Hot {
+                len,
+                width,
+                cost: model.cost(len, width),
+            };
+            stack.extend_from_slice(&self.children[k]);
+        }
+    }
+
+    fn into_tree(self, model: CostModel) -> Tree {
+        let nodes = self
+            .pts
+            .iter()
+            .enumerate()
+            .map(|(i, &point)| TreeNode {
+                point,
+                parent: (self.parent[i] != NO_PARENT).then_some(self.parent[i] as usize),
+                children: self.children[i].iter().map(|&c| c as usize).collect(),
+                edge_len: self.edge[i].0,
+                edge_width: self.edge[i].1,
+                len: self.hot[i].len,
+                width: self.hot[i].width,
+                cost: self.hot[i].cost,
+                required_clearance: self.req[i],
+            })
+            .collect();
+        Tree { nodes, model }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use dom_proto::{Obstacle, Polygon};
+
+    fn grown() -> (Scene, PlannerParams) {
+        let scene = Scene::new(
+            200.0,
+            120.0,
+            vec![Obstacle {
+                name: "A".into(),
+                polygon: Polygon::rect(Point::new(90.0, 30.0), Point::new(20.0, 60.0)),
+            }],
+        );
+        let params = PlannerParams {
+            iterations: 400,
+            time_budget_ms: 1e9,
+            ..PlannerParams::default()
+        };
+        (scene, params)
+    }
+
+    #[test]
+    fn the_checker_catches_broken_trees() {
+        let (scene, params) = grown();
+        let planner = RrtStar::new(&scene, &params, CostKind::Composite, 2.0).unwrap();
+        let run = planner
+            .run(Point::new(10.0, 60.0), Point::new(190.0, 60.0))
+            .unwrap();
+        let idx = planner.passage_index();
+        assert_eq!(run.tree.check_invariants(Some(idx)), Ok(()));
+        let n = run.tree.nodes().len();
+        assert!(n > 50);
+        // a wrong cost deep in the tree
+        let mut t = run.tree.clone();
+        let leaf = (1..n).find(|&i| t.nodes[i].children.is_empty()).unwrap();
+        t.nodes[leaf].cost *= 1.5;
+        assert!(matches!(
+            t.check_invariants(Some(idx)),
+            Err(TreeInvariantError::Inconsistent { what: "cost", .. })
+        ));
+        // a parent cycle: two nodes made each other's parent (links kept consistent)
+        let mut t = run.tree.clone();
+        let a = (1..n).find(|&i| t.nodes[i].parent != Some(0)).unwrap();
+        let b = t.nodes[a].parent.unwrap();
+        let b_parent = t.nodes[b].parent.unwrap();
+        t.nodes[b_parent].children.retain(|&c| c != b);
+        t.nodes[b].parent = Some(a);
+        t.nodes[a].children.push(b);
+        assert!(matches!(
+            t.check_invariants(None),
+            Err(TreeInvariantError::Unreachable { .. })
+        ));
+        // a stale minimum passage width below a rewired node
+        let mut t = run.tree.clone();
+        let k = (1..n)
+            .find(|&i| t.nodes[i].width != NO_PASSAGE)
+            .expect("some path crosses a passage (A–wall gaps)");
+        t.nodes[k].width = NO_PASSAGE;
+        assert!(matches!(
+            t.check_invariants(None),
+            Err(TreeInvariantError::Inconsistent { what: "width", .. })
+        ));
+    }
+
+    #[test]
+    fn start_closer_than_delta_is_allowed() {
+        // δ = 10 but the start is 3 px from the wall: its edges need only 3 px
+        let (scene, params) = grown();
+        let planner = RrtStar::new(&scene, &params, CostKind::Length, 10.0).unwrap();
+        let run = planner
+            .run(Point::new(3.0, 60.0), Point::new(190.0, 60.0))
+            .unwrap();
+        let best = run.best.expect("reaches the goal");
+        assert_eq!(best.path.start(), Point::new(3.0, 60.0));
+        assert_eq!(run.tree.nodes()[0].required_clearance, 3.0);
     }
 }
