@@ -34,6 +34,7 @@ pub use rng::Rng;
 pub use scenario::{Scenario, ScenarioError};
 pub use scene::{Obstacle, Scene};
 pub mod bench;
+pub mod features;
 pub mod keys;
 pub mod msg;
 pub mod svg;

@@ -43,3 +43,18 @@ pub enum TargetError {
         expected: &'static str,
     },
 }
+
+impl From<dom_proto::features::FeatureError> for TargetError {
+    fn from(e: dom_proto::features::FeatureError) -> Self {
+        use dom_proto::features::FeatureError as F;
+        match e {
+            F::UnknownId { id, context } => TargetError::UnknownId { id, context },
+            F::DuplicateId { id } => TargetError::DuplicateId { id },
+            F::NoFeedbackPoints => TargetError::NoFeedbackPoints,
+            F::NonFinite { what } => TargetError::NonFinite { what },
+            F::WrongLength { expected, got } => TargetError::WrongLength { expected, got },
+            F::InvalidTerm { context, reason } => TargetError::InvalidTerm { context, reason },
+            F::Degenerate { context, reason } => TargetError::Degenerate { context, reason },
+        }
+    }
+}

@@ -11,14 +11,17 @@
 //! Pure library: no I/O, no async. Entry point: [`determine_target`].
 
 pub mod error;
-pub mod features;
 pub mod pivot;
 pub mod qp;
 pub mod registration;
 pub mod solve;
 
+/// The feature and shape maps live in dom-proto (perception and regulation use them too).
+pub use dom_proto::features;
+pub use dom_proto::features::{
+    ComponentKind, FeatureError, FeatureMap, FeatureTerm, ShapeMap, ShapeTerm,
+};
 pub use error::TargetError;
-pub use features::{ComponentKind, FeatureMap, FeatureTerm, ShapeMap, ShapeTerm};
 pub use pivot::select_pivot;
 pub use qp::QpFailure;
 pub use registration::{extract_rotation, reference_configuration, rotation_matrix};

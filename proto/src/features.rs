@@ -5,14 +5,40 @@
 //! the map was built with; point `i` occupies columns `2i` (x) and `2i + 1` (y) of every
 //! Jacobian. Positions and distances are in px, angles in radians.
 
-use crate::error::TargetError;
-use dom_proto::scenario::{FeatureSpec, ShapeConstraint};
-use dom_proto::Point;
+use crate::scenario::{FeatureSpec, ShapeConstraint};
+use crate::Point;
 use nalgebra::{DMatrix, DVector};
 use std::f64::consts::PI;
 
+/// Why a feature or shape map could not be built or evaluated. Nothing here panics on input.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum FeatureError {
+    /// A feature or shape term names a feedback point that is not in the id list.
+    #[error("unknown feedback point id `{id}` in {context}")]
+    UnknownId { id: String, context: String },
+    /// The same feedback point id is listed twice.
+    #[error("feedback point id `{id}` is listed more than once")]
+    DuplicateId { id: String },
+    /// No feedback points were given.
+    #[error("no feedback points were given")]
+    NoFeedbackPoints,
+    /// A coordinate or target is NaN or infinite.
+    #[error("{what} is not finite")]
+    NonFinite { what: String },
+    /// A configuration has the wrong number of points.
+    #[error("configuration has {got} points, expected {expected}")]
+    WrongLength { expected: usize, got: usize },
+    /// A term is ill-posed (e.g. an angle whose vertex is one of its sides).
+    #[error("invalid {context}: {reason}")]
+    InvalidTerm { context: String, reason: String },
+    /// A term cannot be evaluated or differentiated at this configuration (e.g. an angle side
+    /// of zero length).
+    #[error("{context} is degenerate at this configuration: {reason}")]
+    Degenerate { context: String, reason: String },
+}
+
 /// Shortest side length, px, below which an angle is undefined (its vertex coincides with a
-/// side point) and evaluation fails with [`TargetError::Degenerate`].
+/// side point) and evaluation fails with [`FeatureError::Degenerate`].
 pub const MIN_SIDE_PX: f64 = 1e-9;
 
 /// Shortest distance, px, below which the gradient of a point–point distance is undefined.
@@ -123,38 +149,38 @@ struct IdIndex {
 }
 
 impl IdIndex {
-    fn new<S: AsRef<str>>(ids: &[S]) -> Result<IdIndex, TargetError> {
+    fn new<S: AsRef<str>>(ids: &[S]) -> Result<IdIndex, FeatureError> {
         if ids.is_empty() {
-            return Err(TargetError::NoFeedbackPoints);
+            return Err(FeatureError::NoFeedbackPoints);
         }
         let mut out: Vec<String> = Vec::with_capacity(ids.len());
         for id in ids {
             let id = id.as_ref();
             if out.iter().any(|o| o == id) {
-                return Err(TargetError::DuplicateId { id: id.to_string() });
+                return Err(FeatureError::DuplicateId { id: id.to_string() });
             }
             out.push(id.to_string());
         }
         Ok(IdIndex { ids: out })
     }
-    fn index(&self, id: &str, context: &str) -> Result<usize, TargetError> {
+    fn index(&self, id: &str, context: &str) -> Result<usize, FeatureError> {
         self.ids
             .iter()
             .position(|i| i == id)
-            .ok_or_else(|| TargetError::UnknownId {
+            .ok_or_else(|| FeatureError::UnknownId {
                 id: id.to_string(),
                 context: context.to_string(),
             })
     }
-    fn check(&self, s: &[Point]) -> Result<(), TargetError> {
+    fn check(&self, s: &[Point]) -> Result<(), FeatureError> {
         if s.len() != self.ids.len() {
-            return Err(TargetError::WrongLength {
+            return Err(FeatureError::WrongLength {
                 expected: self.ids.len(),
                 got: s.len(),
             });
         }
         if let Some(i) = s.iter().position(|p| !p.is_finite()) {
-            return Err(TargetError::NonFinite {
+            return Err(FeatureError::NonFinite {
                 what: format!("position of feedback point `{}`", self.ids[i]),
             });
         }
@@ -162,11 +188,11 @@ impl IdIndex {
     }
 }
 
-fn check_finite(x: f64, what: impl FnOnce() -> String) -> Result<(), TargetError> {
+fn check_finite(x: f64, what: impl FnOnce() -> String) -> Result<(), FeatureError> {
     if x.is_finite() {
         Ok(())
     } else {
-        Err(TargetError::NonFinite { what: what() })
+        Err(FeatureError::NonFinite { what: what() })
     }
 }
 
@@ -189,25 +215,28 @@ pub struct FeatureMap {
 impl FeatureMap {
     /// Builds the map for feedback points `ids` (the order of S) and the terms `specs`.
     ///
-    /// Fails with [`TargetError::UnknownId`] when a term names an id not in `ids`,
-    /// [`TargetError::DuplicateId`] / [`TargetError::NoFeedbackPoints`] for a bad id list,
-    /// [`TargetError::NonFinite`] for a NaN / infinite target and
-    /// [`TargetError::InvalidTerm`] for an ill-posed term (angle whose vertex is one of its
+    /// Fails with [`FeatureError::UnknownId`] when a term names an id not in `ids`,
+    /// [`FeatureError::DuplicateId`] / [`FeatureError::NoFeedbackPoints`] for a bad id list,
+    /// [`FeatureError::NonFinite`] for a NaN / infinite target and
+    /// [`FeatureError::InvalidTerm`] for an ill-posed term (angle whose vertex is one of its
     /// side points or whose sides coincide, distance of a point to itself, empty centroid,
     /// negative distance target, angle target outside [0°, 180°]).
-    pub fn new<S: AsRef<str>>(ids: &[S], specs: &[FeatureSpec]) -> Result<FeatureMap, TargetError> {
+    pub fn new<S: AsRef<str>>(
+        ids: &[S],
+        specs: &[FeatureSpec],
+    ) -> Result<FeatureMap, FeatureError> {
         let index = IdIndex::new(ids)?;
         let mut terms = Vec::with_capacity(specs.len());
         for (k, spec) in specs.iter().enumerate() {
             let ctx = format!("task.features[{k}]");
-            let invalid = |reason: &str| TargetError::InvalidTerm {
+            let invalid = |reason: &str| FeatureError::InvalidTerm {
                 context: ctx.clone(),
                 reason: reason.to_string(),
             };
             let term = match spec {
                 FeatureSpec::Point { point, target } => {
                     if !target.is_finite() {
-                        return Err(TargetError::NonFinite {
+                        return Err(FeatureError::NonFinite {
                             what: format!("{ctx}.target"),
                         });
                     }
@@ -258,7 +287,7 @@ impl FeatureMap {
                 }
                 FeatureSpec::Centroid { points, target } => {
                     if !target.is_finite() {
-                        return Err(TargetError::NonFinite {
+                        return Err(FeatureError::NonFinite {
                             what: format!("{ctx}.target"),
                         });
                     }
@@ -362,9 +391,9 @@ impl FeatureMap {
 
     /// y = F(S).
     ///
-    /// Fails with [`TargetError::WrongLength`] / [`TargetError::NonFinite`] for a bad `s`, and
-    /// with [`TargetError::Degenerate`] when an angle side has zero length.
-    pub fn eval(&self, s: &[Point]) -> Result<DVector<f64>, TargetError> {
+    /// Fails with [`FeatureError::WrongLength`] / [`FeatureError::NonFinite`] for a bad `s`, and
+    /// with [`FeatureError::Degenerate`] when an angle side has zero length.
+    pub fn eval(&self, s: &[Point]) -> Result<DVector<f64>, FeatureError> {
         self.index.check(s)?;
         let mut y = DVector::zeros(self.dim);
         let mut r = 0;
@@ -392,9 +421,9 @@ impl FeatureMap {
 
     /// ∂y/∂S, an m × 2K matrix.
     ///
-    /// Fails like [`FeatureMap::eval`], and also with [`TargetError::Degenerate`] for a
+    /// Fails like [`FeatureMap::eval`], and also with [`FeatureError::Degenerate`] for a
     /// distance term between coincident points (its gradient is undefined there).
-    pub fn jacobian(&self, s: &[Point]) -> Result<DMatrix<f64>, TargetError> {
+    pub fn jacobian(&self, s: &[Point]) -> Result<DMatrix<f64>, FeatureError> {
         self.index.check(s)?;
         let mut j = DMatrix::zeros(self.dim, 2 * self.n_points());
         let mut r = 0;
@@ -436,7 +465,7 @@ impl FeatureMap {
     /// y − y_d, with angle components wrapped into (−π, π].
     ///
     /// Fails like [`FeatureMap::eval`].
-    pub fn error(&self, s: &[Point]) -> Result<DVector<f64>, TargetError> {
+    pub fn error(&self, s: &[Point]) -> Result<DVector<f64>, FeatureError> {
         let mut e = self.eval(s)? - self.target();
         for (r, k) in self.component_kinds().iter().enumerate() {
             if *k == ComponentKind::Angle {
@@ -446,8 +475,8 @@ impl FeatureMap {
         Ok(e)
     }
 
-    fn degenerate(&self, k: usize, reason: &str) -> TargetError {
-        TargetError::Degenerate {
+    fn degenerate(&self, k: usize, reason: &str) -> FeatureError {
+        FeatureError::Degenerate {
             context: format!("{} task.features[{k}]", self.terms[k].name()),
             reason: reason.to_string(),
         }
@@ -522,22 +551,22 @@ impl ShapeMap {
     /// Builds the map for feedback points `ids` (the order of S), the c₃ terms `specs`, and
     /// the rest configuration `s0` (length ratios are relative to S₀).
     ///
-    /// Fails with [`TargetError::UnknownId`] for an unknown id, [`TargetError::NonFinite`] for
-    /// NaN input, [`TargetError::WrongLength`] when `s0` does not match `ids`, and
-    /// [`TargetError::InvalidTerm`] for an ill-posed term (negative `max_change`,
+    /// Fails with [`FeatureError::UnknownId`] for an unknown id, [`FeatureError::NonFinite`] for
+    /// NaN input, [`FeatureError::WrongLength`] when `s0` does not match `ids`, and
+    /// [`FeatureError::InvalidTerm`] for an ill-posed term (negative `max_change`,
     /// `min_deg > max_deg`, a length ratio whose rest length is zero, an angle whose vertex is
     /// one of its sides).
     pub fn new<S: AsRef<str>>(
         ids: &[S],
         specs: &[ShapeConstraint],
         s0: &[Point],
-    ) -> Result<ShapeMap, TargetError> {
+    ) -> Result<ShapeMap, FeatureError> {
         let index = IdIndex::new(ids)?;
         index.check(s0)?;
         let mut terms = Vec::with_capacity(specs.len());
         for (k, spec) in specs.iter().enumerate() {
             let ctx = format!("constraints.shape[{k}]");
-            let invalid = |reason: &str| TargetError::InvalidTerm {
+            let invalid = |reason: &str| FeatureError::InvalidTerm {
                 context: ctx.clone(),
                 reason: reason.to_string(),
             };
@@ -612,9 +641,9 @@ impl ShapeMap {
 
     /// h = H(S).
     ///
-    /// Fails with [`TargetError::WrongLength`] / [`TargetError::NonFinite`] for a bad `s`, and
-    /// with [`TargetError::Degenerate`] when an angle side has zero length.
-    pub fn eval(&self, s: &[Point]) -> Result<DVector<f64>, TargetError> {
+    /// Fails with [`FeatureError::WrongLength`] / [`FeatureError::NonFinite`] for a bad `s`, and
+    /// with [`FeatureError::Degenerate`] when an angle side has zero length.
+    pub fn eval(&self, s: &[Point]) -> Result<DVector<f64>, FeatureError> {
         self.index.check(s)?;
         let mut h = DVector::zeros(self.dim());
         for (k, t) in self.terms.iter().enumerate() {
@@ -632,7 +661,7 @@ impl ShapeMap {
     /// ∂h/∂S, a (number of terms) × 2K matrix.
     ///
     /// Fails like [`ShapeMap::eval`], and for a length ratio between coincident points.
-    pub fn jacobian(&self, s: &[Point]) -> Result<DMatrix<f64>, TargetError> {
+    pub fn jacobian(&self, s: &[Point]) -> Result<DMatrix<f64>, FeatureError> {
         self.index.check(s)?;
         let mut j = DMatrix::zeros(self.dim(), 2 * self.index.ids.len());
         for (k, t) in self.terms.iter().enumerate() {
@@ -664,7 +693,7 @@ impl ShapeMap {
     /// Per-term violation max(0, h̲ − h, h − h̄) (0 when inside the bounds).
     ///
     /// Fails like [`ShapeMap::eval`].
-    pub fn violation(&self, s: &[Point]) -> Result<DVector<f64>, TargetError> {
+    pub fn violation(&self, s: &[Point]) -> Result<DVector<f64>, FeatureError> {
         let h = self.eval(s)?;
         Ok(DVector::from_iterator(
             self.dim(),
@@ -675,8 +704,8 @@ impl ShapeMap {
         ))
     }
 
-    fn degenerate(&self, k: usize, reason: &str) -> TargetError {
-        TargetError::Degenerate {
+    fn degenerate(&self, k: usize, reason: &str) -> FeatureError {
+        FeatureError::Degenerate {
             context: format!("shape term constraints.shape[{k}]"),
             reason: reason.to_string(),
         }

@@ -1,5 +1,5 @@
 use super::*;
-use dom_proto::Rng;
+use crate::Rng;
 
 fn ids(n: usize) -> Vec<String> {
     (1..=n).map(|i| format!("s{i}")).collect()
@@ -249,7 +249,7 @@ fn bad_input_gives_typed_errors() {
             target: p(0.0, 0.0),
         }],
     );
-    assert!(matches!(unknown, Err(TargetError::UnknownId { ref id, .. }) if id == "nope"));
+    assert!(matches!(unknown, Err(FeatureError::UnknownId { ref id, .. }) if id == "nope"));
     let nan = FeatureMap::new(
         &ids(2),
         &[FeatureSpec::Point {
@@ -257,7 +257,7 @@ fn bad_input_gives_typed_errors() {
             target: p(f64::NAN, 0.0),
         }],
     );
-    assert!(matches!(nan, Err(TargetError::NonFinite { .. })));
+    assert!(matches!(nan, Err(FeatureError::NonFinite { .. })));
     let bad_angle = FeatureMap::new(
         &ids(3),
         &[FeatureSpec::Angle {
@@ -267,9 +267,9 @@ fn bad_input_gives_typed_errors() {
             target_deg: 90.0,
         }],
     );
-    assert!(matches!(bad_angle, Err(TargetError::InvalidTerm { .. })));
+    assert!(matches!(bad_angle, Err(FeatureError::InvalidTerm { .. })));
     let dup = FeatureMap::new(&["a", "a"], &[]);
-    assert!(matches!(dup, Err(TargetError::DuplicateId { .. })));
+    assert!(matches!(dup, Err(FeatureError::DuplicateId { .. })));
 
     let map = FeatureMap::new(
         &ids(3),
@@ -283,18 +283,18 @@ fn bad_input_gives_typed_errors() {
     .unwrap();
     assert!(matches!(
         map.eval(&[p(0.0, 0.0), p(f64::NAN, 1.0), p(1.0, 1.0)]),
-        Err(TargetError::NonFinite { .. })
+        Err(FeatureError::NonFinite { .. })
     ));
     assert!(matches!(
         map.eval(&[p(0.0, 0.0)]),
-        Err(TargetError::WrongLength {
+        Err(FeatureError::WrongLength {
             expected: 3,
             got: 1
         })
     ));
     assert!(matches!(
         map.jacobian(&[p(0.0, 0.0), p(0.0, 0.0), p(1.0, 1.0)]),
-        Err(TargetError::Degenerate { .. })
+        Err(FeatureError::Degenerate { .. })
     ));
 
     let s0 = [p(0.0, 0.0), p(0.0, 0.0), p(1.0, 0.0)];
@@ -307,7 +307,7 @@ fn bad_input_gives_typed_errors() {
         }],
         &s0,
     );
-    assert!(matches!(zero_rest, Err(TargetError::InvalidTerm { .. })));
+    assert!(matches!(zero_rest, Err(FeatureError::InvalidTerm { .. })));
     let unknown_shape = ShapeMap::new(
         &ids(3),
         &[ShapeConstraint::LengthRatio {
@@ -317,7 +317,7 @@ fn bad_input_gives_typed_errors() {
         }],
         &s0,
     );
-    assert!(matches!(unknown_shape, Err(TargetError::UnknownId { .. })));
+    assert!(matches!(unknown_shape, Err(FeatureError::UnknownId { .. })));
 }
 
 #[test]
