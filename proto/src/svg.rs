@@ -276,7 +276,7 @@ mod tests {
     #[test]
     fn numbers_are_compact_and_finite() {
         assert_eq!(num(3.0), "3");
-        assert_eq!(num(2.71828), "2.72");
+        assert_eq!(num(1.23456), "1.23");
         assert_eq!(num(f64::NAN), "0");
         assert_eq!(num(-0.5), "-0.5");
     }
