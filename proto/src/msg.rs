@@ -87,3 +87,302 @@ impl Message for ArmCommand {
         Ok(())
     }
 }
+
+/// A dense row-major matrix on the wire (Jacobians).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Matrix {
+    pub rows: usize,
+    pub cols: usize,
+    /// `rows × cols` numbers, row after row.
+    pub data: Vec<f64>,
+}
+
+impl Matrix {
+    /// From a nalgebra matrix.
+    pub fn from_dmatrix(m: &nalgebra::DMatrix<f64>) -> Matrix {
+        let mut data = Vec::with_capacity(m.nrows() * m.ncols());
+        for r in 0..m.nrows() {
+            for c in 0..m.ncols() {
+                data.push(m[(r, c)]);
+            }
+        }
+        Matrix {
+            rows: m.nrows(),
+            cols: m.ncols(),
+            data,
+        }
+    }
+    /// As a nalgebra matrix (call [`Matrix::check`] first on untrusted input).
+    pub fn to_dmatrix(&self) -> nalgebra::DMatrix<f64> {
+        nalgebra::DMatrix::from_row_slice(self.rows, self.cols, &self.data)
+    }
+    /// Sizes agree and every entry is finite.
+    pub fn check(&self, field: &str) -> Result<(), Invalid> {
+        if self.rows.checked_mul(self.cols) != Some(self.data.len()) {
+            return Err(Invalid::new(
+                field,
+                format!(
+                    "{} entries for a {}×{} matrix",
+                    self.data.len(),
+                    self.rows,
+                    self.cols
+                ),
+            ));
+        }
+        check_all_finite(field, &self.data)
+    }
+}
+
+/// One feedback point as perception estimates it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PointEstimate {
+    pub id: String,
+    /// Image position, px: the tracked one, or the last good one when the tracker lost it.
+    pub at: Point,
+    /// Whether this frame tracked it (false: `at` is the last good value).
+    pub fresh: bool,
+    /// Frames since it was last tracked (0 when fresh).
+    pub age_frames: u32,
+}
+
+/// The closest approach of the object (its silhouette) to the obstacles: d(O, E) of eq. (1).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ObjectClearance {
+    /// px (0 when the silhouette touches or overlaps an obstacle).
+    pub distance_px: f64,
+    /// p_o, the closest point of the object, px.
+    pub on_object: Point,
+    /// The closest point of the obstacle, px.
+    pub on_obstacle: Point,
+    pub obstacle: String,
+    /// Index (in S) of the feedback point nearest to p_o inside the silhouette (eq. 30).
+    pub nearest_feedback: usize,
+}
+
+/// An end-effector's distance to the obstacles: d(r, E).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EeClearance {
+    pub arm: ArmName,
+    /// End-effector image position, px.
+    pub at: Point,
+    pub distance_px: f64,
+    pub on_obstacle: Point,
+    pub obstacle: String,
+}
+
+/// Perception → regulation: the feedback vector and everything computed from it (§II-A).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PerceptionState {
+    /// The observation frame this was computed from.
+    pub frame: u64,
+    /// That frame's stamp, ns.
+    pub frame_stamp_ns: u64,
+    /// S, in the scenario's feedback order.
+    pub points: Vec<PointEstimate>,
+    /// y = F(S).
+    pub y: Vec<f64>,
+    /// e_y = y − y_d (angle components wrapped to (−π, π]).
+    pub y_error: Vec<f64>,
+    /// J_y = ∂y/∂S, m × 2K.
+    pub jy: Matrix,
+    /// h = H(S), its bounds and Jacobian (c₃).
+    pub h: Vec<f64>,
+    pub h_lo: Vec<f64>,
+    pub h_hi: Vec<f64>,
+    pub jh: Matrix,
+    /// d(O, E); `None` when the silhouette is unknown.
+    pub object_clearance: Option<ObjectClearance>,
+    /// d(r, E) per arm.
+    pub ee: Vec<EeClearance>,
+}
+
+impl Message for PerceptionState {
+    const SCHEMA: &'static str = "dom.PerceptionState";
+    fn validate(&self) -> Result<(), Invalid> {
+        for (i, p) in self.points.iter().enumerate() {
+            check_point(&format!("points[{i}].at"), p.at)?;
+        }
+        check_all_finite("y", &self.y)?;
+        check_all_finite("y_error", &self.y_error)?;
+        if self.y.len() != self.y_error.len() {
+            return Err(Invalid::new("y_error", "length differs from y"));
+        }
+        self.jy.check("jy")?;
+        if self.jy.rows != self.y.len() || self.jy.cols != 2 * self.points.len() {
+            return Err(Invalid::new("jy", "must be len(y) × 2·len(points)"));
+        }
+        check_all_finite("h", &self.h)?;
+        check_all_finite("h_lo", &self.h_lo)?;
+        check_all_finite("h_hi", &self.h_hi)?;
+        if self.h_lo.len() != self.h.len() || self.h_hi.len() != self.h.len() {
+            return Err(Invalid::new("h_lo", "bounds must have the length of h"));
+        }
+        self.jh.check("jh")?;
+        if self.jh.rows != self.h.len()
+            || (self.jh.rows > 0 && self.jh.cols != 2 * self.points.len())
+        {
+            return Err(Invalid::new("jh", "must be len(h) × 2·len(points)"));
+        }
+        if let Some(c) = &self.object_clearance {
+            crate::wire::check_finite("object_clearance.distance_px", c.distance_px)?;
+            check_point("object_clearance.on_object", c.on_object)?;
+            check_point("object_clearance.on_obstacle", c.on_obstacle)?;
+            if c.nearest_feedback >= self.points.len() {
+                return Err(Invalid::new(
+                    "object_clearance.nearest_feedback",
+                    "not an index of points",
+                ));
+            }
+        }
+        for (i, e) in self.ee.iter().enumerate() {
+            check_point(&format!("ee[{i}].at"), e.at)?;
+            crate::wire::check_finite(&format!("ee[{i}].distance_px"), e.distance_px)?;
+        }
+        Ok(())
+    }
+}
+
+/// What regulation is doing.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Phase {
+    /// Waiting for a start request or the first perception state.
+    Idle,
+    /// Small exploratory end-effector motions initialising the deformation Jacobian.
+    Exploring,
+    /// Requesting the target, the pivot plan and the path set.
+    Planning,
+    /// Path-set tracking (or the baseline controller) towards the targets.
+    Tracking,
+    /// Tracking a locally planned end-effector path σ_EE after a stuck event (§V-C).
+    EePath,
+    /// The pivot is within the preset radius: targets fixed at S_d (final fine phase).
+    Fine,
+    /// Held still (arm fault, e-stop, stale input, or a pause request).
+    Paused,
+    /// The task reached its targets within tolerance.
+    Succeeded,
+    /// The task cannot go on (planning failed, unrecoverable fault).
+    Failed,
+    /// The time limit passed.
+    TimedOut,
+    /// Stopped on request.
+    Stopped,
+}
+
+impl Phase {
+    /// Whether the task has ended.
+    pub fn is_final(self) -> bool {
+        matches!(
+            self,
+            Phase::Succeeded | Phase::Failed | Phase::TimedOut | Phase::Stopped
+        )
+    }
+}
+
+/// Regulation status, published at control rate.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RegulationStatus {
+    pub phase: Phase,
+    pub controller: crate::scenario::ControllerKind,
+    /// Perception frame of the last control update.
+    pub frame: u64,
+    /// The activation vector a = [a₁, a₂, a₃] of eq. (7) (a₂ is always true).
+    pub activation: [bool; 3],
+    /// ‖e_y‖ with angle terms in degrees·(1 px/°) — a single progress figure.
+    pub feature_error: f64,
+    /// ‖s_p − s_d,p‖, px.
+    pub pivot_error_px: f64,
+    /// ‖e_S‖ of eq. (33), px.
+    pub tracking_error_px: f64,
+    /// τ_e,p: the pivot's progress along its path.
+    pub tau_pivot: f64,
+    /// Whether the pivot is inside a risky segment W (eq. 25).
+    pub in_risky_segment: bool,
+    /// Local path width μ at the pivot's path position, px (eq. 24).
+    pub local_path_width_px: f64,
+    pub stuck_events: u32,
+    /// Seconds with c₁ relaxed so far.
+    pub relaxed_s: f64,
+    /// Why the phase is what it is, for people.
+    pub message: String,
+}
+
+impl Message for RegulationStatus {
+    const SCHEMA: &'static str = "dom.RegulationStatus";
+    fn validate(&self) -> Result<(), Invalid> {
+        check_all_finite(
+            "errors",
+            &[
+                self.feature_error,
+                self.pivot_error_px,
+                self.tracking_error_px,
+                self.tau_pivot,
+                self.local_path_width_px,
+                self.relaxed_s,
+            ],
+        )
+    }
+}
+
+/// The plan regulation tracks: the path set with its pivot path's passage list, as the
+/// planning services produced it (regulation never recomputes it). Also latched on
+/// `regulation/plan` for the dashboard and the recorder.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TaskPlan {
+    /// Feedback ids, in scenario order; `s0`, `sd` follow it.
+    pub ids: Vec<String>,
+    /// S₀ the plan starts from, px.
+    pub s0: Vec<Point>,
+    /// S_d from target determination, px.
+    pub sd: Vec<Point>,
+    /// The smoothed, densified path set Σ_S (its `pivot` names s_p).
+    pub path_set: crate::PathSet,
+    /// Every valid passage of the scene.
+    pub passages: Vec<crate::Passage>,
+    /// P_σp(1) of the pivot's path *in `path_set`*, in order of its τ.
+    pub crossings: Vec<crate::PassageCrossing>,
+    /// ‖Σ_t ∩ P_σp(1, i)‖ (eq. 19) for each crossing, px: a crossing whose passage is not
+    /// wider than its chord is a narrow passage (eq. 25).
+    pub chords_px: Vec<f64>,
+    /// `forward` or `general` (§IV).
+    pub method: String,
+    pub feasible: bool,
+    pub strong_homotopic_like: bool,
+}
+
+impl TaskPlan {
+    /// Index of the pivot in `ids`.
+    pub fn pivot_index(&self) -> Option<usize> {
+        self.ids.iter().position(|i| *i == self.path_set.pivot)
+    }
+}
+
+impl Message for TaskPlan {
+    const SCHEMA: &'static str = "dom.TaskPlan";
+    fn validate(&self) -> Result<(), Invalid> {
+        let k = self.ids.len();
+        if self.s0.len() != k || self.sd.len() != k || self.path_set.len() != k {
+            return Err(Invalid::new(
+                "ids",
+                "s0, sd and path_set must have one entry per id",
+            ));
+        }
+        if self.pivot_index().is_none() {
+            return Err(Invalid::new("path_set.pivot", "not one of ids"));
+        }
+        if self.chords_px.len() != self.crossings.len() {
+            return Err(Invalid::new("chords_px", "one chord per crossing"));
+        }
+        check_all_finite("chords_px", &self.chords_px)?;
+        for (i, p) in self.s0.iter().chain(&self.sd).enumerate() {
+            check_point(&format!("s0/sd[{i}]"), *p)?;
+        }
+        for c in &self.crossings {
+            if c.passage >= self.passages.len() {
+                return Err(Invalid::new("crossings", "passage index out of range"));
+            }
+        }
+        Ok(())
+    }
+}
