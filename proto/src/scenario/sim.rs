@@ -95,10 +95,10 @@ impl Compliances {
         match kind {
             ObjectKind::Sheet => Compliances {
                 stretch: 1e-8,
-                compression: 2e-4,
+                compression: 2e-3,
                 shear: 1e-6,
                 bend: 0.0,
-                area: 1e-2,
+                area: 2e-1,
             },
             ObjectKind::Strip => Compliances {
                 stretch: 1e-8,

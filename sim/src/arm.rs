@@ -1,0 +1,405 @@
+//! The two arms: end-effectors in the table plane, commanded by Cartesian velocity in each
+//! arm's base frame (m/s), with a state machine like the Flexiv RDK's.
+//!
+//! * Modes: [`ArmMode::Idle`] (enabled = false, holds still), [`ArmMode::Operational`]
+//!   (follows commands), [`ArmMode::Fault`] (stopped until [`crate::Plant::clear_fault`]).
+//!   Arms start Operational. The e-stop is a separate flag: engaging it stops both arms at
+//!   once (velocity set to zero in the same substep) and rejects every command; releasing it
+//!   leaves the arms Idle, to be enabled again with [`crate::Plant::enable`].
+//! * Limits: a command faster than `max_speed_m_s` is scaled down to it; the actual velocity
+//!   follows the command with at most `max_accel_m_s2`.
+//! * Faults: an end-effector closer than `ee_radius_px` to an obstacle (`ObstacleCollision`:
+//!   the arm stops where it was before the touching substep), a step that would leave the
+//!   workspace box (`WorkspaceLimit`: the arm stops on the box), a moving command stream
+//!   silent for longer than `command_timeout_ms` (`CommandTimeout`: the arm **decelerates
+//!   within its acceleration limit** to rest), `max_late_commands` late commands in a row
+//!   (`TooManyLateCommands`: immediate stop).
+//! * Rejections: NaN/inf, speeds above [`SANITY_SPEED_FACTOR`] × `max_speed_m_s`, a `seq` not
+//!   above the last accepted one, a stamp older than `max_command_age_ms`, any command in
+//!   e-stop or outside Operational. A rejected command changes nothing (the previous command
+//!   keeps running until the watchdog ends it) and is counted by reason.
+//!
+//! The watchdog is armed by an accepted command with a non-zero velocity; a zero-velocity
+//! command ends a stream cleanly (no timeout fault when nothing follows).
+
+use dom_proto::geom::{Point, Polygon};
+use dom_proto::scenario::{ArmName, ArmSpec, Workspace};
+use serde::{Deserialize, Serialize};
+
+/// Commands faster than this many times the arm's speed limit are rejected as absurd.
+pub const SANITY_SPEED_FACTOR: f64 = 10.0;
+/// Tolerance of the workspace-box check, m.
+pub const WORKSPACE_TOLERANCE_M: f64 = 1e-9;
+
+/// Why an arm faulted.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FaultCode {
+    ObstacleCollision,
+    WorkspaceLimit,
+    CommandTimeout,
+    TooManyLateCommands,
+}
+
+/// The mode of an arm's state machine.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ArmMode {
+    /// Enabled = false: the arm holds still and rejects commands.
+    Idle,
+    /// Following velocity commands.
+    Operational,
+    /// Stopped after a fault, until the fault is cleared.
+    Fault(FaultCode),
+}
+
+/// One velocity command for an arm.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ArmCommand {
+    /// Sequence number; must increase from one accepted command to the next.
+    pub seq: u64,
+    /// When the command was made (sim time), ns.
+    pub stamp_ns: u64,
+    /// End-effector velocity in the arm's base frame, m/s.
+    pub velocity_m_s: [f64; 2],
+}
+
+/// Why a command was rejected. A rejected command never moves anything.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, thiserror::Error)]
+#[serde(rename_all = "snake_case")]
+pub enum RejectReason {
+    #[error("e-stop engaged")]
+    EStop,
+    #[error("arm not operational (mode {0:?})")]
+    NotOperational(ArmMode),
+    #[error("velocity is not finite")]
+    NotFinite,
+    #[error("speed {speed_m_s} m/s beyond the sanity bound {bound_m_s} m/s")]
+    TooLarge { speed_m_s: f64, bound_m_s: f64 },
+    #[error("seq {seq} is not after the last accepted seq {last}")]
+    Stale { seq: u64, last: u64 },
+    #[error("command is {age_ms} ms old (at most {max_ms} ms)")]
+    Late { age_ms: f64, max_ms: f64 },
+}
+
+/// Rejected commands, by reason.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RejectCounters {
+    pub estop: u64,
+    pub not_operational: u64,
+    pub not_finite: u64,
+    pub too_large: u64,
+    pub stale: u64,
+    pub late: u64,
+}
+
+impl RejectCounters {
+    /// All rejections.
+    pub fn total(&self) -> u64 {
+        self.estop + self.not_operational + self.not_finite + self.too_large + self.stale + self.late
+    }
+}
+
+/// What an arm reports (telemetry).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ArmState {
+    pub arm: ArmName,
+    pub mode: ArmMode,
+    /// Whether the e-stop is engaged.
+    pub estop: bool,
+    /// End-effector position in the image, px.
+    pub ee_px: Point,
+    /// End-effector position in the base frame, m.
+    pub ee_base_m: [f64; 2],
+    /// Actual end-effector velocity in the base frame, m/s.
+    pub velocity_m_s: [f64; 2],
+    /// The velocity being followed (last accepted command, speed-limited), base frame, m/s.
+    pub commanded_m_s: [f64; 2],
+    /// Whether the arm is stalled against the taut object (its pull limit) this substep.
+    pub pull_limited: bool,
+    /// Last accepted command's seq.
+    pub last_seq: Option<u64>,
+    /// Accepted commands.
+    pub accepted: u64,
+    pub rejects: RejectCounters,
+    pub last_reject: Option<RejectReason>,
+}
+
+/// One simulated arm (internal state; see [`ArmState`] for what it reports).
+#[derive(Clone, Debug)]
+pub(crate) struct Arm {
+    pub name: ArmName,
+    pub spec: ArmSpec,
+    px_per_m: f64,
+    ws_box: [[f64; 2]; 2],
+    /// End-effector, image px.
+    pub ee: Point,
+    /// Actual velocity, px/s.
+    pub vel: Point,
+    /// Commanded velocity (speed-limited), px/s.
+    cmd: Point,
+    pub mode: ArmMode,
+    pub estop: bool,
+    last_seq: Option<u64>,
+    last_cmd_ns: u64,
+    watchdog_armed: bool,
+    late_streak: u32,
+    accepted: u64,
+    rejects: RejectCounters,
+    last_reject: Option<RejectReason>,
+    pub pull_limited: bool,
+}
+
+impl Arm {
+    pub fn new(spec: ArmSpec, ws: &Workspace, ee: Point) -> Arm {
+        Arm {
+            name: spec.name,
+            ws_box: spec.workspace_box_m(ws),
+            spec,
+            px_per_m: ws.px_per_m,
+            ee,
+            vel: Point::ZERO,
+            cmd: Point::ZERO,
+            mode: ArmMode::Operational,
+            estop: false,
+            last_seq: None,
+            last_cmd_ns: 0,
+            watchdog_armed: false,
+            late_streak: 0,
+            accepted: 0,
+            rejects: RejectCounters::default(),
+            last_reject: None,
+            pull_limited: false,
+        }
+    }
+
+    fn max_speed_px(&self) -> f64 {
+        self.spec.max_speed_m_s * self.px_per_m
+    }
+
+    /// Whether an image point is inside the workspace box.
+    pub fn in_workspace(&self, p: Point) -> bool {
+        let b = self.spec.image_to_base(p, self.px_per_m);
+        let [lo, hi] = self.ws_box;
+        (0..2).all(|k| b[k] >= lo[k] - WORKSPACE_TOLERANCE_M && b[k] <= hi[k] + WORKSPACE_TOLERANCE_M)
+    }
+
+    /// Whether the end-effector at `p` touches one of `obstacles`.
+    pub fn collides(&self, p: Point, obstacles: &[Polygon]) -> bool {
+        let r = self.spec.ee_radius_px;
+        obstacles
+            .iter()
+            .any(|o| o.aabb().dist_to_point(p) <= r && o.distance(p) <= r)
+    }
+
+    fn reject(&mut self, r: RejectReason) -> Result<(), RejectReason> {
+        let c = &mut self.rejects;
+        match r {
+            RejectReason::EStop => c.estop += 1,
+            RejectReason::NotOperational(_) => c.not_operational += 1,
+            RejectReason::NotFinite => c.not_finite += 1,
+            RejectReason::TooLarge { .. } => c.too_large += 1,
+            RejectReason::Stale { .. } => c.stale += 1,
+            RejectReason::Late { .. } => c.late += 1,
+        }
+        self.last_reject = Some(r);
+        Err(r)
+    }
+
+    /// Takes a command at sim time `now_ns`.
+    pub fn command(&mut self, now_ns: u64, c: ArmCommand) -> Result<(), RejectReason> {
+        if self.estop {
+            return self.reject(RejectReason::EStop);
+        }
+        if self.mode != ArmMode::Operational {
+            return self.reject(RejectReason::NotOperational(self.mode));
+        }
+        let [vx, vy] = c.velocity_m_s;
+        if !(vx.is_finite() && vy.is_finite()) {
+            return self.reject(RejectReason::NotFinite);
+        }
+        let speed = vx.hypot(vy);
+        let bound = SANITY_SPEED_FACTOR * self.spec.max_speed_m_s;
+        if speed > bound {
+            return self.reject(RejectReason::TooLarge {
+                speed_m_s: speed,
+                bound_m_s: bound,
+            });
+        }
+        if let Some(last) = self.last_seq {
+            if c.seq <= last {
+                return self.reject(RejectReason::Stale { seq: c.seq, last });
+            }
+        }
+        let age_ms = now_ns.saturating_sub(c.stamp_ns) as f64 * 1e-6;
+        if age_ms > self.spec.max_command_age_ms {
+            self.late_streak += 1;
+            if self.late_streak >= self.spec.max_late_commands {
+                self.fault(FaultCode::TooManyLateCommands);
+            }
+            return self.reject(RejectReason::Late {
+                age_ms,
+                max_ms: self.spec.max_command_age_ms,
+            });
+        }
+        self.late_streak = 0;
+        let mut v = self.spec.base_vec_to_image([vx, vy], self.px_per_m);
+        let vmax = self.max_speed_px();
+        if v.norm() > vmax {
+            v = v * (vmax / v.norm());
+        }
+        self.cmd = v;
+        self.last_seq = Some(c.seq);
+        self.last_cmd_ns = now_ns;
+        self.watchdog_armed = v.norm_sq() > 0.0;
+        self.accepted += 1;
+        Ok(())
+    }
+
+    fn fault(&mut self, code: FaultCode) {
+        self.mode = ArmMode::Fault(code);
+        self.cmd = Point::ZERO;
+        self.watchdog_armed = false;
+        if code != FaultCode::CommandTimeout {
+            self.vel = Point::ZERO;
+        }
+    }
+
+    /// Advances the arm by one substep of `h` s ending at `now_ns`. `pull` is the direction
+    /// (unit, image) of the taut object's pull on the grasp, when it is beyond the pull
+    /// limit: the arm cannot move against it. Returns a new fault, if any.
+    pub fn substep(
+        &mut self,
+        now_ns: u64,
+        h: f64,
+        pull: Option<Point>,
+        obstacles: &[Polygon],
+    ) -> Option<FaultCode> {
+        self.pull_limited = false;
+        let start_mode = self.mode;
+        if self.estop {
+            self.vel = Point::ZERO;
+            return None;
+        }
+        match self.mode {
+            ArmMode::Operational => {
+                let silent_ns = now_ns.saturating_sub(self.last_cmd_ns) as f64;
+                if self.watchdog_armed && silent_ns > self.spec.command_timeout_ms * 1e6 {
+                    self.fault(FaultCode::CommandTimeout);
+                }
+            }
+            ArmMode::Fault(FaultCode::CommandTimeout) => {}
+            _ => {
+                self.vel = Point::ZERO;
+                return None;
+            }
+        }
+        let timed_out = self.mode == ArmMode::Fault(FaultCode::CommandTimeout);
+        let target = if timed_out { Point::ZERO } else { self.cmd };
+        let dv = target - self.vel;
+        let dv_max = self.spec.max_accel_m_s2 * self.px_per_m * h;
+        self.vel = if dv.norm() > dv_max {
+            self.vel + dv * (dv_max / dv.norm())
+        } else {
+            target
+        };
+        if let Some(d) = pull {
+            let against = -self.vel.dot(d);
+            if against > 0.0 {
+                self.vel += d * against;
+                self.pull_limited = true;
+            }
+        }
+        let new = self.ee + self.vel * h;
+        if self.vel.norm_sq() == 0.0 {
+            // At rest: nothing to check.
+        } else if !self.in_workspace(new) {
+            // Stop on the box: the furthest point of this step inside it.
+            let (mut lo, mut hi) = (0.0, 1.0);
+            for _ in 0..40 {
+                let mid = 0.5 * (lo + hi);
+                if self.in_workspace(self.ee + self.vel * (h * mid)) {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            self.ee += self.vel * (h * lo);
+            self.fault(FaultCode::WorkspaceLimit);
+        } else if self.collides(new, obstacles) {
+            self.fault(FaultCode::ObstacleCollision);
+        } else {
+            self.ee = new;
+        }
+        match self.mode {
+            ArmMode::Fault(c) if self.mode != start_mode => Some(c),
+            _ => None,
+        }
+    }
+
+    /// Clears a fault: the arm becomes Operational and at rest. No-op when not faulted.
+    pub fn clear_fault(&mut self, now_ns: u64) {
+        if let ArmMode::Fault(_) = self.mode {
+            self.mode = ArmMode::Operational;
+            self.vel = Point::ZERO;
+            self.cmd = Point::ZERO;
+            self.watchdog_armed = false;
+            self.late_streak = 0;
+            self.last_cmd_ns = now_ns;
+        }
+    }
+
+    /// Idle → Operational (no-op when Operational; faults must be cleared first).
+    pub fn enable(&mut self, now_ns: u64) {
+        if self.mode == ArmMode::Idle {
+            self.mode = ArmMode::Operational;
+            self.cmd = Point::ZERO;
+            self.watchdog_armed = false;
+            self.last_cmd_ns = now_ns;
+        }
+    }
+
+    /// Operational → Idle: the arm stops at once.
+    pub fn disable(&mut self) {
+        if self.mode == ArmMode::Operational {
+            self.mode = ArmMode::Idle;
+            self.vel = Point::ZERO;
+            self.cmd = Point::ZERO;
+            self.watchdog_armed = false;
+        }
+    }
+
+    /// Engages or releases the e-stop. Engaging stops the arm at once; releasing leaves it
+    /// Idle (a fault stays until cleared).
+    pub fn set_estop(&mut self, on: bool) {
+        if on {
+            self.estop = true;
+            self.vel = Point::ZERO;
+            self.cmd = Point::ZERO;
+            self.watchdog_armed = false;
+        } else if self.estop {
+            self.estop = false;
+            if self.mode == ArmMode::Operational {
+                self.mode = ArmMode::Idle;
+            }
+        }
+    }
+
+    pub fn state(&self) -> ArmState {
+        let b = |v: Point| self.spec.image_vec_to_base(v, self.px_per_m);
+        ArmState {
+            arm: self.name,
+            mode: self.mode,
+            estop: self.estop,
+            ee_px: self.ee,
+            ee_base_m: self.spec.image_to_base(self.ee, self.px_per_m),
+            velocity_m_s: b(self.vel),
+            commanded_m_s: b(self.cmd),
+            pull_limited: self.pull_limited,
+            last_seq: self.last_seq,
+            accepted: self.accepted,
+            rejects: self.rejects,
+            last_reject: self.last_reject,
+        }
+    }
+}

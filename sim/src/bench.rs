@@ -1,0 +1,3 @@
+//! placeholder
+pub struct BenchFigure;
+pub fn bench_sim() {}

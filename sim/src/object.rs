@@ -1,0 +1,528 @@
+//! The deformable object: a particle mesh in the image plane and its XPBD constraints.
+//!
+//! * `sheet` and `strip` are triangulated grids (alternating diagonals) with unilateral
+//!   structural edges (separate compliance in stretch and compression), shear edges (both
+//!   diagonals) and a unilateral triangle-area term with a rigid floor that keeps triangles
+//!   from collapsing or inverting. A `strip` also has a bending term along its length.
+//! * `cable` (and any grid with one row) is a chain with unilateral edges and bending.
+//!
+//! Particles have unit mass; positions are image px, velocities px/s. Material points
+//! (grasps, feedback points, anchors) are located in the rest frame by barycentric
+//! coordinates of a triangle (or a segment for a chain), so they move with the mesh.
+
+use dom_proto::geom::Point;
+use dom_proto::scenario::{MaterialSpec, ObjectKind, ObjectSpec};
+
+/// Rest length of a mesh cell the default resolution aims at, px.
+pub const DEFAULT_NODE_SPACING_PX: f64 = 10.0;
+/// Largest number of nodes along one side of the grid the default resolution produces.
+pub const MAX_DEFAULT_NODES: usize = 60;
+
+/// A distance constraint between two particles.
+#[derive(Clone, Debug)]
+pub(crate) struct DistanceC {
+    pub i: usize,
+    pub j: usize,
+    pub rest: f64,
+    /// Compliance when stretched (length > rest), px per unit force.
+    pub alpha_stretch: f64,
+    /// Compliance when compressed (length < rest), px per unit force.
+    pub alpha_compress: f64,
+    /// Whether this is a structural (grid-line) edge: its stretch is the object's strain.
+    pub structural: bool,
+}
+
+/// A triangle-area constraint.
+#[derive(Clone, Debug)]
+pub(crate) struct AreaC {
+    pub t: [usize; 3],
+    /// Rest area, signed in the image frame, px².
+    pub rest: f64,
+}
+
+/// A bending constraint on the turning angle at `j` between `i → j` and `j → k`.
+#[derive(Clone, Debug)]
+pub(crate) struct BendC {
+    pub i: usize,
+    pub j: usize,
+    pub k: usize,
+}
+
+/// A material point: barycentric coordinates on up to three nodes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MaterialPoint {
+    pub nodes: [usize; 3],
+    pub weights: [f64; 3],
+}
+
+impl MaterialPoint {
+    /// Its position given particle positions, px.
+    pub fn position(&self, x: &[Point]) -> Point {
+        let mut p = Point::ZERO;
+        for k in 0..3 {
+            p += x[self.nodes[k]] * self.weights[k];
+        }
+        p
+    }
+}
+
+/// The particle mesh and its constraints.
+#[derive(Clone, Debug)]
+pub struct Mesh {
+    pub kind: ObjectKind,
+    /// Nodes along the length.
+    pub nx: usize,
+    /// Nodes across (1 for a chain).
+    pub ny: usize,
+    /// Rest positions in the object's rest frame, px.
+    pub rest: Vec<Point>,
+    /// Rest positions in the image, px.
+    pub rest_image: Vec<Point>,
+    /// Current positions, px.
+    pub x: Vec<Point>,
+    /// Positions at the start of the current substep, px.
+    pub prev: Vec<Point>,
+    /// Velocities, px/s.
+    pub v: Vec<Point>,
+    /// Inverse masses (1 free, 0 held by a gripper or anchored).
+    pub w: Vec<f64>,
+    pub(crate) dist: Vec<DistanceC>,
+    pub(crate) areas: Vec<AreaC>,
+    pub(crate) bends: Vec<BendC>,
+    pub(crate) alpha_bend: f64,
+    pub(crate) alpha_area: f64,
+    pub(crate) min_area_ratio: f64,
+    /// Triangles (empty for a chain).
+    pub triangles: Vec<[usize; 3]>,
+    /// Elements whose strain is reported: triangles' structural edges, or chain segments.
+    /// Each element lists its distance constraints.
+    pub(crate) elements: Vec<Vec<usize>>,
+    /// Boundary edges (node pairs) that take part in edge–obstacle contact.
+    pub boundary_edges: Vec<[usize; 2]>,
+    /// The outer boundary as a closed loop of nodes (a grid), or the chain's nodes in order.
+    pub boundary_loop: Vec<usize>,
+    /// Half the thickness of a chain (its contact radius), px; 0 for a grid.
+    pub radius: f64,
+    /// Node spacing along the length and across, px.
+    pub spacing: [f64; 2],
+}
+
+/// The resolution used for an object: the material's, else about one node per
+/// [`DEFAULT_NODE_SPACING_PX`].
+pub fn resolution(obj: &ObjectSpec) -> [usize; 2] {
+    let chain = obj.kind == ObjectKind::Cable;
+    let auto = |len: f64| {
+        ((len / DEFAULT_NODE_SPACING_PX).round() as usize + 1).clamp(2, MAX_DEFAULT_NODES)
+    };
+    let r = obj
+        .material
+        .resolution
+        .unwrap_or([auto(obj.size[0]), auto(obj.size[1])]);
+    if chain {
+        [r[0].max(2), 1]
+    } else {
+        [r[0].max(2), r[1].max(1)]
+    }
+}
+
+impl Mesh {
+    /// Builds the mesh of `obj` at rest.
+    pub fn new(obj: &ObjectSpec) -> Mesh {
+        let [nx, ny] = resolution(obj);
+        let m: &MaterialSpec = &obj.material;
+        let c = m.compliances(obj.kind);
+        let (len, wid) = (obj.size[0], obj.size[1]);
+        let dx = len / (nx - 1) as f64;
+        let dy = if ny > 1 { wid / (ny - 1) as f64 } else { 0.0 };
+        let idx = |i: usize, j: usize| j * nx + i;
+        let mut rest = Vec::with_capacity(nx * ny);
+        for j in 0..ny {
+            for i in 0..nx {
+                let y = if ny > 1 { j as f64 * dy } else { wid * 0.5 };
+                rest.push(Point::new(i as f64 * dx, y));
+            }
+        }
+        let rest_image: Vec<Point> = rest.iter().map(|&p| obj.rest_to_image(p)).collect();
+        let n = rest.len();
+        let mut mesh = Mesh {
+            kind: obj.kind,
+            nx,
+            ny,
+            rest: rest.clone(),
+            x: rest_image.clone(),
+            prev: rest_image.clone(),
+            rest_image,
+            v: vec![Point::ZERO; n],
+            w: vec![1.0; n],
+            dist: Vec::new(),
+            areas: Vec::new(),
+            bends: Vec::new(),
+            alpha_bend: c.bend,
+            alpha_area: c.area,
+            min_area_ratio: m.min_area_ratio,
+            triangles: Vec::new(),
+            elements: Vec::new(),
+            boundary_edges: Vec::new(),
+            boundary_loop: Vec::new(),
+            radius: if ny == 1 { wid * 0.5 } else { 0.0 },
+            spacing: [dx, dy],
+        };
+        let add = |mesh: &mut Mesh, i: usize, j: usize, a_s: f64, a_c: f64, structural: bool| {
+            let r = mesh.rest[i].dist(mesh.rest[j]);
+            mesh.dist.push(DistanceC {
+                i,
+                j,
+                rest: r,
+                alpha_stretch: a_s,
+                alpha_compress: a_c,
+                structural,
+            });
+            mesh.dist.len() - 1
+        };
+        if ny == 1 {
+            for i in 0..nx - 1 {
+                let e = add(&mut mesh, i, i + 1, c.stretch, c.compression, true);
+                mesh.elements.push(vec![e]);
+                mesh.boundary_edges.push([i, i + 1]);
+            }
+            for i in 1..nx - 1 {
+                mesh.bends.push(BendC {
+                    i: i - 1,
+                    j: i,
+                    k: i + 1,
+                });
+            }
+            mesh.boundary_loop = (0..nx).collect();
+            return mesh;
+        }
+        // Structural edges, remembered by their cell side for the elements.
+        let mut h_edge = vec![0usize; (nx - 1) * ny];
+        let mut v_edge = vec![0usize; nx * (ny - 1)];
+        for j in 0..ny {
+            for i in 0..nx - 1 {
+                h_edge[j * (nx - 1) + i] =
+                    add(&mut mesh, idx(i, j), idx(i + 1, j), c.stretch, c.compression, true);
+            }
+        }
+        for j in 0..ny - 1 {
+            for i in 0..nx {
+                v_edge[j * nx + i] =
+                    add(&mut mesh, idx(i, j), idx(i, j + 1), c.stretch, c.compression, true);
+            }
+        }
+        for j in 0..ny - 1 {
+            for i in 0..nx - 1 {
+                let (a, b, cc, d) = (idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1));
+                add(&mut mesh, a, cc, c.shear, c.compression, false);
+                add(&mut mesh, b, d, c.shear, c.compression, false);
+                let (top, bottom) = (h_edge[j * (nx - 1) + i], h_edge[(j + 1) * (nx - 1) + i]);
+                let (left, right) = (v_edge[j * nx + i], v_edge[j * nx + i + 1]);
+                let tris = if (i + j) % 2 == 0 {
+                    [([a, b, cc], vec![top, right]), ([a, cc, d], vec![bottom, left])]
+                } else {
+                    [([a, b, d], vec![top, left]), ([b, cc, d], vec![right, bottom])]
+                };
+                for (t, edges) in tris {
+                    let ra = signed_area(mesh.rest_image[t[0]], mesh.rest_image[t[1]], mesh.rest_image[t[2]]);
+                    mesh.areas.push(AreaC { t, rest: ra });
+                    mesh.triangles.push(t);
+                    mesh.elements.push(edges);
+                }
+            }
+        }
+        if obj.kind == ObjectKind::Strip {
+            for j in 0..ny {
+                for i in 1..nx - 1 {
+                    mesh.bends.push(BendC {
+                        i: idx(i - 1, j),
+                        j: idx(i, j),
+                        k: idx(i + 1, j),
+                    });
+                }
+            }
+        }
+        // Outer boundary loop: top row, right column, bottom row back, left column up.
+        let mut lp = Vec::new();
+        for i in 0..nx {
+            lp.push(idx(i, 0));
+        }
+        for j in 1..ny {
+            lp.push(idx(nx - 1, j));
+        }
+        for i in (0..nx - 1).rev() {
+            lp.push(idx(i, ny - 1));
+        }
+        for j in (1..ny - 1).rev() {
+            lp.push(idx(0, j));
+        }
+        for k in 0..lp.len() {
+            mesh.boundary_edges.push([lp[k], lp[(k + 1) % lp.len()]]);
+        }
+        mesh.boundary_loop = lp;
+        mesh
+    }
+
+    /// Whether the mesh is a chain (one row of nodes).
+    pub fn is_chain(&self) -> bool {
+        self.ny == 1
+    }
+
+    /// Locates a rest-frame material point (px) in the mesh.
+    pub fn locate(&self, at: Point) -> MaterialPoint {
+        let (nx, ny) = (self.nx, self.ny);
+        let [dx, dy] = self.spacing;
+        let fi = (at.x / dx).clamp(0.0, (nx - 1) as f64);
+        let i = (fi.floor() as usize).min(nx - 2);
+        if ny == 1 {
+            let t = (fi - i as f64).clamp(0.0, 1.0);
+            return MaterialPoint {
+                nodes: [i, i + 1, i + 1],
+                weights: [1.0 - t, t, 0.0],
+            };
+        }
+        let fj = (at.y / dy).clamp(0.0, (ny - 1) as f64);
+        let j = (fj.floor() as usize).min(ny - 2);
+        let cell = j * (nx - 1) + i;
+        for t in [2 * cell, 2 * cell + 1] {
+            let tri = self.triangles[t];
+            let b = barycentric(at, self.rest[tri[0]], self.rest[tri[1]], self.rest[tri[2]]);
+            if b.iter().all(|&w| w >= -1e-9) {
+                return MaterialPoint {
+                    nodes: tri,
+                    weights: b.map(|w| w.max(0.0)),
+                };
+            }
+        }
+        // On a shared edge with rounding: take the first triangle, clamped.
+        let tri = self.triangles[2 * cell];
+        let b = barycentric(at, self.rest[tri[0]], self.rest[tri[1]], self.rest[tri[2]]);
+        let b = b.map(|w| w.max(0.0));
+        let s: f64 = b.iter().sum();
+        MaterialPoint {
+            nodes: tri,
+            weights: b.map(|w| w / s),
+        }
+    }
+
+    /// One XPBD pass over every constraint, with substep `h` (s).
+    pub(crate) fn solve(&mut self, h: f64) {
+        let inv_h2 = 1.0 / (h * h);
+        let x = &mut self.x;
+        let w = &self.w;
+        for c in &self.dist {
+            let (wi, wj) = (w[c.i], w[c.j]);
+            let ws = wi + wj;
+            if ws == 0.0 {
+                continue;
+            }
+            let d = x[c.i] - x[c.j];
+            let len = d.norm();
+            if len < 1e-12 {
+                continue;
+            }
+            let cval = len - c.rest;
+            let alpha = if cval > 0.0 {
+                c.alpha_stretch
+            } else {
+                c.alpha_compress
+            } * inv_h2;
+            let dl = -cval / (ws + alpha);
+            let n = d / len;
+            x[c.i] += n * (wi * dl);
+            x[c.j] -= n * (wj * dl);
+        }
+        let alpha_area = self.alpha_area * inv_h2;
+        for a in &self.areas {
+            let [i, j, k] = a.t;
+            let (wi, wj, wk) = (w[i], w[j], w[k]);
+            if wi + wj + wk == 0.0 {
+                continue;
+            }
+            let s = a.rest.signum();
+            let a0 = a.rest.abs();
+            let (pi, pj, pk) = (x[i], x[j], x[k]);
+            let area = s * signed_area(pi, pj, pk);
+            if area >= a0 {
+                continue;
+            }
+            let floor = self.min_area_ratio * a0;
+            let (cval, alpha) = if area < floor {
+                (area - floor, 0.0)
+            } else {
+                (area - a0, alpha_area)
+            };
+            // Gradients of the (sign-corrected) area.
+            let u = pj - pi;
+            let v = pk - pi;
+            let gj = Point::new(v.y, -v.x) * (0.5 * s);
+            let gk = Point::new(-u.y, u.x) * (0.5 * s);
+            let gi = -(gj + gk);
+            let den = wi * gi.norm_sq() + wj * gj.norm_sq() + wk * gk.norm_sq() + alpha;
+            if den < 1e-12 {
+                continue;
+            }
+            let dl = -cval / den;
+            x[i] += gi * (wi * dl);
+            x[j] += gj * (wj * dl);
+            x[k] += gk * (wk * dl);
+        }
+        if !self.bends.is_empty() {
+            let alpha = self.alpha_bend * inv_h2;
+            for b in &self.bends {
+                let (wi, wj, wk) = (w[b.i], w[b.j], w[b.k]);
+                if wi + wj + wk == 0.0 {
+                    continue;
+                }
+                let a = x[b.j] - x[b.i];
+                let bb = x[b.k] - x[b.j];
+                let (la, lb) = (a.norm_sq(), bb.norm_sq());
+                if la < 1e-12 || lb < 1e-12 {
+                    continue;
+                }
+                let theta = a.cross(bb).atan2(a.dot(bb));
+                let gi = a.perp() / la;
+                let gk = bb.perp() / lb;
+                let gj = -(gi + gk);
+                let den = wi * gi.norm_sq() + wj * gj.norm_sq() + wk * gk.norm_sq() + alpha;
+                let dl = -theta / den;
+                x[b.i] += gi * (wi * dl);
+                x[b.j] += gj * (wj * dl);
+                x[b.k] += gk * (wk * dl);
+            }
+        }
+    }
+
+    /// Stretch ratio (length / rest length) of distance constraint `e`.
+    pub(crate) fn stretch_ratio(&self, e: usize) -> f64 {
+        let c = &self.dist[e];
+        self.x[c.i].dist(self.x[c.j]) / c.rest
+    }
+
+    /// Per element (triangle, or chain segment) the largest stretch ratio of its structural
+    /// edges.
+    pub fn element_stretch(&self) -> Vec<f64> {
+        self.elements
+            .iter()
+            .map(|es| {
+                es.iter()
+                    .map(|&e| self.stretch_ratio(e))
+                    .fold(0.0, f64::max)
+            })
+            .collect()
+    }
+
+    /// The silhouette: the outer boundary of a grid, or the outline of a chain of its
+    /// thickness, as polygon vertices, px.
+    pub fn contour(&self) -> Vec<Point> {
+        if !self.is_chain() {
+            return self.boundary_loop.iter().map(|&i| self.x[i]).collect();
+        }
+        let n = self.nx;
+        let mut left = Vec::with_capacity(n);
+        let mut right = Vec::with_capacity(n);
+        for i in 0..n {
+            let a = self.x[i.saturating_sub(1)];
+            let b = self.x[(i + 1).min(n - 1)];
+            let t = (b - a).normalized().unwrap_or(Point::new(1.0, 0.0));
+            let nrm = t.perp() * self.radius;
+            left.push(self.x[i] + nrm);
+            right.push(self.x[i] - nrm);
+        }
+        right.reverse();
+        left.extend(right);
+        left
+    }
+}
+
+/// Signed area of a triangle, px² (sign depends on orientation).
+pub(crate) fn signed_area(a: Point, b: Point, c: Point) -> f64 {
+    0.5 * (b - a).cross(c - a)
+}
+
+/// Barycentric coordinates of `p` in the triangle `(a, b, c)`.
+fn barycentric(p: Point, a: Point, b: Point, c: Point) -> [f64; 3] {
+    let d = (b - a).cross(c - a);
+    if d.abs() < 1e-12 {
+        return [1.0, 0.0, 0.0];
+    }
+    let wb = (p - a).cross(c - a) / d;
+    let wc = (b - a).cross(p - a) / d;
+    [1.0 - wb - wc, wb, wc]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use dom_proto::Scenario;
+
+    fn obj(kind: &str, size: [f64; 2]) -> ObjectSpec {
+        let s = Scenario::from_toml_str(&format!(
+            "name = \"t\"\n[workspace]\nwidth = 640\nheight = 480\n[object]\nkind = \"{kind}\"\n\
+             origin = [100, 100]\nsize = [{}, {}]\nrotation_deg = 30\n\
+             [[object.grasps]]\narm = \"left\"\nat = [0, 0]\n\
+             [[object.feedback]]\nid = \"s1\"\nat = [10, 5]\n",
+            size[0], size[1]
+        ))
+        .unwrap();
+        s.object.unwrap()
+    }
+
+    #[test]
+    fn located_material_points_sit_where_the_rest_frame_says() {
+        for (kind, size) in [("sheet", [120.0, 80.0]), ("strip", [200.0, 20.0])] {
+            let o = obj(kind, size);
+            let m = Mesh::new(&o);
+            for at in [
+                Point::new(0.0, 0.0),
+                Point::new(37.3, 11.1),
+                Point::new(size[0], size[1]),
+                Point::new(size[0] * 0.5, size[1]),
+            ] {
+                let mp = m.locate(at);
+                let p = mp.position(&m.x);
+                assert!(p.dist(o.rest_to_image(at)) < 1e-9, "{kind} {at:?}");
+                assert!((mp.weights.iter().sum::<f64>() - 1.0).abs() < 1e-9);
+            }
+        }
+        let o = obj("cable", [200.0, 6.0]);
+        let m = Mesh::new(&o);
+        assert!(m.is_chain());
+        let mp = m.locate(Point::new(55.0, 3.0));
+        assert!(mp.position(&m.x).dist(o.rest_to_image(Point::new(55.0, 3.0))) < 1e-9);
+    }
+
+    #[test]
+    fn contour_is_the_outer_boundary_and_rest_is_unstrained() {
+        let o = obj("sheet", [120.0, 80.0]);
+        let m = Mesh::new(&o);
+        assert_eq!(m.nx, 13);
+        assert_eq!(m.ny, 9);
+        let c = m.contour();
+        assert_eq!(c.len(), 2 * (13 + 9) - 4);
+        let poly = dom_proto::Polygon::new(c).unwrap();
+        assert!((poly.area() - 120.0 * 80.0).abs() < 1e-6);
+        assert!(m.element_stretch().iter().all(|&s| (s - 1.0).abs() < 1e-12));
+        assert_eq!(m.element_stretch().len(), 2 * 12 * 8);
+    }
+
+    #[test]
+    fn compression_is_soft_and_stretch_is_stiff() {
+        // One substep on two free particles: a stretched edge is corrected almost fully,
+        // a compressed one only a little.
+        let o = obj("sheet", [120.0, 80.0]);
+        let mut m = Mesh::new(&o);
+        let e = 0;
+        let (i, j) = (m.dist[e].i, m.dist[e].j);
+        let r = m.dist[e].rest;
+        let dir = (m.x[j] - m.x[i]) / r;
+        m.x[j] = m.x[i] + dir * (r * 1.1);
+        let keep = m.dist.clone();
+        m.dist.truncate(1);
+        m.solve(1e-3);
+        assert!((m.x[i].dist(m.x[j]) / r - 1.0).abs() < 1e-3);
+        m.x[j] = m.x[i] + dir * (r * 0.9);
+        m.solve(1e-3);
+        assert!(m.x[i].dist(m.x[j]) / r < 0.95);
+        m.dist = keep;
+    }
+}

@@ -1,0 +1,652 @@
+//! The plant: object, arms and camera stepped together at a fixed substep.
+//!
+//! One substep (1 ms by default) does, in order: arms (watchdog, limits, faults, pull limit)
+//! → grasped and anchored particles set kinematically → free particles predicted with
+//! damping and table friction → XPBD constraint iterations → edge and particle contact with
+//! obstacles and walls → velocities from positions. Camera frames are taken at the camera
+//! rate, on the first substep at or after each frame time.
+
+use crate::arm::{Arm, ArmCommand, ArmMode, ArmState, FaultCode, RejectReason};
+use crate::camera::{Camera, EePixel, Observation};
+use crate::contact::{self, Obstacles, CONTACT_TOLERANCE_PX};
+use crate::object::{MaterialPoint, Mesh};
+use crate::SimError;
+use dom_proto::geom::{Point, Polygon};
+use dom_proto::scenario::{ArmName, FeatureSpec, ObjectKind, ObjectSpec};
+use dom_proto::{Rng, Scenario, Scene};
+use serde::{Deserialize, Serialize};
+
+/// Standard gravity, m/s² (for table friction).
+pub const GRAVITY_M_S2: f64 = 9.81;
+/// Longest duration one call of [`Plant::step`] accepts, s.
+pub const MAX_STEP_S: f64 = 3600.0;
+/// Radius of the zone around a grasp whose stretch the arm feels, in node spacings.
+pub const PULL_ZONE_NODES: f64 = 3.0;
+/// RNG stream of the camera (noise and dropouts).
+pub const CAMERA_STREAM: u64 = 1;
+
+/// A feedback point's exact position.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NamedPoint {
+    pub id: String,
+    /// px.
+    pub px: Point,
+}
+
+/// An end-effector's exact position.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ArmPoint {
+    pub arm: ArmName,
+    /// px.
+    pub px: Point,
+}
+
+/// Distance from an end-effector to the nearest obstacle or wall.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EeClearance {
+    pub arm: ArmName,
+    /// px.
+    pub px: f64,
+    /// Name of the nearest obstacle (or wall).
+    pub obstacle: String,
+}
+
+/// The angle at `vertex` between the sides to `a` and `b`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BendAngle {
+    pub vertex: String,
+    pub a: String,
+    pub b: String,
+    /// Degrees in [0, 180] (180 = straight).
+    pub deg: f64,
+}
+
+/// Ground truth of the simulation at one instant. Controllers never get this.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Truth {
+    /// Sim time, ns.
+    pub stamp_ns: u64,
+    /// Feedback points, exact, in declaration order.
+    pub feedback: Vec<NamedPoint>,
+    /// End-effectors, exact, left first.
+    pub ee: Vec<ArmPoint>,
+    /// Every particle of the mesh, px.
+    pub particles: Vec<Point>,
+    /// Per element (triangle, or chain segment) the largest stretch ratio of its edges
+    /// (length / rest length).
+    pub element_stretch: Vec<f64>,
+    /// Largest stretch strain (max element_stretch − 1).
+    pub max_strain: f64,
+    /// Whether the object touches an obstacle or wall (within the contact tolerance).
+    pub in_contact: bool,
+    /// Smallest distance from the object (particles and boundary edges; a cable's radius
+    /// subtracted) to an obstacle or wall, px.
+    pub do_obstacle_px: f64,
+    /// The obstacle or wall it is measured to.
+    pub do_nearest_obstacle: String,
+    /// Deepest particle penetration into an obstacle or wall, px (0 when none).
+    pub max_penetration_px: f64,
+    /// Deepest point of a boundary edge inside an obstacle or wall, px (0 when none): a
+    /// corner poking between particles or an edge straddling a thin obstacle.
+    pub max_edge_penetration_px: f64,
+    /// End-effector clearances, left first.
+    pub ee_obstacle: Vec<EeClearance>,
+    /// Angles at each interior feedback point (between its neighbours in declaration order)
+    /// and at each angle feature of the task.
+    pub bend_deg: Vec<BendAngle>,
+}
+
+/// A fault as it happened.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FaultEvent {
+    /// Sim time, ns.
+    pub t_ns: u64,
+    pub arm: ArmName,
+    pub code: FaultCode,
+}
+
+#[derive(Clone, Debug)]
+struct Grasp {
+    arm: usize,
+    /// Held nodes and their offsets from the end-effector, px.
+    held: Vec<(usize, Point)>,
+    /// Structural edges from a held node to a free one: (held, free, rest length).
+    rim: Vec<(usize, usize, f64)>,
+    /// Structural edges near the grasp (an end within [`PULL_ZONE_NODES`] node spacings):
+    /// their strain is what the arm feels as the object's pull.
+    zone: Vec<usize>,
+}
+
+/// The simulated dual-arm plant.
+#[derive(Clone, Debug)]
+pub struct Plant {
+    scene: Scene,
+    obstacles: Obstacles,
+    user_polys: Vec<Polygon>,
+    mesh: Mesh,
+    friction: f64,
+    velocity_keep_per_substep: f64,
+    table_decel_px_s2: f64,
+    pull_limit: f64,
+    iterations: usize,
+    h_ns: u64,
+    h_s: f64,
+    arms: Vec<Arm>,
+    grasps: Vec<Grasp>,
+    anchors: Vec<(usize, Point)>,
+    feedback: Vec<(String, MaterialPoint)>,
+    bend_triples: Vec<[usize; 3]>,
+    time_ns: u64,
+    pending_ns: u64,
+    camera: Camera,
+    estop: bool,
+    faults: Vec<FaultEvent>,
+    /// Scratch: positions after the constraint solve of the current substep.
+    solved: Vec<Point>,
+    /// Scratch: particles moved by the edge projection in the current substep.
+    wrapped: Vec<bool>,
+}
+
+fn arm_index(a: ArmName) -> usize {
+    match a {
+        ArmName::Left => 0,
+        ArmName::Right => 1,
+    }
+}
+
+impl Plant {
+    /// A plant at rest for the scenario; `seed` drives the camera noise and dropouts.
+    ///
+    /// Fails when the scenario does not validate, has no object, or a grasping arm starts
+    /// outside its workspace or touching an obstacle.
+    pub fn new(scenario: &Scenario, seed: u64) -> Result<Plant, SimError> {
+        scenario.validate()?;
+        let obj: &ObjectSpec = scenario.object.as_ref().ok_or(SimError::NoObject)?;
+        let mat = &obj.material;
+        let mut mesh = Mesh::new(obj);
+        let scene = scenario.scene();
+        let obstacles = Obstacles::new(scene.obstacles().iter().map(|o| o.polygon.clone()).collect());
+        let user_polys: Vec<Polygon> = scene
+            .user_obstacles()
+            .iter()
+            .map(|o| o.polygon.clone())
+            .collect();
+        let ws = &scenario.workspace;
+        let h_ns = (1e9 / mat.substep_hz).round() as u64;
+        let h_s = h_ns as f64 * 1e-9;
+        let velocity_keep_per_substep =
+            ((1.0 - mat.damping).ln() + (1.0 - mat.table_friction).ln()) * h_s;
+
+        // Grasps: the grasp point's nodes and every node within the gripper radius.
+        let mut grasps = Vec::new();
+        let mut ee_start: [Option<Point>; 2] = [None, None];
+        for g in &obj.grasps {
+            let spec = scenario.arm(g.arm);
+            let mp = mesh.locate(g.at);
+            let ee = mp.position(&mesh.x);
+            let mut nodes: Vec<usize> = (0..3)
+                .filter(|&k| mp.weights[k] > 1e-9)
+                .map(|k| mp.nodes[k])
+                .collect();
+            for (i, r) in mesh.rest.iter().enumerate() {
+                if r.dist(g.at) <= spec.gripper_radius_px && !nodes.contains(&i) {
+                    nodes.push(i);
+                }
+            }
+            nodes.sort_unstable();
+            nodes.dedup();
+            let held: Vec<(usize, Point)> = nodes.iter().map(|&i| (i, mesh.x[i] - ee)).collect();
+            for &(i, _) in &held {
+                mesh.w[i] = 0.0;
+            }
+            ee_start[arm_index(g.arm)] = Some(ee);
+            let zone_r = PULL_ZONE_NODES * mesh.spacing[0].max(mesh.spacing[1]);
+            let zone = (0..mesh.dist.len())
+                .filter(|&e| {
+                    let c = &mesh.dist[e];
+                    c.structural
+                        && (mesh.rest[c.i].dist(g.at) <= zone_r || mesh.rest[c.j].dist(g.at) <= zone_r)
+                })
+                .collect();
+            grasps.push(Grasp {
+                arm: arm_index(g.arm),
+                held,
+                rim: Vec::new(),
+                zone,
+            });
+        }
+        let mut anchors = Vec::new();
+        for a in &obj.anchors {
+            let mp = mesh.locate(*a);
+            for k in 0..3 {
+                if mp.weights[k] > 1e-9 {
+                    let i = mp.nodes[k];
+                    if mesh.w[i] != 0.0 {
+                        mesh.w[i] = 0.0;
+                        anchors.push((i, mesh.x[i]));
+                    }
+                }
+            }
+        }
+        for g in &mut grasps {
+            for c in mesh.dist.iter().filter(|c| c.structural) {
+                let hi = g.held.iter().any(|h| h.0 == c.i);
+                let hj = g.held.iter().any(|h| h.0 == c.j);
+                if hi && !hj && mesh.w[c.j] > 0.0 {
+                    g.rim.push((c.i, c.j, c.rest));
+                } else if hj && !hi && mesh.w[c.i] > 0.0 {
+                    g.rim.push((c.j, c.i, c.rest));
+                }
+            }
+        }
+
+        let mut arms = Vec::new();
+        for name in ArmName::ALL {
+            let spec = scenario.arm(name);
+            let ee = match ee_start[arm_index(name)] {
+                Some(p) => p,
+                None => {
+                    // Home of an arm that holds nothing: its base, inside the workspace box.
+                    let [lo, hi] = spec.workspace_box_m(ws);
+                    let b = spec.image_to_base(spec.base_px, ws.px_per_m);
+                    let inset = 1e-3;
+                    let c = [
+                        b[0].clamp(lo[0] + inset, hi[0] - inset),
+                        b[1].clamp(lo[1] + inset, hi[1] - inset),
+                    ];
+                    spec.base_to_image(c, ws.px_per_m)
+                }
+            };
+            let arm = Arm::new(spec, ws, ee);
+            if ee_start[arm_index(name)].is_some() {
+                if !arm.in_workspace(ee) {
+                    return Err(SimError::ArmOutsideWorkspace {
+                        arm: name.as_str().to_string(),
+                        at: ee,
+                    });
+                }
+                if let Some(o) = scene
+                    .user_obstacles()
+                    .iter()
+                    .find(|o| arm.collides(ee, std::slice::from_ref(&o.polygon)))
+                {
+                    return Err(SimError::ArmInCollision {
+                        arm: name.as_str().to_string(),
+                        at: ee,
+                        obstacle: o.name.clone(),
+                    });
+                }
+            }
+            arms.push(arm);
+        }
+
+        let feedback: Vec<(String, MaterialPoint)> = obj
+            .feedback
+            .iter()
+            .map(|f| (f.id.clone(), mesh.locate(f.at)))
+            .collect();
+        let mut bend_triples: Vec<[usize; 3]> =
+            (1..feedback.len().saturating_sub(1)).map(|i| [i, i - 1, i + 1]).collect();
+        if let Some(task) = &scenario.task {
+            let idx = |id: &str| feedback.iter().position(|f| f.0 == id);
+            for f in &task.features {
+                if let FeatureSpec::Angle { vertex, a, b, .. } = f {
+                    if let (Some(v), Some(a), Some(b)) = (idx(vertex), idx(a), idx(b)) {
+                        let t = [v, a, b];
+                        if !bend_triples.iter().any(|x| x[0] == v && (x[1..] == [a, b] || x[1..] == [b, a])) {
+                            bend_triples.push(t);
+                        }
+                    }
+                }
+            }
+        }
+
+        let mut plant = Plant {
+            scene,
+            obstacles,
+            user_polys,
+            friction: mat.friction,
+            velocity_keep_per_substep: velocity_keep_per_substep.exp(),
+            table_decel_px_s2: mat.table_mu * GRAVITY_M_S2 * ws.px_per_m,
+            pull_limit: mat.pull_limit_strain,
+            iterations: mat.iterations,
+            h_ns,
+            h_s,
+            mesh,
+            arms,
+            grasps,
+            anchors,
+            feedback,
+            bend_triples,
+            time_ns: 0,
+            pending_ns: 0,
+            camera: Camera::new(scenario.camera.clone(), Rng::derive(seed, CAMERA_STREAM)),
+            estop: false,
+            faults: Vec::new(),
+            solved: Vec::new(),
+            wrapped: Vec::new(),
+        };
+        plant.wrapped = vec![false; plant.mesh.x.len()];
+        plant.solved = plant.mesh.x.clone();
+        plant.capture_frame();
+        Ok(plant)
+    }
+
+    /// Advances the simulation by `dt_s` seconds of sim time, in whole substeps (a remainder
+    /// shorter than a substep is carried to the next call).
+    ///
+    /// Fails (and changes nothing) when `dt_s` is not finite or outside [0, [`MAX_STEP_S`]].
+    pub fn step(&mut self, dt_s: f64) -> Result<(), SimError> {
+        if !(dt_s.is_finite() && (0.0..=MAX_STEP_S).contains(&dt_s)) {
+            return Err(SimError::BadStep(dt_s));
+        }
+        self.pending_ns += (dt_s * 1e9).round() as u64;
+        while self.pending_ns >= self.h_ns {
+            self.pending_ns -= self.h_ns;
+            self.substep();
+        }
+        Ok(())
+    }
+
+    fn substep(&mut self) {
+        let h = self.h_s;
+        let now = self.time_ns + self.h_ns;
+        // Arms.
+        for g in 0..self.grasps.len() {
+            let taut = self.zone_strain(g) > self.pull_limit;
+            let pull = if taut { self.pull_direction(g) } else { None };
+            let a = self.grasps[g].arm;
+            self.step_arm(a, now, pull);
+        }
+        for a in 0..self.arms.len() {
+            if !self.grasps.iter().any(|g| g.arm == a) {
+                self.step_arm(a, now, None);
+            }
+        }
+        // Prediction.
+        let m = &mut self.mesh;
+        m.prev.copy_from_slice(&m.x);
+        let keep = self.velocity_keep_per_substep;
+        let dv_table = self.table_decel_px_s2 * h;
+        for i in 0..m.x.len() {
+            if m.w[i] == 0.0 {
+                continue;
+            }
+            let mut v = m.v[i] * keep;
+            let s = v.norm();
+            v = if s > dv_table { v * ((s - dv_table) / s) } else { Point::ZERO };
+            m.v[i] = v;
+            m.x[i] += v * h;
+        }
+        for g in &self.grasps {
+            let arm = &self.arms[g.arm];
+            for &(i, off) in &g.held {
+                m.x[i] = arm.ee + off;
+                m.v[i] = arm.vel;
+            }
+        }
+        for &(i, p) in &self.anchors {
+            m.x[i] = p;
+            m.v[i] = Point::ZERO;
+        }
+        // Constraint iterations, each followed by contact (friction on the last one only).
+        self.wrapped.fill(false);
+        for it in 0..self.iterations {
+            m.solve(h);
+            let last = it + 1 == self.iterations;
+            if last {
+                self.solved.copy_from_slice(&m.x);
+            }
+            contact::project_edges(m, &self.obstacles, &mut self.wrapped);
+            let mu = if last { self.friction } else { 0.0 };
+            contact::project_particles(m, &self.obstacles, mu, &self.solved, &self.wrapped);
+        }
+        for i in 0..m.x.len() {
+            if m.w[i] > 0.0 {
+                m.v[i] = (m.x[i] - m.prev[i]) / h;
+            }
+        }
+        self.time_ns = now;
+        if self.time_ns >= self.camera.next_frame_ns() {
+            self.capture_frame();
+        }
+    }
+
+    fn step_arm(&mut self, a: usize, now: u64, pull: Option<Point>) {
+        if let Some(code) = self.arms[a].substep(now, self.h_s, pull, &self.user_polys) {
+            self.faults.push(FaultEvent {
+                t_ns: now,
+                arm: self.arms[a].name,
+                code,
+            });
+        }
+    }
+
+    /// Largest strain of a structural edge in the zone of grasp `g`.
+    fn zone_strain(&self, g: usize) -> f64 {
+        let m = &self.mesh;
+        self.grasps[g]
+            .zone
+            .iter()
+            .map(|&e| m.stretch_ratio(e))
+            .fold(1.0, f64::max)
+            - 1.0
+    }
+
+    /// Direction (unit, image) in which the material pulls grasp `g`: the stretched edges
+    /// from the held nodes to their free neighbours, weighted by their strain. `None` when
+    /// none is stretched (the arm is not pulling).
+    fn pull_direction(&self, g: usize) -> Option<Point> {
+        let x = &self.mesh.x;
+        let mut d = Point::ZERO;
+        for &(h, f, rest) in &self.grasps[g].rim {
+            let e = x[f] - x[h];
+            let strain = e.norm() / rest - 1.0;
+            if strain > 0.0 {
+                if let Some(u) = e.normalized() {
+                    d += u * strain;
+                }
+            }
+        }
+        d.normalized()
+    }
+
+    fn capture_frame(&mut self) {
+        let ee = self
+            .arms
+            .iter()
+            .map(|a| EePixel {
+                arm: a.name,
+                px: a.ee,
+            })
+            .collect();
+        self.camera
+            .capture(self.time_ns, &self.mesh, &self.feedback, ee);
+    }
+
+    /// Takes a velocity command for `arm` now. A rejected command changes nothing and is
+    /// counted in the arm's state.
+    pub fn command(&mut self, arm: ArmName, cmd: ArmCommand) -> Result<(), RejectReason> {
+        let now = self.time_ns;
+        self.arms[arm_index(arm)].command(now, cmd)
+    }
+
+    /// The latest camera frame.
+    pub fn observe(&self) -> Observation {
+        self.camera
+            .last
+            .clone()
+            .expect("a frame is captured when the plant is made")
+    }
+
+    /// The ground truth now.
+    pub fn truth(&self) -> Truth {
+        let m = &self.mesh;
+        let names = |k: usize| self.scene.obstacles()[k].name.clone();
+        let (d, k) = contact::object_distance(m, &self.obstacles);
+        let stretch = m.element_stretch();
+        let max_strain = stretch.iter().copied().fold(1.0, f64::max) - 1.0;
+        let fb: Vec<Point> = self.feedback.iter().map(|f| f.1.position(&m.x)).collect();
+        let bend_deg = self
+            .bend_triples
+            .iter()
+            .map(|&[v, a, b]| {
+                let (u, w) = (fb[a] - fb[v], fb[b] - fb[v]);
+                BendAngle {
+                    vertex: self.feedback[v].0.clone(),
+                    a: self.feedback[a].0.clone(),
+                    b: self.feedback[b].0.clone(),
+                    deg: u.cross(w).abs().atan2(u.dot(w)).to_degrees(),
+                }
+            })
+            .collect();
+        Truth {
+            stamp_ns: self.time_ns,
+            feedback: self
+                .feedback
+                .iter()
+                .zip(&fb)
+                .map(|(f, &p)| NamedPoint {
+                    id: f.0.clone(),
+                    px: p,
+                })
+                .collect(),
+            ee: self
+                .arms
+                .iter()
+                .map(|a| ArmPoint {
+                    arm: a.name,
+                    px: a.ee,
+                })
+                .collect(),
+            particles: m.x.clone(),
+            element_stretch: stretch,
+            max_strain,
+            in_contact: d <= CONTACT_TOLERANCE_PX,
+            do_obstacle_px: d,
+            do_nearest_obstacle: names(k),
+            max_penetration_px: contact::max_penetration(m, &self.obstacles),
+            max_edge_penetration_px: contact::max_edge_penetration(m, &self.obstacles),
+            ee_obstacle: self
+                .arms
+                .iter()
+                .map(|a| {
+                    let (d, k) = self.scene.clearance(a.ee);
+                    EeClearance {
+                        arm: a.name,
+                        px: d,
+                        obstacle: names(k),
+                    }
+                })
+                .collect(),
+            bend_deg,
+        }
+    }
+
+    /// The state of one arm.
+    pub fn arm_state(&self, arm: ArmName) -> ArmState {
+        self.arms[arm_index(arm)].state()
+    }
+
+    /// Both arms' states, left first.
+    pub fn arm_states(&self) -> Vec<ArmState> {
+        self.arms.iter().map(Arm::state).collect()
+    }
+
+    /// Clears a fault of `arm` (it becomes Operational, at rest). No-op when not faulted;
+    /// fails while the e-stop is engaged.
+    pub fn clear_fault(&mut self, arm: ArmName) -> Result<(), SimError> {
+        if self.estop {
+            return Err(SimError::EStopEngaged);
+        }
+        self.arms[arm_index(arm)].clear_fault(self.time_ns);
+        Ok(())
+    }
+
+    /// Idle → Operational (after an e-stop release). Fails while the e-stop is engaged or
+    /// the arm is faulted.
+    pub fn enable(&mut self, arm: ArmName) -> Result<(), SimError> {
+        if self.estop {
+            return Err(SimError::EStopEngaged);
+        }
+        let a = &mut self.arms[arm_index(arm)];
+        if let ArmMode::Fault(code) = a.mode {
+            return Err(SimError::Faulted {
+                arm: arm.as_str().to_string(),
+                code,
+            });
+        }
+        a.enable(self.time_ns);
+        Ok(())
+    }
+
+    /// Operational → Idle: the arm stops at once.
+    pub fn disable(&mut self, arm: ArmName) {
+        self.arms[arm_index(arm)].disable();
+    }
+
+    /// Engages (both arms stop at once, commands are rejected) or releases (arms become
+    /// Idle) the e-stop.
+    pub fn set_estop(&mut self, engaged: bool) {
+        self.estop = engaged;
+        for a in &mut self.arms {
+            a.set_estop(engaged);
+        }
+    }
+
+    /// Whether the e-stop is engaged.
+    pub fn estop(&self) -> bool {
+        self.estop
+    }
+
+    /// Sim time, ns.
+    pub fn time_ns(&self) -> u64 {
+        self.time_ns
+    }
+
+    /// Sim time, s.
+    pub fn time_s(&self) -> f64 {
+        self.time_ns as f64 * 1e-9
+    }
+
+    /// The substep, s.
+    pub fn substep_s(&self) -> f64 {
+        self.h_s
+    }
+
+    /// Faults so far, in order.
+    pub fn faults(&self) -> &[FaultEvent] {
+        &self.faults
+    }
+
+    /// The scene (obstacles and walls).
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    /// The object's kind.
+    pub fn kind(&self) -> ObjectKind {
+        self.mesh.kind
+    }
+
+    /// Current particle positions, px.
+    pub fn particles(&self) -> &[Point] {
+        &self.mesh.x
+    }
+
+    /// The mesh triangles (node indices; empty for a chain).
+    pub fn triangles(&self) -> &[[usize; 3]] {
+        &self.mesh.triangles
+    }
+
+    /// Whether the object is a chain (cable, or a one-row strip).
+    pub fn is_chain(&self) -> bool {
+        self.mesh.is_chain()
+    }
+
+    /// Grid size in nodes `[along, across]`.
+    pub fn resolution(&self) -> [usize; 2] {
+        [self.mesh.nx, self.mesh.ny]
+    }
+
+}
