@@ -1,0 +1,1 @@
+//! dom-actuation (work in progress).
