@@ -4,7 +4,6 @@
 use crate::scenes::{random_scene, SceneGenConfig};
 use crate::{find_passages, plan_pivot, BARE_PIVOT_CLEARANCE_PX};
 use dom_proto::scenario::{CostKind, PlannerParams};
-use serde::Serialize;
 use std::time::Instant;
 
 /// Random scenes per benchmark (seeds 1..=BENCH_SCENES).
@@ -16,35 +15,10 @@ pub const BENCH_ITERATIONS: usize = 10_000;
 /// Repetitions of the passage-finding benchmark per scene.
 pub const BENCH_PASSAGE_REPEATS: usize = 5;
 
-/// One benchmark's timing.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct BenchFigure {
-    /// Benchmark name, e.g. `rrt_composite_10k`.
-    pub name: String,
-    /// Median wall-clock time of one run, ms.
-    pub median_ms: f64,
-    /// Fastest run, ms.
-    pub min_ms: f64,
-    /// Number of timed runs.
-    pub runs: usize,
-}
+pub use dom_proto::bench::BenchFigure;
 
-fn figure(name: &str, mut times: Vec<f64>) -> BenchFigure {
-    times.sort_by(f64::total_cmp);
-    let n = times.len();
-    let median = if n == 0 {
-        f64::NAN
-    } else if n % 2 == 1 {
-        times[n / 2]
-    } else {
-        0.5 * (times[n / 2 - 1] + times[n / 2])
-    };
-    BenchFigure {
-        name: name.to_string(),
-        median_ms: median,
-        min_ms: times.first().copied().unwrap_or(f64::NAN),
-        runs: n,
-    }
+fn figure(name: &str, times: Vec<f64>) -> BenchFigure {
+    BenchFigure::from_samples(name, &times)
 }
 
 /// Runs the planner benchmarks whose name contains `filter` (all with `None`) and returns

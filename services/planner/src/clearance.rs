@@ -139,6 +139,21 @@ impl<'s> ClearanceMap<'s> {
         }
     }
 
+    /// An estimate of the fraction of the image in the δ-interior: free cells count fully,
+    /// mixed cells half.
+    pub fn free_fraction(&self) -> f64 {
+        let score: usize = self
+            .cells
+            .iter()
+            .map(|c| match c {
+                Cell::Free => 2,
+                Cell::Mixed { .. } => 1,
+                Cell::Blocked => 0,
+            })
+            .sum();
+        score as f64 / (2 * self.cells.len().max(1)) as f64
+    }
+
     /// The δ this map answers for, px (after raising to [`MIN_CLEARANCE_PX`]).
     pub fn delta(&self) -> f64 {
         self.delta

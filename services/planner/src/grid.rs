@@ -13,6 +13,7 @@ pub(crate) const CELL_MARGIN_PX: f64 = 1e-6;
 #[derive(Clone, Debug)]
 pub(crate) struct Grid {
     pub cell: f64,
+    inv_cell: f64,
     pub nx: usize,
     pub ny: usize,
 }
@@ -23,7 +24,12 @@ impl Grid {
     pub fn new(width: f64, height: f64, cell: f64) -> Grid {
         let nx = ((width / cell).ceil() as usize).max(1);
         let ny = ((height / cell).ceil() as usize).max(1);
-        Grid { cell, nx, ny }
+        Grid {
+            cell,
+            inv_cell: 1.0 / cell,
+            nx,
+            ny,
+        }
     }
 
     pub fn len(&self) -> usize {
@@ -34,21 +40,13 @@ impl Grid {
         iy * self.nx + ix
     }
 
-    /// The cell containing `p`, clamped to the grid.
+    /// The cell containing `p`, clamped to the grid (NaN goes to cell 0).
+    #[inline]
     pub fn cell_of(&self, p: Point) -> (usize, usize) {
-        let fx = (p.x / self.cell).floor();
-        let fy = (p.y / self.cell).floor();
-        let ix = if fx.is_nan() || fx < 0.0 {
-            0
-        } else {
-            (fx as usize).min(self.nx - 1)
-        };
-        let iy = if fy.is_nan() || fy < 0.0 {
-            0
-        } else {
-            (fy as usize).min(self.ny - 1)
-        };
-        (ix, iy)
+        (
+            clamp_index(p.x * self.inv_cell, self.nx),
+            clamp_index(p.y * self.inv_cell, self.ny),
+        )
     }
 
     /// The closed box of cell `(ix, iy)`.
@@ -115,6 +113,16 @@ impl Grid {
                 }
             }
         }
+    }
+}
+
+/// `floor(f)` clamped to `[0, n)`; truncation equals floor for f ≥ 0 and negatives clamp to 0.
+#[inline]
+fn clamp_index(f: f64, n: usize) -> usize {
+    if f >= 1.0 {
+        (f as usize).min(n - 1)
+    } else {
+        0
     }
 }
 

@@ -18,7 +18,7 @@
 //! image border).
 
 use crate::grid::Grid;
-use dom_proto::{Passage, Scene, Segment};
+use dom_proto::{Aabb, Passage, Scene, Segment};
 
 /// Narrowest gap counted as a passage, px: obstacles closer than this touch.
 pub const MIN_PASSAGE_WIDTH_PX: f64 = 1e-9;
@@ -78,6 +78,7 @@ pub struct PassageIndex {
     starts: Vec<u32>,
     items: Vec<u32>,
     segments: Vec<Segment>,
+    boxes: Vec<Aabb>,
     widths: Vec<f64>,
 }
 
@@ -104,6 +105,7 @@ impl PassageIndex {
             starts,
             items,
             segments: passages.iter().map(|p| p.segment).collect(),
+            boxes: passages.iter().map(|p| p.segment.aabb()).collect(),
             widths: passages.iter().map(|p| p.width).collect(),
         }
     }
@@ -121,25 +123,42 @@ impl PassageIndex {
     /// The width of the narrowest indexed passage that the edge crosses (shares a point
     /// with), px, or `f64::INFINITY` when it crosses none.
     pub fn min_crossed_width(&self, edge: &Segment) -> f64 {
-        let mut best = f64::INFINITY;
+        self.min_crossed_width_below(edge, f64::INFINITY)
+    }
+
+    /// The width of the narrowest crossed passage if it is narrower than `limit`, else
+    /// `f64::INFINITY`. Passages at least `limit` wide are skipped before any geometry, so
+    /// with `limit` = the minimum width a path already has, this answers "does this edge
+    /// change the path's minimum width, and to what" cheaply:
+    /// `min(limit, min_crossed_width(e)) == min(limit, min_crossed_width_below(e, limit))`.
+    pub fn min_crossed_width_below(&self, edge: &Segment, limit: f64) -> f64 {
+        let mut best = limit;
         if self.segments.is_empty() {
-            return best;
+            return f64::INFINITY;
         }
+        let edge = &canonical(edge);
+        let eb = edge.aabb();
         self.grid.walk(edge, |c| {
             for &k in &self.items[self.starts[c] as usize..self.starts[c + 1] as usize] {
-                let w = self.widths[k as usize];
-                if w < best && crosses(edge, &self.segments[k as usize]) {
+                let k = k as usize;
+                let w = self.widths[k];
+                if w < best && self.boxes[k].overlaps(&eb) && crosses(edge, &self.segments[k]) {
                     best = w;
                 }
             }
             true
         });
-        best
+        if best < limit {
+            best
+        } else {
+            f64::INFINITY
+        }
     }
 
     /// Indices of the passages the edge crosses, sorted, without repeats.
     pub fn crossed(&self, edge: &Segment) -> Vec<usize> {
         let mut out = Vec::new();
+        let edge = &canonical(edge);
         self.grid.walk(edge, |c| {
             for &k in &self.items[self.starts[c] as usize..self.starts[c + 1] as usize] {
                 if crosses(edge, &self.segments[k as usize]) {
@@ -151,6 +170,16 @@ impl PassageIndex {
         out.sort_unstable();
         out.dedup();
         out
+    }
+}
+
+/// The segment with its end points in lexicographic order, so that a crossing test gives the
+/// same answer for an edge travelled either way (float round-off included).
+fn canonical(s: &Segment) -> Segment {
+    if (s.a.x, s.a.y) <= (s.b.x, s.b.y) {
+        *s
+    } else {
+        Segment::new(s.b, s.a)
     }
 }
 

@@ -33,8 +33,15 @@ use crate::error::{Endpoint, PlanError};
 use crate::passages::{find_passages, PassageIndex};
 use dom_proto::scenario::{CostKind, PlannerParams};
 use dom_proto::{Passage, Path, Point, Rng, Scene, Segment};
-use kiddo::{KdTree, SquaredEuclidean};
+use kiddo::SquaredEuclidean;
 use std::time::Instant;
+
+/// Leaf bucket size of the kd-tree of tree nodes (kiddo's `B`); measured on the benchmark
+/// scenes, where Near returns ~100–200 nodes.
+pub const KD_BUCKET: usize = 64;
+
+/// The kd-tree of tree-node positions: item = node index.
+type NodeTree = kiddo::float::kdtree::KdTree<f64, u32, 2, KD_BUCKET, u32>;
 
 /// Draws per iteration before SampleFree gives up (the iteration then adds no node).
 pub const MAX_SAMPLE_ATTEMPTS: usize = 64;
@@ -51,8 +58,8 @@ pub const DUPLICATE_EPS_PX: f64 = 1e-9;
 pub const TIME_CHECK_EVERY: usize = 16;
 
 /// γ of the shrinking Near radius r(n) = γ (ln n / n)^{1/2} is this factor times
-/// (A / π)^{1/2}, A the image area: the 2-D γ_RRT* bound 2 (1 + 1/d)^{1/d} (μ(X_free)/ζ_d)^{1/d}
-/// with the image area as an upper bound of μ(X_free).
+/// (μ / π)^{1/2}: the 2-D γ_RRT* bound 2 (1 + 1/d)^{1/d} (μ(X_free)/ζ_d)^{1/d}, with μ(X_free)
+/// estimated from the δ-clearance map ([`ClearanceMap::free_fraction`]).
 pub const RADIUS_GAMMA_FACTOR: f64 = 2.449_489_742_783_178; // 2·√(3/2)
 
 /// Stream number of the planner's generator derived from `params.seed`.
@@ -290,6 +297,8 @@ pub struct RrtStar<'s> {
     map: ClearanceMap<'s>,
     passages: Vec<Passage>,
     index: PassageIndex,
+    /// γ of the shrinking Near radius, px.
+    gamma: f64,
 }
 
 fn check_param(
@@ -450,13 +459,17 @@ impl<'s> RrtStar<'s> {
                 &[]
             },
         );
+        let map = ClearanceMap::new(scene, clearance);
+        let free_area = scene.width * scene.height * map.free_fraction();
+        let gamma = RADIUS_GAMMA_FACTOR * (free_area / std::f64::consts::PI).sqrt();
         RrtStar {
             scene,
             params: params.clone(),
             model,
-            map: ClearanceMap::new(scene, clearance),
+            map,
             passages,
             index,
+            gamma,
         }
     }
 
@@ -480,9 +493,18 @@ impl<'s> RrtStar<'s> {
         &self.map
     }
 
+    /// The narrowest valid passage the edge a→b crosses ([`NO_PASSAGE`] if none, or when the
+    /// cost ignores passages).
     fn edge_width(&self, a: Point, b: Point) -> f64 {
+        self.edge_width_below(a, b, NO_PASSAGE)
+    }
+
+    /// [`PassageIndex::min_crossed_width_below`] for the edge a→b: enough to compute the cost
+    /// of extending a path of minimum width `limit` by the edge.
+    fn edge_width_below(&self, a: Point, b: Point, limit: f64) -> f64 {
         if self.model.uses_passages() {
-            self.index.min_crossed_width(&Segment::new(a, b))
+            self.index
+                .min_crossed_width_below(&Segment::new(a, b), limit)
         } else {
             NO_PASSAGE
         }
@@ -490,10 +512,8 @@ impl<'s> RrtStar<'s> {
 
     fn near_radius(&self, n: usize) -> f64 {
         let p = &self.params;
-        let gamma = RADIUS_GAMMA_FACTOR
-            * (self.scene.width * self.scene.height / std::f64::consts::PI).sqrt();
         let nf = n.max(2) as f64;
-        let shrink = gamma * (nf.ln() / nf).sqrt();
+        let shrink = self.gamma * (nf.ln() / nf).sqrt();
         shrink.min(p.near_radius_px).max(p.step_px)
     }
 
@@ -523,10 +543,13 @@ impl<'s> RrtStar<'s> {
         let model = self.model;
         let mut rng = Rng::derive(p.seed, PLANNER_RNG_STREAM);
         let mut g = Growing::new(start, start_req, &model, p.iterations);
-        let mut kd: KdTree<f64, 2> = KdTree::with_capacity(p.iterations.clamp(64, 1 << 20));
-        kd.add(&[start.x, start.y], 0);
+        let mut kd: NodeTree = NodeTree::with_capacity(p.iterations.clamp(64, 1 << 20));
+        kd.add(&[start.x, start.y], 0u32);
         let improves = |new: f64, old: f64| new < old - IMPROVEMENT_EPS_REL * (1.0 + old.abs());
-        let mut cands: Vec<(f64, u32, f64)> = Vec::new();
+        let mut cands: Vec<(f64, u32, f64, u32)> = Vec::new();
+        // per Near node (by position in the Near list): whether its edge to the new node is
+        // free (0 unknown, 1 free, 2 blocked); GetParent and Rewire look at the same edges.
+        let mut near_free: Vec<u8> = Vec::new();
         let mut stack: Vec<u32> = Vec::new();
         let mut iterations = 0usize;
         let budget = p.time_budget_ms;
@@ -573,14 +596,19 @@ impl<'s> RrtStar<'s> {
             let near = kd.within_unsorted::<SquaredEuclidean>(&[new_p.x, new_p.y], r * r);
             // GetParent: the nearest node first (its edge is known free), then the others by
             // increasing cost lower bound, stopping once the bound cannot beat the best.
+            // Costs only need the passages narrower than the parent's minimum width
+            // (edge_width_below); the chosen edge's full width is found once at the end.
             let d0 = from.dist(new_p);
-            let w0 = self.edge_width(from, new_p);
             let h0 = g.hot[nearest];
+            let w0 = self.edge_width_below(from, new_p, h0.width);
             let mut best = (nearest, d0, w0, model.cost(h0.len + d0, h0.width.min(w0)));
             cands.clear();
-            for nb in &near {
+            near_free.clear();
+            near_free.resize(near.len(), 0);
+            for (j, nb) in near.iter().enumerate() {
                 let i = nb.item as usize;
                 if i == nearest {
+                    near_free[j] = 1;
                     continue;
                 }
                 let d = nb.distance.sqrt();
@@ -588,55 +616,52 @@ impl<'s> RrtStar<'s> {
                     continue;
                 }
                 let h = g.hot[i];
-                let lb = model.lower_bound(h.len + d, h.width);
+                let lb = (h.len + d) * h.lbf;
                 if improves(lb, best.3) {
-                    cands.push((lb, i as u32, d));
+                    cands.push((lb, i as u32, d, j as u32));
                 }
             }
             cands.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-            for &(lb, i, d) in &cands {
-                let i = i as usize;
+            for &(lb, i, d, j) in &cands {
+                let (i, j) = (i as usize, j as usize);
                 if !improves(lb, best.3) {
                     break;
                 }
-                let w = self.edge_width(g.pts[i], new_p);
                 let h = g.hot[i];
+                let w = self.edge_width_below(g.pts[i], new_p, h.width);
                 let c = model.cost(h.len + d, h.width.min(w));
                 if !improves(c, best.3) {
                     continue;
                 }
                 let req = new_req.min(g.req[i]);
-                if self
+                let free = self
                     .map
-                    .segment_free_with(&Segment::new(g.pts[i], new_p), req)
-                {
+                    .segment_free_with(&Segment::new(g.pts[i], new_p), req);
+                near_free[j] = if free { 1 } else { 2 };
+                if free {
                     best = (i, d, w, c);
                 }
             }
-            let (parent, d, w, c) = best;
+            let (parent, d, _, c) = best;
             let hp = g.hot[parent];
+            let w = self.edge_width(g.pts[parent], new_p);
             let new_i = g.push(
                 new_p,
                 parent,
                 d,
                 w,
-                Hot {
-                    len: hp.len + d,
-                    width: hp.width.min(w),
-                    cost: c,
-                },
+                Hot::new(&model, hp.len + d, hp.width.min(w), c),
                 new_req,
             );
-            kd.add(&[new_p.x, new_p.y], new_i as u64);
+            kd.add(&[new_p.x, new_p.y], new_i as u32);
             if is_goal {
                 goal_node = Some(new_i);
             }
             // Rewire
             let hn = g.hot[new_i];
-            let lb_scale = model.lower_bound(1.0, hn.width);
-            for nb in &near {
+            for (j, nb) in near.iter().enumerate() {
                 let x = nb.item as usize;
-                if x == parent || x == 0 {
+                if x == parent || x == 0 || near_free[j] == 2 {
                     continue;
                 }
                 let d = nb.distance.sqrt();
@@ -645,10 +670,10 @@ impl<'s> RrtStar<'s> {
                 }
                 let cost_x = g.hot[x].cost;
                 // the lower bound is linear in the length: (L + d) · lower_bound(1, w)
-                if !improves((hn.len + d) * lb_scale, cost_x) {
+                if !improves((hn.len + d) * hn.lbf, cost_x) {
                     continue;
                 }
-                let w = self.edge_width(new_p, g.pts[x]);
+                let w = self.edge_width_below(new_p, g.pts[x], hn.width);
                 let c = model.cost(hn.len + d, hn.width.min(w));
                 if !improves(c, cost_x) {
                     continue;
@@ -657,12 +682,14 @@ impl<'s> RrtStar<'s> {
                     continue; // would close a parent cycle
                 }
                 let req = new_req.min(g.req[x]);
-                if !self
-                    .map
-                    .segment_free_with(&Segment::new(new_p, g.pts[x]), req)
+                if near_free[j] == 0
+                    && !self
+                        .map
+                        .segment_free_with(&Segment::new(new_p, g.pts[x]), req)
                 {
                     continue;
                 }
+                let w = self.edge_width(new_p, g.pts[x]);
                 g.reparent(x, new_i, d, w, &model, &mut stack);
             }
         }
@@ -679,7 +706,7 @@ impl<'s> RrtStar<'s> {
     fn best_goal_path(
         &self,
         tree: &Tree,
-        kd: &KdTree<f64, 2>,
+        kd: &NodeTree,
         goal: Point,
         goal_req: f64,
         goal_node: Option<usize>,
@@ -737,6 +764,20 @@ struct Hot {
     len: f64,
     width: f64,
     cost: f64,
+    /// `model.lower_bound(1, width)`: the cost lower bound of any extension of length ℓ
+    /// (from the root) is ℓ · lbf.
+    lbf: f64,
+}
+
+impl Hot {
+    fn new(model: &CostModel, len: f64, width: f64, cost: f64) -> Hot {
+        Hot {
+            len,
+            width,
+            cost,
+            lbf: model.lower_bound(1.0, width),
+        }
+    }
 }
 
 /// The tree while it grows, as parallel arrays (the Near loops touch only `hot` and `pts`).
@@ -765,11 +806,12 @@ impl Growing {
             req: Vec::with_capacity(cap),
         };
         g.pts.push(start);
-        g.hot.push(Hot {
-            len: 0.0,
-            width: NO_PASSAGE,
-            cost: model.cost(0.0, NO_PASSAGE),
-        });
+        g.hot.push(Hot::new(
+            model,
+            0.0,
+            NO_PASSAGE,
+            model.cost(0.0, NO_PASSAGE),
+        ));
         g.parent.push(NO_PARENT);
         g.edge.push((0.0, NO_PASSAGE));
         g.children.push(Vec::new());
@@ -839,11 +881,7 @@ impl Growing {
             let (el, ew) = self.edge[k];
             let len = hp.len + el;
             let width = hp.width.min(ew);
-            self.hot[k] = Hot {
-                len,
-                width,
-                cost: model.cost(len, width),
-            };
+            self.hot[k] = Hot::new(model, len, width, model.cost(len, width));
             stack.extend_from_slice(&self.children[k]);
         }
     }
