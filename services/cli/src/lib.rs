@@ -1,0 +1,56 @@
+//! The commands of `dom`. `main` only parses and calls [`run`]; each command is a module
+//! whose entry point is a plain function, so tests call them without a process.
+
+pub mod bench;
+pub mod gen;
+pub mod plan;
+pub mod simcmd;
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// dom — deformable object manipulation among obstacles by path-set planning and tracking.
+#[derive(Parser, Debug)]
+#[command(name = "dom", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Plan a scenario: target determination → pivot path → path set. Writes plan.json and
+    /// plan.svg into --out.
+    Plan(plan::PlanArgs),
+    /// Drive the simulated plant along scripted arm moves, with no controller, and write
+    /// frames.svg and truth.csv.
+    Sim(simcmd::SimArgs),
+    /// Benchmarks: `dom bench plan`, `dom bench sim`.
+    Bench(bench::BenchArgs),
+    /// Generate scenario files (random polygon scenes).
+    Gen(gen::GenArgs),
+}
+
+/// Runs one command; the exit code is 0 on success, 1 when the command ran but its result is
+/// a failure (e.g. an infeasible plan), and errors are reported by `main` with code 2.
+pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
+    match cli.command {
+        Command::Plan(a) => plan::run(&a),
+        Command::Sim(a) => simcmd::run(&a),
+        Command::Bench(a) => bench::run(&a),
+        Command::Gen(a) => gen::run(&a),
+    }
+}
+
+/// Creates `dir` (and parents) and returns it.
+pub fn ensure_dir(dir: &std::path::Path) -> anyhow::Result<PathBuf> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", dir.display()))?;
+    Ok(dir.to_path_buf())
+}
+
+/// Writes `text` to `path`, naming the path on failure.
+pub fn write_file(path: &std::path::Path, text: &str) -> anyhow::Result<()> {
+    std::fs::write(path, text).map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))
+}
