@@ -386,3 +386,174 @@ impl Message for TaskPlan {
         Ok(())
     }
 }
+
+// --- planning queryables ----------------------------------------------------------------
+
+/// A scene on the wire: the image size and the obstacle polygons (the walls are implied).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SceneSpec {
+    pub width: f64,
+    pub height: f64,
+    pub obstacles: Vec<crate::scenario::ObstacleSpec>,
+}
+
+impl SceneSpec {
+    /// The scene of a scenario.
+    pub fn of(s: &crate::Scenario) -> SceneSpec {
+        SceneSpec {
+            width: s.workspace.width,
+            height: s.workspace.height,
+            obstacles: s.obstacles.clone(),
+        }
+    }
+    /// The planning scene (obstacles and the four walls).
+    pub fn scene(&self) -> crate::Scene {
+        crate::Scene::new(
+            self.width,
+            self.height,
+            self.obstacles
+                .iter()
+                .map(|o| crate::Obstacle {
+                    name: o.name.clone(),
+                    polygon: o.polygon.clone(),
+                })
+                .collect(),
+        )
+    }
+    fn check(&self) -> Result<(), Invalid> {
+        if !(self.width.is_finite()
+            && self.width > 0.0
+            && self.height.is_finite()
+            && self.height > 0.0)
+        {
+            return Err(Invalid::new("scene", "width and height must be positive"));
+        }
+        Ok(())
+    }
+}
+
+/// A feedback point id and its position, px.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NamedPoint {
+    pub id: String,
+    pub at: Point,
+}
+
+fn check_named(field: &str, pts: &[NamedPoint]) -> Result<(), Invalid> {
+    for (i, p) in pts.iter().enumerate() {
+        check_point(&format!("{field}[{i}].at"), p.at)?;
+    }
+    Ok(())
+}
+
+/// Regulation → target: determine S_d and the pivot (Algorithm 5, eq. 12).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TargetRequest {
+    pub scene: SceneSpec,
+    /// S₀: the current feedback vector.
+    pub s0: Vec<NamedPoint>,
+    pub task: crate::scenario::TaskSpec,
+    pub constraints: crate::scenario::Constraints,
+}
+
+impl Message for TargetRequest {
+    const SCHEMA: &'static str = "dom.TargetRequest";
+    fn validate(&self) -> Result<(), Invalid> {
+        self.scene.check()?;
+        check_named("s0", &self.s0)
+    }
+}
+
+/// The target service's answer.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TargetReply {
+    pub pivot: String,
+    pub s_d: Vec<NamedPoint>,
+    /// ‖F(S_d) − y_d‖ achieved.
+    pub residual: f64,
+    /// Largest constraint violation at S_d.
+    pub max_violation: f64,
+    pub iterations: usize,
+    /// The solver's status, e.g. `converged`, `max_iterations`.
+    pub status: String,
+}
+
+impl Message for TargetReply {
+    const SCHEMA: &'static str = "dom.TargetReply";
+    fn validate(&self) -> Result<(), Invalid> {
+        check_named("s_d", &self.s_d)?;
+        check_all_finite("residual", &[self.residual, self.max_violation])
+    }
+}
+
+/// Regulation → planner: plan the pivot path (Algorithms 1–2).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PivotPlanRequest {
+    pub scene: SceneSpec,
+    pub start: Point,
+    pub goal: Point,
+    pub params: crate::scenario::PlannerParams,
+    pub cost: crate::scenario::CostKind,
+    /// Sampling clearance δ, px.
+    pub clearance_px: f64,
+}
+
+impl Message for PivotPlanRequest {
+    const SCHEMA: &'static str = "dom.PivotPlanRequest";
+    fn validate(&self) -> Result<(), Invalid> {
+        self.scene.check()?;
+        check_point("start", self.start)?;
+        check_point("goal", self.goal)?;
+        crate::wire::check_finite("clearance_px", self.clearance_px)
+    }
+}
+
+/// The planner's answer: the pivot path and its passage list.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PivotPlanReply {
+    pub path: crate::Path,
+    pub cost: f64,
+    pub length: f64,
+    pub min_passage_width: Option<f64>,
+    pub clearance_px: f64,
+    /// Every valid passage of the scene.
+    pub passages: Vec<crate::Passage>,
+    /// P_σ(1), in order.
+    pub crossings: Vec<crate::PassageCrossing>,
+    pub iterations: usize,
+    pub elapsed_ms: f64,
+}
+
+impl Message for PivotPlanReply {
+    const SCHEMA: &'static str = "dom.PivotPlanReply";
+}
+
+/// Regulation → transfer: build the path set (§IV).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PathSetRequest {
+    pub scene: SceneSpec,
+    pub passages: Vec<crate::Passage>,
+    pub s0: Vec<NamedPoint>,
+    pub sd: Vec<NamedPoint>,
+    pub pivot: String,
+    /// σ_p planned with the small δ.
+    pub pivot_path: crate::Path,
+    /// Its crossings.
+    pub crossings: Vec<crate::PassageCrossing>,
+    /// σ_p planned in the δ_p-interior, when the planner found one (assumption 1).
+    pub pivot_path_delta_p: Option<crate::Path>,
+    pub params: crate::scenario::PlannerParams,
+}
+
+impl Message for PathSetRequest {
+    const SCHEMA: &'static str = "dom.PathSetRequest";
+    fn validate(&self) -> Result<(), Invalid> {
+        self.scene.check()?;
+        check_named("s0", &self.s0)?;
+        check_named("sd", &self.sd)?;
+        if self.s0.len() != self.sd.len() {
+            return Err(Invalid::new("sd", "one target per point of s0"));
+        }
+        Ok(())
+    }
+}

@@ -46,3 +46,66 @@ pub struct PassageCrossing {
     /// Width of the passage, px.
     pub width: f64,
 }
+
+/// The chord ‖Σ ∩ P‖ of eq. (19) for a finished path set at one passage: the extent, along
+/// the passage's line, of the points where the paths cross that line near `at` (the pivot's
+/// crossing point), px. For each path the crossing nearest to `at` counts; a path that does
+/// not meet the line is left out. 0 for fewer than two crossing paths.
+pub fn chord_at(paths: &[&crate::Path], passage: &Passage, at: Point) -> f64 {
+    let line = passage.segment;
+    let dir = match (line.b - line.a).normalized() {
+        Some(d) => d,
+        None => return 0.0,
+    };
+    let mut coords = Vec::new();
+    for path in paths {
+        let mut best: Option<(f64, Point)> = None;
+        for seg in path.segments() {
+            let Some(t) = seg.line_intersection_param(&line) else {
+                continue;
+            };
+            if !(0.0..=1.0).contains(&t) {
+                continue;
+            }
+            let p = seg.a.lerp(seg.b, t);
+            let d = p.dist(at);
+            if best.is_none_or(|(bd, _)| d < bd) {
+                best = Some((d, p));
+            }
+        }
+        if let Some((_, p)) = best {
+            coords.push((p - line.a).dot(dir));
+        }
+    }
+    if coords.len() < 2 {
+        return 0.0;
+    }
+    let lo = coords.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = coords.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    hi - lo
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Path, Segment};
+
+    #[test]
+    fn chord_is_the_extent_along_the_passage_line() {
+        let passage = Passage {
+            a: "A".into(),
+            b: "B".into(),
+            a_index: 0,
+            b_index: 1,
+            segment: Segment::new(Point::new(50.0, 0.0), Point::new(50.0, 40.0)),
+            width: 40.0,
+        };
+        let p1 = Path::straight(Point::new(0.0, 10.0), Point::new(100.0, 10.0)).unwrap();
+        // crosses the line below the passage segment: still counts (the chord is on the line)
+        let p2 = Path::straight(Point::new(0.0, 70.0), Point::new(100.0, 70.0)).unwrap();
+        let p3 = Path::straight(Point::new(0.0, 100.0), Point::new(10.0, 100.0)).unwrap();
+        let c = chord_at(&[&p1, &p2, &p3], &passage, Point::new(50.0, 10.0));
+        assert!((c - 60.0).abs() < 1e-12, "{c}");
+        assert_eq!(chord_at(&[&p1], &passage, Point::new(50.0, 10.0)), 0.0);
+    }
+}

@@ -47,10 +47,12 @@ pub struct MaterialSpec {
     /// Coulomb friction coefficient of the object on the table (≥ 0): a free particle's
     /// speed drops by `table_mu · g` per second, g = 9.81 m/s² scaled by `px_per_m`.
     pub table_mu: f64,
-    /// Largest stretch strain an arm can pull the object to, in (0, 1): an arm's force limit.
-    /// When the material next to a grasp is stretched beyond it, the arm does not move
-    /// further in the direction that stretches it (it stalls against the taut object).
-    pub pull_limit_strain: f64,
+    /// Largest stretch strain an arm can pull the object to, in (0, 1): the arm's force
+    /// limit expressed on this material. When the material next to a grasp is stretched
+    /// beyond it, the arm does not move further in the direction that stretches it (it
+    /// stalls against the taut object). Absent: 0.02 for a sheet or cable, 0.08 for a
+    /// (foam) strip, which stretches more at the same force.
+    pub pull_limit_strain: Option<f64>,
     /// Simulation substep rate, Hz (≥ 500).
     pub substep_hz: f64,
     /// Constraint solver iterations per substep (1 … 50).
@@ -71,7 +73,7 @@ impl Default for MaterialSpec {
             friction: 0.3,
             table_friction: 0.9,
             table_mu: 0.3,
-            pull_limit_strain: 0.02,
+            pull_limit_strain: None,
             substep_hz: 1000.0,
             iterations: 2,
         }
@@ -101,9 +103,9 @@ impl Compliances {
                 area: 2e-1,
             },
             ObjectKind::Strip => Compliances {
-                stretch: 1e-8,
+                stretch: 1e-6,
                 compression: 1e-6,
-                shear: 1e-7,
+                shear: 1e-6,
                 bend: 2e-6,
                 area: 1e-5,
             },
@@ -129,6 +131,13 @@ impl MaterialSpec {
             bend: self.bend_compliance.unwrap_or(d.bend),
             area: self.area_compliance.unwrap_or(d.area),
         }
+    }
+    /// The pull-limit strain, with the default of `kind` when absent.
+    pub fn pull_limit(&self, kind: ObjectKind) -> f64 {
+        self.pull_limit_strain.unwrap_or(match kind {
+            ObjectKind::Strip => 0.08,
+            ObjectKind::Sheet | ObjectKind::Cable => 0.02,
+        })
     }
 }
 
@@ -330,9 +339,10 @@ pub(super) fn validate(s: &Scenario) -> Result<(), ScenarioError> {
         non_negative("object.material.friction", m.friction)?;
         non_negative("object.material.table_mu", m.table_mu)?;
         for (k, v) in [
-            ("min_area_ratio", m.min_area_ratio),
+            ("min_area_ratio", Some(m.min_area_ratio)),
             ("pull_limit_strain", m.pull_limit_strain),
         ] {
+            let Some(v) = v else { continue };
             if !(v > 0.0 && v < 1.0) {
                 return Err(ScenarioError::invalid(
                     format!("object.material.{k}"),
