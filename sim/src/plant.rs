@@ -308,7 +308,7 @@ impl Plant {
             friction: mat.friction,
             velocity_keep_per_substep: velocity_keep_per_substep.exp(),
             table_decel_px_s2: mat.table_mu * GRAVITY_M_S2 * ws.px_per_m,
-            pull_limit: mat.pull_limit_strain,
+            pull_limit: mat.pull_limit(obj.kind),
             iterations: mat.iterations,
             h_ns,
             h_s,

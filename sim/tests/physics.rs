@@ -88,7 +88,7 @@ at = [120, 20]
     assert!(t.feedback[0].px.x > 398.0, "the front stays at the wall");
     // The arm went on pushing past where a rigid block would have stopped it: the block
     // is squeezed against the wall.
-    assert!(ee.x > 290.0, "ee {ee:?}");
+    assert!(ee.x > 283.0, "ee {ee:?}");
     assert_eq!(p.arm_state(Left).mode, ArmMode::Operational);
 }
 

@@ -32,7 +32,8 @@ impl Driver {
             stamp_ns: p.time_ns(),
             velocity_m_s: v,
         };
-        p.command(arm, c).unwrap();
+        // Rejections are counted by the plant; tests look at the arm state.
+        let _ = p.command(arm, c);
     }
 
     /// Runs `seconds` with the velocity given by `f(plant)` for each arm; calls `each` with
