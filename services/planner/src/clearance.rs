@@ -27,6 +27,12 @@ pub const FINE_CELL_PX: f64 = 4.0;
 /// Side of the coarse cells that select candidate obstacles for the fine cells, px.
 pub const COARSE_CELL_PX: f64 = 32.0;
 
+/// How far beyond δ the map records clearance lower bounds, px. A segment whose midpoint's
+/// cell is known to be at least δ + half its length from every obstacle is free without
+/// walking it (the distance is 1-Lipschitz); this covers edges up to 2 × this long. Larger
+/// values cover longer edges in open space but cost more polygon distances to build.
+pub const LIPSCHITZ_REACH_PX: f64 = 16.0;
+
 /// Smallest clearance a "free" point must have, px. A clearance requirement of δ = 0 means
 /// "outside every obstacle, not touching it"; this turns it into `clearance ≥ MIN_CLEARANCE_PX`
 /// so that one comparison serves every δ.
@@ -51,6 +57,9 @@ pub struct ClearanceMap<'s> {
     grid: Grid,
     cells: Vec<Cell>,
     cands: Vec<u32>,
+    /// Per cell, a lower bound of the clearance of every point of the cell, px (capped a
+    /// little above δ + [`LIPSCHITZ_REACH_PX`]).
+    lower: Vec<f32>,
 }
 
 impl<'s> ClearanceMap<'s> {
@@ -66,6 +75,8 @@ impl<'s> ClearanceMap<'s> {
         let r_fine = FINE_CELL_PX * std::f64::consts::FRAC_1_SQRT_2 + CELL_MARGIN_PX;
         let obstacles = scene.obstacles();
         let mut cells = vec![Cell::Free; grid.len()];
+        let mut lower = vec![0.0_f32; grid.len()];
+        let reach = delta + LIPSCHITZ_REACH_PX;
         let mut cands: Vec<u32> = Vec::new();
         let mut coarse_cands: Vec<(u32, f64)> = Vec::new();
         let mut fine_cands: Vec<u32> = Vec::new();
@@ -74,20 +85,31 @@ impl<'s> ClearanceMap<'s> {
                 let c = coarse.cell_center(cx, cy);
                 coarse_cands.clear();
                 let mut d_min = f64::INFINITY;
+                // Candidates: every obstacle within reach + R of the centre. The others are
+                // farther than `far(f)` from a fine-cell centre f (1-Lipschitz distance).
                 for (i, o) in obstacles.iter().enumerate() {
-                    if o.polygon.aabb().dist_to_point(c) > delta + r_coarse {
+                    if o.polygon.aabb().dist_to_point(c) > reach + r_coarse {
                         continue;
                     }
                     let d = o.polygon.distance(c);
                     d_min = d_min.min(d);
-                    if d <= delta + r_coarse {
+                    if d <= reach + r_coarse {
                         coarse_cands.push((i as u32, d));
                     }
                 }
                 let fine_range_x = cx * per..((cx + 1) * per).min(grid.nx);
                 let fine_range_y = cy * per..((cy + 1) * per).min(grid.ny);
+                // lower bound at a fine centre f from the non-candidates
+                let far = |f: Point| reach + r_coarse - f.dist(c);
                 if coarse_cands.is_empty() {
-                    continue; // all fine cells stay free
+                    // all fine cells stay free
+                    for iy in fine_range_y.clone() {
+                        for ix in fine_range_x.clone() {
+                            let f = grid.cell_center(ix, iy);
+                            lower[grid.index(ix, iy)] = (far(f) - r_fine).max(0.0) as f32;
+                        }
+                    }
+                    continue;
                 }
                 if d_min + r_coarse < delta {
                     for iy in fine_range_y.clone() {
@@ -104,7 +126,7 @@ impl<'s> ClearanceMap<'s> {
                         let mut d_f = f64::INFINITY;
                         for &(i, _) in coarse_cands.iter() {
                             let poly = &obstacles[i as usize].polygon;
-                            if poly.aabb().dist_to_point(f) > delta + r_fine {
+                            if poly.aabb().dist_to_point(f) > reach + r_fine {
                                 continue;
                             }
                             let d = poly.distance(f);
@@ -114,6 +136,10 @@ impl<'s> ClearanceMap<'s> {
                             }
                         }
                         let idx = grid.index(ix, iy);
+                        // Skipped candidates are farther than reach + r_fine, and so are the
+                        // non-candidates: far(f) ≥ reach + r_fine since |f − c| ≤ R − r_fine.
+                        let lb_center = d_f.min(reach + r_fine);
+                        lower[idx] = (lb_center - r_fine).max(0.0) as f32;
                         cells[idx] = if d_f - r_fine >= delta || fine_cands.is_empty() {
                             Cell::Free
                         } else if d_f + r_fine < delta {
@@ -136,6 +162,7 @@ impl<'s> ClearanceMap<'s> {
             grid,
             cells,
             cands,
+            lower,
         }
     }
 
@@ -200,6 +227,15 @@ impl<'s> ClearanceMap<'s> {
             // The classification proves things about δ only.
             return exact_segment_free(self.scene, s, clearance);
         }
+        // Lipschitz fast path: every point is within half the length of the midpoint.
+        let m = s.a.lerp(s.b, 0.5);
+        let (mx, my) = self.grid.cell_of(m);
+        let half = 0.5 * s.a.dist_sq(s.b).sqrt();
+        if f64::from(self.lower[self.grid.index(mx, my)])
+            >= self.delta + half + LOWER_BOUND_SLACK_PX
+        {
+            return true;
+        }
         let obstacles = self.scene.obstacles();
         // Obstacles already tested for this segment: a segment crosses few mixed cells and
         // they mostly share their candidates. Past the buffer, obstacles are simply re-tested.
@@ -226,6 +262,10 @@ impl<'s> ClearanceMap<'s> {
         })
     }
 }
+
+/// Margin taken off the stored (f32) clearance lower bounds before trusting them, px: covers
+/// the f32 rounding of values of a few hundred px.
+const LOWER_BOUND_SLACK_PX: f64 = 1e-3;
 
 /// How many already-tested obstacles one segment query remembers.
 const TESTED_BUFFER: usize = 16;
@@ -369,6 +409,33 @@ mod tests {
                 }
             }
             assert!(seen[0] > 0 && seen[1] > 0, "both outcomes exercised");
+        }
+    }
+
+    #[test]
+    fn clearance_lower_bounds_hold() {
+        let s = scene();
+        for delta in [0.0, 2.0, 9.0] {
+            let m = ClearanceMap::new(&s, delta);
+            let mut rng = Rng::new(21);
+            let mut useful = 0;
+            for _ in 0..5000 {
+                let p = Point::new(rng.range(0.0, 300.0), rng.range(0.0, 200.0));
+                let (ix, iy) = m.grid.cell_of(p);
+                let lb = f64::from(m.lower[m.grid.index(ix, iy)]);
+                let exact = s.clearance(p).0;
+                assert!(
+                    lb <= exact + 1e-4,
+                    "delta {delta}: bound {lb} > clearance {exact} at {p:?}"
+                );
+                if lb >= m.delta() + 12.5 {
+                    useful += 1;
+                }
+            }
+            assert!(
+                useful > 500,
+                "the fast path applies in open space ({useful})"
+            );
         }
     }
 
