@@ -1,0 +1,301 @@
+//! Constraint velocities (Table I, eq. 30) and their prioritised combination by nullspace
+//! projection (eq. 31), c₂ → c₁ → c₃ → tracking.
+//!
+//! Every constraint term carries its velocity ṙ_ci and a set of *guard* directions g in ṙ
+//! space. Its nullspace projector N_ci acts on a lower-priority velocity v unilaterally: when
+//! gᵀv < 0 (v would move toward the violation: the end-effector toward its obstacle for c₂, p_o
+//! toward its obstacle for c₁, H away from the centre of its bounds for c₃) the component
+//! along g is removed, v ← v − (gᵀv/‖g‖²)g = (I − ĝĝᵀ)v; otherwise v passes unchanged. A
+//! two-sided projector I − ĝĝᵀ would also forbid retreating from the obstacle, which only
+//! slows the task. The combination is
+//!
+//! ṙ = ṙ_c2 + N_c2(ṙ_c1 + N_c1(ṙ_c3 + N_c3 ṙ_S)),
+//!
+//! i.e. eq. (31) with the tracking velocity in the innermost nullspace, as in Fig. 10. An
+//! inactive constraint has ṙ_ci = 0 and N_ci = I.
+
+use dom_proto::msg::{EeClearance, ObjectClearance};
+use dom_proto::Point;
+use nalgebra::{DMatrix, DVector};
+
+/// Distances below this are clamped in the c₂ repulsion k/d³ (Table I), px: bounds the push
+/// when an end-effector touches an obstacle.
+pub const C2_MIN_DISTANCE_PX: f64 = 1.0;
+
+/// Shortest p_o − E vector used in eq. (30), px: near contact ‖p_o − E‖ → 0 and eq. (30) would
+/// stop pushing exactly when it matters; the push keeps at least this size along the normal.
+pub const C1_MIN_PUSH_PX: f64 = 2.0;
+
+/// Guard directions shorter than this are ignored (no direction to protect).
+const MIN_GUARD_NORM: f64 = 1e-9;
+
+/// One constraint's contribution: ṙ_ci and the guard directions of N_ci.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ConstraintTerm {
+    /// ṙ_ci, 2A, px/s.
+    pub velocity: DVector<f64>,
+    /// Guard directions g (2A each): N_ci removes the part of a lower-priority velocity v
+    /// with gᵀv < 0.
+    pub guards: Vec<DVector<f64>>,
+}
+
+impl ConstraintTerm {
+    /// An inactive constraint: ṙ = 0, N = I.
+    pub fn inactive(n: usize) -> ConstraintTerm {
+        ConstraintTerm {
+            velocity: DVector::zeros(n),
+            guards: Vec::new(),
+        }
+    }
+
+    /// Whether the term does anything.
+    pub fn is_active(&self) -> bool {
+        !self.guards.is_empty() || self.velocity.norm() > 0.0
+    }
+
+    /// N_ci v: the unilateral projection of every guard, in order.
+    pub fn project(&self, v: &DVector<f64>) -> DVector<f64> {
+        let mut out = v.clone();
+        for g in &self.guards {
+            let n2 = g.norm_squared();
+            if n2.sqrt() < MIN_GUARD_NORM {
+                continue;
+            }
+            let d = g.dot(&out);
+            if d < 0.0 {
+                out -= g * (d / n2);
+            }
+        }
+        out
+    }
+}
+
+/// The unit vector from `from` to `to`, if they differ.
+fn direction(from: Point, to: Point) -> Option<Point> {
+    (to - from).normalized()
+}
+
+/// c₂ for every arm (a₂ ≡ 1): active for arm `a` when d(r_a, E) < `activate_px` (the c₂
+/// threshold plus the regulator's one-step look-ahead margin). Its velocity is the negative
+/// Table-I gradient k_c2·(r − p_E)/d⁴ = k_c2·n/d³ (n the unit normal away from the obstacle,
+/// d clamped at [`C2_MIN_DISTANCE_PX`]), its guard is n in the arm's two entries.
+///
+/// `ee[a]` is arm `a`'s clearance. Returns the term and which arms are active.
+pub fn c2_term(ee: &[&EeClearance], activate_px: f64, k_c2: f64) -> (ConstraintTerm, Vec<bool>) {
+    let n = 2 * ee.len();
+    let mut term = ConstraintTerm::inactive(n);
+    let mut active = vec![false; ee.len()];
+    for (a, c) in ee.iter().enumerate() {
+        if c.distance_px >= activate_px {
+            continue;
+        }
+        active[a] = true;
+        let Some(nrm) = direction(c.on_obstacle, c.at) else {
+            continue;
+        };
+        let d = c.distance_px.max(C2_MIN_DISTANCE_PX);
+        let push = nrm * (k_c2 / (d * d * d));
+        term.velocity[2 * a] += push.x;
+        term.velocity[2 * a + 1] += push.y;
+        let mut g = DVector::zeros(n);
+        g[2 * a] = nrm.x;
+        g[2 * a + 1] = nrm.y;
+        term.guards.push(g);
+    }
+    (term, active)
+}
+
+/// c₁ (active when a₁ = 1 and d(O, E) < do_obstacle_px; the caller decides): eq. (30),
+/// ṙ_c1 = k_c1 J_d,iᵀ (p_o − E) with J_d,i the rows of the feedback point nearest to p_o, and
+/// the guard g = J_d,iᵀ n (the ṙ direction that moves p_o away from the obstacle along its
+/// normal n). `s_i` is that feedback point, used for the normal when p_o = E.
+///
+/// `None` when no normal can be found (p_o, E and s_i all coincide).
+pub fn c1_term(
+    jd_i: &DMatrix<f64>,
+    clearance: &ObjectClearance,
+    s_i: Point,
+    k_c1: f64,
+) -> Option<ConstraintTerm> {
+    let nrm = direction(clearance.on_obstacle, clearance.on_object)
+        .or_else(|| direction(clearance.on_obstacle, s_i))?;
+    let v = clearance.on_object - clearance.on_obstacle;
+    let v = if v.norm() < C1_MIN_PUSH_PX {
+        nrm * C1_MIN_PUSH_PX
+    } else {
+        v
+    };
+    let jt = jd_i.transpose();
+    let velocity = &jt * DVector::from_row_slice(&[v.x, v.y]) * k_c1;
+    let g = &jt * DVector::from_row_slice(&[nrm.x, nrm.y]);
+    Some(ConstraintTerm {
+        velocity,
+        guards: vec![g],
+    })
+}
+
+/// c₃ (active when a₃ = 1 and some h is outside [h̲, h̄]; inactive otherwise): the negative
+/// Table-I gradient ṙ_c3 = −k_c3 (J_H J_d)ᵀ (H − (h̲ + h̄)/2) and that direction as guard.
+///
+/// `jh` is ∂H/∂S (h × 2K), `jd` is J_d (2K × 2A). Inactive when the sizes do not fit.
+pub fn c3_term(
+    jd: &DMatrix<f64>,
+    jh: &DMatrix<f64>,
+    h: &[f64],
+    lo: &[f64],
+    hi: &[f64],
+    k_c3: f64,
+) -> ConstraintTerm {
+    let n = jd.ncols();
+    let violated = h
+        .iter()
+        .zip(lo.iter().zip(hi))
+        .any(|(&v, (&l, &u))| v < l || v > u);
+    if !violated || jh.nrows() != h.len() || jh.ncols() != jd.nrows() {
+        return ConstraintTerm::inactive(n);
+    }
+    let centre = DVector::from_iterator(
+        h.len(),
+        h.iter()
+            .zip(lo.iter().zip(hi))
+            .map(|(&v, (&l, &u))| v - 0.5 * (l + u)),
+    );
+    let grad = (jh * jd).transpose() * centre;
+    ConstraintTerm {
+        velocity: &grad * (-k_c3),
+        guards: vec![-grad],
+    }
+}
+
+/// ṙ = ṙ_c2 + N_c2(ṙ_c1 + N_c1(ṙ_c3 + N_c3 ṙ_S)).
+pub fn combine(
+    c2: &ConstraintTerm,
+    c1: &ConstraintTerm,
+    c3: &ConstraintTerm,
+    task: &DVector<f64>,
+) -> DVector<f64> {
+    let inner = &c3.velocity + c3.project(task);
+    let mid = &c1.velocity + c1.project(&inner);
+    &c2.velocity + c2.project(&mid)
+}
+
+/// Scales ṙ uniformly so that no arm's speed exceeds `max_speed` px/s (keeps the direction,
+/// hence every guard's sign). Non-finite entries give a zero velocity.
+pub fn saturate(v: &DVector<f64>, max_speed: f64) -> DVector<f64> {
+    if v.iter().any(|x| !x.is_finite()) {
+        return DVector::zeros(v.len());
+    }
+    let fastest = (0..v.len() / 2)
+        .map(|a| v[2 * a].hypot(v[2 * a + 1]))
+        .fold(0.0, f64::max);
+    if fastest > max_speed {
+        v * (max_speed / fastest)
+    } else {
+        v.clone()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use dom_proto::scenario::ArmName;
+    use dom_proto::Rng;
+
+    fn ee(arm: ArmName, at: Point, obstacle_point: Point) -> EeClearance {
+        EeClearance {
+            arm,
+            at,
+            distance_px: at.dist(obstacle_point),
+            on_obstacle: obstacle_point,
+            obstacle: "box".into(),
+        }
+    }
+
+    #[test]
+    fn c2_combination_never_approaches_the_obstacle() {
+        let left = ee(ArmName::Left, Point::new(10.0, 8.0), Point::new(10.0, 0.0));
+        let right = ee(
+            ArmName::Right,
+            Point::new(50.0, 50.0),
+            Point::new(53.0, 54.0),
+        );
+        let (c2, active) = c2_term(&[&left, &right], 12.0, 200.0);
+        assert_eq!(active, vec![true, true]);
+        let n_left = Point::new(0.0, 1.0);
+        let n_right = Point::new(-0.6, -0.8);
+        let jd = DMatrix::from_row_slice(2, 4, &[1.0, 0.2, 0.5, 0.0, -0.3, 1.0, 0.0, 0.5]);
+        let clearance = ObjectClearance {
+            distance_px: 5.0,
+            on_object: Point::new(30.0, 5.0),
+            on_obstacle: Point::new(30.0, 0.0),
+            obstacle: "box".into(),
+            nearest_feedback: 0,
+        };
+        let c1 = c1_term(&jd, &clearance, Point::new(30.0, 10.0), 1.0).unwrap();
+        let c3 = ConstraintTerm::inactive(4);
+        let mut rng = Rng::new(7);
+        for _ in 0..500 {
+            let task = DVector::from_fn(4, |_, _| rng.range(-100.0, 100.0));
+            let v = saturate(&combine(&c2, &c1, &c3, &task), 60.0);
+            let approach_left = -(v[0] * n_left.x + v[1] * n_left.y);
+            let approach_right = -(v[2] * n_right.x + v[3] * n_right.y);
+            assert!(approach_left <= 1e-9, "left approaches at {approach_left}");
+            assert!(
+                approach_right <= 1e-9,
+                "right approaches at {approach_right}"
+            );
+            // Task components that already recede are kept as they are.
+            let task_left = task[0] * n_left.x + task[1] * n_left.y;
+            if task_left > 0.0 && c1.project(&task) == task {
+                assert!((v[0] * n_left.x + v[1] * n_left.y) > 0.0);
+            }
+        }
+    }
+
+    #[test]
+    fn c1_guard_blocks_pushing_the_object_in() {
+        let jd = DMatrix::<f64>::identity(2, 2);
+        let clearance = ObjectClearance {
+            distance_px: 0.0,
+            on_object: Point::new(5.0, 0.0),
+            on_obstacle: Point::new(5.0, 0.0),
+            obstacle: "box".into(),
+            nearest_feedback: 0,
+        };
+        let c1 = c1_term(&jd, &clearance, Point::new(5.0, 10.0), 1.0).unwrap();
+        assert!((c1.velocity[1] - C1_MIN_PUSH_PX).abs() < 1e-12);
+        let v = combine(
+            &ConstraintTerm::inactive(2),
+            &c1,
+            &ConstraintTerm::inactive(2),
+            &DVector::from_row_slice(&[3.0, -10.0]),
+        );
+        assert!((v[0] - 3.0).abs() < 1e-12);
+        assert!(v[1] > 0.0);
+    }
+
+    #[test]
+    fn c3_pushes_h_back_into_bounds() {
+        let jd = DMatrix::<f64>::identity(2, 2);
+        let jh = DMatrix::from_row_slice(1, 2, &[1.0, 0.0]);
+        let t = c3_term(&jd, &jh, &[5.0], &[0.0], &[2.0], 0.5);
+        assert!((t.velocity[0] + 2.0).abs() < 1e-12);
+        let inside = c3_term(&jd, &jh, &[1.5], &[0.0], &[2.0], 0.5);
+        assert!(!inside.is_active());
+        let v = combine(
+            &ConstraintTerm::inactive(2),
+            &ConstraintTerm::inactive(2),
+            &t,
+            &DVector::from_row_slice(&[4.0, 1.0]),
+        );
+        assert!(v[0] <= -2.0 + 1e-12 && (v[1] - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn saturation_is_uniform() {
+        let v = saturate(&DVector::from_row_slice(&[120.0, 0.0, 0.0, 30.0]), 60.0);
+        assert!((v[0] - 60.0).abs() < 1e-12 && (v[3] - 15.0).abs() < 1e-12);
+        let bad = saturate(&DVector::from_row_slice(&[f64::NAN, 0.0]), 60.0);
+        assert_eq!(bad.norm(), 0.0);
+    }
+}
