@@ -100,6 +100,10 @@ pub struct PivotPlan {
 /// Stops after `params.iterations` iterations or `params.time_budget_ms`, whichever comes
 /// first; the same seed and an iteration-bounded run give the same plan.
 ///
+/// With the composite cost, a path through a passage at most `min_passage_px` wide costs
+/// Len/ε̲_P (eq. 11) and so loses to any path avoiding such passages; it is still returned
+/// when it is the only one found — `min_passage_width` then shows it.
+///
 /// Fails with [`PlanError`] when a parameter is out of range, the start or goal is not finite,
 /// outside the image or not free (touching an obstacle or wall), or when no path reached the
 /// goal region within the budgets ([`PlanError::NoPath`]).

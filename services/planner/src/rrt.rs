@@ -281,6 +281,11 @@ pub struct RrtRun {
 }
 
 impl RrtRun {
+    /// Number of tree nodes.
+    pub fn nodes(&self) -> usize {
+        self.tree.nodes().len()
+    }
+
     /// Whether the goal region was reached.
     pub fn reached_goal(&self) -> bool {
         self.best.is_some()
@@ -694,6 +699,7 @@ impl<'s> RrtStar<'s> {
             }
         }
         let tree = g.into_tree(model);
+        debug_assert_eq!(tree.check_invariants(Some(&self.index)), Ok(()));
         let best = self.best_goal_path(&tree, &kd, goal, goal_req, goal_node);
         Ok(RrtRun {
             best,
