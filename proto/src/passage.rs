@@ -47,6 +47,39 @@ pub struct PassageCrossing {
     pub width: f64,
 }
 
+/// Every crossing of `path` through a segment of `passages`, ordered by τ (ties by passage
+/// index): the ordered passage list P_σ(1) of §III-B. `PassageCrossing::passage` indexes
+/// `passages`. A crossing exactly at a path vertex is reported once, on the edge leaving it;
+/// collinear overlaps (sliding along a passage) are not crossings.
+pub fn path_crossings(path: &crate::Path, passages: &[Passage]) -> Vec<PassageCrossing> {
+    let n_seg = path.points().len().saturating_sub(1);
+    let mut out = Vec::new();
+    for (i, seg) in path.segments().enumerate() {
+        let (tau0, tau1) = (path.tau_of_vertex(i), path.tau_of_vertex(i + 1));
+        let bb = seg.aabb();
+        for (k, p) in passages.iter().enumerate() {
+            if !bb.overlaps(&p.segment.aabb()) {
+                continue;
+            }
+            let Some((t, u)) = seg.intersection_params(&p.segment) else {
+                continue;
+            };
+            if t >= 1.0 && i + 1 < n_seg {
+                continue; // reported at t = 0 of the next edge
+            }
+            out.push(PassageCrossing {
+                passage: k,
+                obstacles: [p.a.clone(), p.b.clone()],
+                tau: tau0 + t * (tau1 - tau0),
+                point: p.segment.a.lerp(p.segment.b, u),
+                width: p.width,
+            });
+        }
+    }
+    out.sort_by(|a, b| a.tau.total_cmp(&b.tau).then(a.passage.cmp(&b.passage)));
+    out
+}
+
 /// The chord ‖Σ ∩ P‖ of eq. (19) for a finished path set at one passage: the extent, along
 /// the passage's line, of the points where the paths cross that line near `at` (the pivot's
 /// crossing point), px. For each path the crossing nearest to `at` counts; a path that does
@@ -89,6 +122,24 @@ pub fn chord_at(paths: &[&crate::Path], passage: &Passage, at: Point) -> f64 {
 mod tests {
     use super::*;
     use crate::{Path, Segment};
+
+    #[test]
+    fn crossings_are_ordered_by_tau() {
+        let mk = |x: f64| Passage {
+            a: format!("A{x}"),
+            b: format!("B{x}"),
+            a_index: 0,
+            b_index: 1,
+            segment: Segment::new(Point::new(x, 0.0), Point::new(x, 40.0)),
+            width: 40.0,
+        };
+        let ps = vec![mk(70.0), mk(30.0), mk(200.0)];
+        let path = Path::new(vec![Point::new(0.0, 10.0), Point::new(100.0, 30.0)]).unwrap();
+        let c = path_crossings(&path, &ps);
+        assert_eq!(c.iter().map(|c| c.passage).collect::<Vec<_>>(), vec![1, 0]);
+        assert!((c[0].tau - 0.3).abs() < 1e-12 && (c[1].tau - 0.7).abs() < 1e-12);
+        assert!((c[0].point.y - 16.0).abs() < 1e-12);
+    }
 
     #[test]
     fn chord_is_the_extent_along_the_passage_line() {

@@ -75,7 +75,7 @@ impl Default for MaterialSpec {
             table_mu: 0.3,
             pull_limit_strain: None,
             substep_hz: 1000.0,
-            iterations: 2,
+            iterations: 1,
         }
     }
 }

@@ -22,6 +22,6 @@ pub mod typed;
 
 pub use args::{embedded_config, CommonArgs, Mode};
 pub use error::{QueryError, RuntimeError};
-pub use node::{Node, Stats};
+pub use node::{wait_alive, Node, Stats};
 pub use shutdown::Shutdown;
 pub use typed::{Publisher, Qos, Received, RpcFailure, Subscriber};

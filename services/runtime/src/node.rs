@@ -43,14 +43,16 @@ impl Stats {
 
 /// One service on a session: its keys, liveliness token and rejection counters.
 ///
-/// Several nodes may share one session (the embedded `dom run`); each declares its own
-/// liveliness token `dom/@v1/<rig>/@alive/<service>`, undeclared when the node is dropped.
+/// Several nodes may share one session (the embedded `dom run`). A service calls
+/// [`Node::announce`] once its subscribers and queryables are declared: that declares its
+/// liveliness token `dom/@v1/<rig>/@alive/<service>`, so "alive" means "ready to answer";
+/// the token is undeclared when the node is dropped.
 pub struct Node {
     session: Session,
     keys: Keys,
     service: Service,
     stats: Arc<Stats>,
-    _token: LivelinessToken,
+    token: Mutex<Option<LivelinessToken>>,
 }
 
 impl Node {
@@ -66,19 +68,42 @@ impl Node {
         keys: Keys,
         service: Service,
     ) -> Result<Node, RuntimeError> {
-        let token = session
-            .liveliness()
-            .declare_token(keys.alive(service))
-            .await
-            .map_err(RuntimeError::zenoh)?;
-        tracing::debug!(service = service.as_str(), rig = keys.rig(), "node up");
         Ok(Node {
             session,
             keys,
             service,
             stats: Arc::new(Stats::default()),
-            _token: token,
+            token: Mutex::new(None),
         })
+    }
+
+    /// Declares this service's liveliness token (idempotent): call it when the service is
+    /// ready to receive.
+    pub async fn announce(&self) -> Result<(), RuntimeError> {
+        if self.is_announced() {
+            return Ok(());
+        }
+        let token = self
+            .session
+            .liveliness()
+            .declare_token(self.keys.alive(self.service))
+            .await
+            .map_err(RuntimeError::zenoh)?;
+        *self.token.lock().unwrap_or_else(|p| p.into_inner()) = Some(token);
+        tracing::debug!(
+            service = self.service.as_str(),
+            rig = self.keys.rig(),
+            "alive"
+        );
+        Ok(())
+    }
+
+    /// Whether the liveliness token is declared.
+    pub fn is_announced(&self) -> bool {
+        self.token
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .is_some()
     }
 
     pub fn keys(&self) -> &Keys {
@@ -107,5 +132,29 @@ impl Node {
     /// this node's [`Stats`].
     pub async fn subscriber<T: Message>(&self, key: String) -> Result<Subscriber<T>, RuntimeError> {
         Subscriber::declare(&self.session, key, self.stats.clone()).await
+    }
+}
+
+/// Waits until `service` of `keys`' rig is alive (its liveliness token is visible), polling
+/// every 20 ms; `false` after `timeout`.
+pub async fn wait_alive(
+    session: &Session,
+    keys: &Keys,
+    service: Service,
+    timeout: std::time::Duration,
+) -> bool {
+    let deadline = tokio::time::Instant::now() + timeout;
+    loop {
+        if let Ok(replies) = session.liveliness().get(keys.alive(service)).await {
+            while let Ok(r) = replies.recv_async().await {
+                if r.result().is_ok() {
+                    return true;
+                }
+            }
+        }
+        if tokio::time::Instant::now() >= deadline {
+            return false;
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(20)).await;
     }
 }

@@ -299,3 +299,54 @@ pub async fn respond<Rep: Message>(
             .map_err(RuntimeError::zenoh),
     }
 }
+
+/// Serves the queryable `key` for `node` until `shutdown` fires, announcing the node alive
+/// once the queryable is declared. Each request is decoded (bad ones are answered
+/// `bad_request` and counted in the node's stats), handed to `handler` on a blocking thread
+/// (planning is CPU work and must not stall the async runtime) and answered with its result.
+/// A handler that panics is answered `internal` and the service keeps serving.
+pub async fn serve_rpc<Req, Rep, F>(
+    node: &crate::Node,
+    key: String,
+    shutdown: crate::Shutdown,
+    handler: F,
+) -> Result<(), RuntimeError>
+where
+    Req: Message + Send + 'static,
+    Rep: Message + Send + 'static,
+    F: Fn(Envelope<Req>) -> Result<Rep, RpcFailure> + Send + Sync + 'static,
+{
+    let q = queryable(node.session(), key.clone()).await?;
+    node.announce().await?;
+    let stats = node.stats().clone();
+    let handler = Arc::new(handler);
+    loop {
+        let query = tokio::select! {
+            _ = shutdown.wait() => return Ok(()),
+            r = q.recv_async() => match r {
+                Ok(query) => query,
+                Err(_) => return Ok(()),
+            },
+        };
+        let result = match request_of::<Req>(&query, &stats) {
+            Ok(req) => {
+                let stamp = req.stamp_ns;
+                let h = handler.clone();
+                let r = tokio::task::spawn_blocking(move || h(req))
+                    .await
+                    .unwrap_or_else(|e| {
+                        tracing::error!(%key, "handler panicked: {e}");
+                        Err(RpcFailure {
+                            kind: "internal".into(),
+                            message: "the service failed on this request".into(),
+                        })
+                    });
+                (stamp, r)
+            }
+            Err(f) => (0, Err(f)),
+        };
+        if let Err(e) = respond(&query, result.0, result.1).await {
+            tracing::warn!(%key, error = %e, "could not send the reply");
+        }
+    }
+}

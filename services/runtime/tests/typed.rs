@@ -141,6 +141,12 @@ async fn liveliness_tokens_follow_nodes() {
     let node = Node::on_session(session.clone(), keys.clone(), Service::Perception)
         .await
         .unwrap();
+    assert!(!node.is_announced());
+    node.announce().await.unwrap();
+    node.announce().await.unwrap();
+    assert!(
+        dom_runtime::wait_alive(&session, &keys, Service::Perception, Duration::from_secs(5)).await
+    );
     let alive = session.liveliness().get(keys.alive_all()).await.unwrap();
     let mut seen = Vec::new();
     while let Ok(r) = alive.recv_async().await {

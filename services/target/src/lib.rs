@@ -14,6 +14,7 @@ pub mod error;
 pub mod pivot;
 pub mod qp;
 pub mod registration;
+pub mod service;
 pub mod solve;
 
 /// The feature and shape maps live in dom-proto (perception and regulation use them too).

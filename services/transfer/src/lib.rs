@@ -25,6 +25,7 @@ pub mod forward;
 pub mod general;
 pub mod homotopy;
 pub mod resolve;
+pub mod service;
 pub mod smooth;
 
 pub use assumptions::{check_assumptions, delta_p, AssumptionReport};

@@ -1,0 +1,178 @@
+//! Contract tests of the target and transfer services through Zenoh alone: query their
+//! inputs, check their outputs and schema, and check that bad payloads are rejected, counted,
+//! and leave the service alive.
+
+use dom_proto::keys::Service;
+use dom_proto::msg::{NamedPoint, PathSetRequest, SceneSpec, TargetReply, TargetRequest, TaskPlan};
+use dom_proto::wire::{encode, Message};
+use dom_proto::{Path, Point};
+use dom_runtime::typed::query;
+use dom_runtime::{wait_alive, Node, QueryError, Shutdown};
+use dom_tests::{fresh_keys, scenario, session};
+use std::time::Duration;
+
+const T: Duration = Duration::from_secs(20);
+
+fn target_request(name: &str) -> TargetRequest {
+    let s = scenario(name);
+    let (object, task) = s.closed_loop().unwrap();
+    TargetRequest {
+        scene: SceneSpec::of(&s),
+        s0: object
+            .rest_feedback()
+            .into_iter()
+            .map(|(id, at)| NamedPoint { id, at })
+            .collect(),
+        task: task.clone(),
+        constraints: s.constraints.clone(),
+    }
+}
+
+async fn raw_query(session: &zenoh::Session, key: &str, payload: Vec<u8>) -> bool {
+    let replies = session.get(key).payload(payload).timeout(T).await.unwrap();
+    let reply = replies
+        .recv_async()
+        .await
+        .expect("the service answers even bad requests");
+    reply.result().is_ok()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn target_service_contract() {
+    let session = session().await;
+    let keys = fresh_keys("target");
+    let node = Node::on_session(session.clone(), keys.clone(), Service::Target)
+        .await
+        .unwrap();
+    let shutdown = Shutdown::new();
+    let stop = shutdown.clone();
+    let server =
+        tokio::spawn(async move { dom_target::service::serve(&node, stop).await.map(|_| node) });
+    assert!(wait_alive(&session, &keys, Service::Target, T).await);
+
+    let req = target_request("bending-move");
+    let rep = query::<TargetRequest, TargetReply>(&session, &keys.target_rpc(), 5, &req, T)
+        .await
+        .unwrap();
+    assert_eq!(rep.schema, TargetReply::SCHEMA);
+    assert_eq!(rep.stamp_ns, 5, "the reply carries the request's stamp");
+    assert_eq!(rep.body.pivot, "s1");
+    assert_eq!(rep.body.status, "converged");
+    assert!(rep.body.residual < 1e-4);
+    assert_eq!(rep.body.s_d.len(), 3);
+
+    // bad payloads: garbage, wrong schema, NaN inside, unknown feedback id → refused, counted
+    assert!(!raw_query(&session, &keys.target_rpc(), b"garbage".to_vec()).await);
+    let wrong_schema = encode(1, 0, &dom_proto::msg::VelocityCommand::zero(&[]));
+    assert!(!raw_query(&session, &keys.target_rpc(), wrong_schema).await);
+    let mut nan = target_request("bending-move");
+    nan.s0[0].at = Point::new(f64::NAN, 0.0);
+    assert!(!raw_query(&session, &keys.target_rpc(), encode(1, 0, &nan)).await);
+    let mut unknown = target_request("bending-move");
+    unknown.s0.retain(|p| p.id != "s3");
+    match query::<TargetRequest, TargetReply>(&session, &keys.target_rpc(), 0, &unknown, T).await {
+        Err(QueryError::Remote { kind, message, .. }) => {
+            assert_eq!(kind, "bad_request");
+            assert!(message.contains("s3"), "{message}");
+        }
+        other => panic!("expected a remote error, got {other:?}"),
+    }
+    // still alive and answering
+    let again = query::<TargetRequest, TargetReply>(&session, &keys.target_rpc(), 6, &req, T)
+        .await
+        .unwrap();
+    assert_eq!(again.body, rep.body, "deterministic answers");
+
+    shutdown.trigger();
+    let node = server.await.unwrap().unwrap();
+    assert_eq!(
+        node.stats().rejected_total(),
+        3,
+        "{:?}",
+        node.stats().rejected_by_kind()
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn transfer_service_contract() {
+    let session = session().await;
+    let keys = fresh_keys("transfer");
+    let node = Node::on_session(session.clone(), keys.clone(), Service::Transfer)
+        .await
+        .unwrap();
+    let shutdown = Shutdown::new();
+    let stop = shutdown.clone();
+    let server = tokio::spawn(async move {
+        dom_transfer::service::serve(&node, stop)
+            .await
+            .map(|_| node)
+    });
+    assert!(wait_alive(&session, &keys, Service::Transfer, T).await);
+
+    // an open scene: two points, a straight pivot path, no passages
+    let s = scenario("narrow-passage");
+    let mut scene = SceneSpec::of(&s);
+    scene.obstacles.clear();
+    let s0 = vec![
+        NamedPoint {
+            id: "s1".into(),
+            at: Point::new(100.0, 200.0),
+        },
+        NamedPoint {
+            id: "s2".into(),
+            at: Point::new(100.0, 260.0),
+        },
+    ];
+    let sd = vec![
+        NamedPoint {
+            id: "s1".into(),
+            at: Point::new(500.0, 200.0),
+        },
+        NamedPoint {
+            id: "s2".into(),
+            at: Point::new(500.0, 260.0),
+        },
+    ];
+    let straight = Path::straight(s0[0].at, sd[0].at).unwrap();
+    let req = PathSetRequest {
+        scene,
+        passages: vec![],
+        s0,
+        sd,
+        pivot: "s1".into(),
+        pivot_path: straight.clone(),
+        crossings: vec![],
+        pivot_path_delta_p: Some(straight),
+        params: s.planner.clone(),
+    };
+    let rep = query::<PathSetRequest, TaskPlan>(&session, &keys.transfer_rpc(), 9, &req, T)
+        .await
+        .unwrap();
+    let plan = rep.body;
+    assert_eq!(plan.method, "forward");
+    assert!(plan.feasible && plan.strong_homotopic_like);
+    assert_eq!(plan.ids, vec!["s1".to_string(), "s2".to_string()]);
+    let p2 = plan.path_set.get("s2").unwrap();
+    assert!(
+        p2.start().dist(Point::new(100.0, 260.0)) < 1e-6
+            && p2.end().dist(Point::new(500.0, 260.0)) < 1e-6
+    );
+    assert_eq!(plan.chords_px.len(), plan.crossings.len());
+
+    // mismatched ids and garbage are refused; the service stays up
+    let mut bad = req.clone();
+    bad.sd.swap(0, 1);
+    assert!(matches!(
+        query::<PathSetRequest, TaskPlan>(&session, &keys.transfer_rpc(), 0, &bad, T).await,
+        Err(QueryError::Remote { .. })
+    ));
+    assert!(!raw_query(&session, &keys.transfer_rpc(), b"{\"v\":1}".to_vec()).await);
+    assert!(
+        query::<PathSetRequest, TaskPlan>(&session, &keys.transfer_rpc(), 9, &req, T)
+            .await
+            .is_ok()
+    );
+    shutdown.trigger();
+    let node = server.await.unwrap().unwrap();
+    assert_eq!(node.stats().rejected_total(), 1);
+}
