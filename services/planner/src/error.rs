@@ -5,7 +5,9 @@ use std::fmt;
 /// Which end of the planning problem an error is about.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Endpoint {
+    /// The start point (the tree's root).
     Start,
+    /// The goal point.
     Goal,
 }
 
@@ -23,41 +25,68 @@ impl fmt::Display for Endpoint {
 pub enum PlanError {
     /// The start or goal has a NaN or infinite coordinate.
     #[error("the {which} point ({x}, {y}) is not finite")]
-    NotFinite { which: Endpoint, x: f64, y: f64 },
+    NotFinite {
+        /// Start or goal.
+        which: Endpoint,
+        /// x, px.
+        x: f64,
+        /// y, px.
+        y: f64,
+    },
     /// The start or goal lies outside the image.
     #[error("the {which} point ({x}, {y}) is outside the image [0, {width}] × [0, {height}] px")]
     OutsideImage {
+        /// Start or goal.
         which: Endpoint,
+        /// x, px.
         x: f64,
+        /// y, px.
         y: f64,
+        /// Image width, px.
         width: f64,
+        /// Image height, px.
         height: f64,
     },
     /// The start or goal is inside (or on the boundary of) an obstacle or a border wall.
     #[error("the {which} point ({x}, {y}) is not free: it touches obstacle `{obstacle}`")]
     NotFree {
+        /// Start or goal.
         which: Endpoint,
+        /// x, px.
         x: f64,
+        /// y, px.
         y: f64,
+        /// Name of the obstacle (or wall, `wall_top` …) it touches.
         obstacle: String,
     },
     /// A planner parameter (or the clearance δ) is out of range.
     #[error("planner parameter `{name}` is {value}, expected {expected}")]
     BadParameter {
+        /// The parameter's field name in `PlannerParams` (or `clearance` for δ).
         name: &'static str,
+        /// Its value.
         value: f64,
+        /// What was expected.
         expected: &'static str,
     },
     /// The scene's image size is not positive and finite.
     #[error("the scene size {width} × {height} px is not positive and finite")]
-    BadScene { width: f64, height: f64 },
+    BadScene {
+        /// Image width, px.
+        width: f64,
+        /// Image height, px.
+        height: f64,
+    },
     /// The tree never reached the goal region within the iteration and time budgets.
     #[error(
         "no path from start to goal found in {iterations} iterations ({nodes} tree nodes, {elapsed_ms:.1} ms)"
     )]
     NoPath {
+        /// Iterations run.
         iterations: usize,
+        /// Tree nodes grown.
         nodes: usize,
+        /// Time spent, ms.
         elapsed_ms: f64,
     },
 }

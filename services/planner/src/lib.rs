@@ -27,6 +27,8 @@
 //!
 //! [`default_clearance`] implements the first two rules.
 
+#![warn(missing_docs)]
+
 pub mod bench;
 pub mod clearance;
 pub mod cost;

@@ -93,23 +93,42 @@ pub struct TreeNode {
 /// A broken tree invariant, found by [`Tree::check_invariants`].
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum TreeInvariantError {
+    /// The tree has no node at all.
     #[error("the tree has no root")]
     Empty,
+    /// Node 0 (the start) has a parent.
     #[error("the root has a parent")]
     RootHasParent,
+    /// A non-root node has no parent, itself as parent, or an out-of-range one.
     #[error("node {node} has no valid parent")]
-    BadParent { node: usize },
+    BadParent {
+        /// The node.
+        node: usize,
+    },
+    /// Parent and children links disagree.
     #[error("node {node} is missing from, or repeated in, its parent's children")]
-    ChildLinks { node: usize },
+    ChildLinks {
+        /// The node.
+        node: usize,
+    },
+    /// A node cannot be reached from the root along children links: a parent cycle.
     #[error("node {node} is not reachable from the root (a parent cycle)")]
-    Unreachable { node: usize },
+    Unreachable {
+        /// The node.
+        node: usize,
+    },
+    /// A stored value differs from its recomputation from the root.
     #[error(
         "node {node}: stored {what} {stored} but recomputation from the root gives {recomputed}"
     )]
     Inconsistent {
+        /// The node.
         node: usize,
+        /// Which value: "edge length", "edge width", "length", "width" or "cost".
         what: &'static str,
+        /// The stored value.
         stored: f64,
+        /// The recomputed value.
         recomputed: f64,
     },
 }

@@ -58,15 +58,21 @@ pub enum SceneGenError {
     /// A size or count is not positive and finite.
     #[error("scene generator setting `{name}` is {value}, expected {expected}")]
     BadConfig {
+        /// The setting's field name.
         name: &'static str,
+        /// Its value.
         value: f64,
+        /// What was expected.
         expected: &'static str,
     },
     /// The obstacles did not fit within the attempt budget.
     #[error("placed only {placed} of {requested} obstacles in {attempts} attempts")]
     Crowded {
+        /// Obstacles placed.
         placed: usize,
+        /// Obstacles asked for.
         requested: usize,
+        /// Placement attempts made.
         attempts: usize,
     },
     /// The generated scenario did not validate (a bug of the generator if it ever happens).
