@@ -84,7 +84,7 @@ impl JacobianEstimate {
             .iter()
             .copied()
             .fold(f64::INFINITY, f64::min);
-        if !(min_eig >= EXPLORE_MIN_EXCITATION_PX2) {
+        if min_eig.is_nan() || min_eig < EXPLORE_MIN_EXCITATION_PX2 {
             return Err(RegulationError::Exploration(format!(
                 "end-effector motion too small in some direction (λ_min(ΣΔrΔrᵀ) = {min_eig:.3} px²)"
             )));
@@ -118,7 +118,7 @@ impl JacobianEstimate {
             return false;
         }
         let n2 = dr.norm_squared();
-        if !(n2.sqrt() >= BROYDEN_MIN_STEP_PX) {
+        if n2.is_nan() || n2.sqrt() < BROYDEN_MIN_STEP_PX {
             return false;
         }
         let resid = ds - &self.j * dr;

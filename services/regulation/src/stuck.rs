@@ -46,13 +46,8 @@ impl StuckDetector {
             self.count = 0;
         }
         if violation {
-            if !self.was_active {
-                if self.count == 0 {
-                    self.reference_px = remaining_px;
-                }
-                self.count += 1;
-                self.since_s = t_s;
-            } else if t_s - self.since_s >= STUCK_DWELL_S {
+            // A new violation, or one more dwell period of the current one.
+            if !self.was_active || t_s - self.since_s >= STUCK_DWELL_S {
                 if self.count == 0 {
                     self.reference_px = remaining_px;
                 }
