@@ -298,8 +298,9 @@ impl Arm {
         let target = if timed_out { Point::ZERO } else { self.cmd };
         let dv = target - self.vel;
         let dv_max = self.spec.max_accel_m_s2 * self.px_per_m * h;
-        self.vel = if dv.norm() > dv_max {
-            self.vel + dv * (dv_max / dv.norm())
+        let dvn = dv.norm_sq().sqrt();
+        self.vel = if dvn > dv_max {
+            self.vel + dv * (dv_max / dvn)
         } else {
             target
         };

@@ -179,7 +179,7 @@ pub(crate) fn project_particles(
             }
             let inside = poly.contains(p);
             let (q, n_edge) = obs.closest(k, p);
-            let d = q.dist(p);
+            let d = q.dist_sq(p).sqrt();
             let n = if inside {
                 if d > 1e-9 {
                     (q - p) / d
@@ -202,7 +202,7 @@ pub(crate) fn project_particles(
             let disp = target - prev;
             let dn = disp.dot(n);
             let mut tan = disp - n * dn;
-            let tl = tan.norm();
+            let tl = tan.norm_sq().sqrt();
             let mu = if wrapped[i] { 0.0 } else { mu };
             if tl <= mu * depth {
                 tan = Point::ZERO;

@@ -1,8 +1,8 @@
 //! The deformable object: a particle mesh in the image plane and its XPBD constraints.
 //!
 //! * `sheet` and `strip` are triangulated grids (alternating diagonals) with unilateral
-//!   structural edges (separate compliance in stretch and compression), shear edges (both
-//!   diagonals) and a unilateral triangle-area term with a rigid floor that keeps triangles
+//!   structural edges (separate compliance in stretch and compression), shear edges (each
+//!   cell's triangulation diagonal, alternating) and a unilateral triangle-area term with a rigid floor that keeps triangles
 //!   from collapsing or inverting. A `strip` also has a bending term along its length.
 //! * `cable` (and any grid with one row) is a chain with unilateral edges and bending.
 //!
@@ -30,6 +30,12 @@ pub(crate) struct DistanceC {
     pub alpha_compress: f64,
     /// Whether this is a structural (grid-line) edge: its stretch is the object's strain.
     pub structural: bool,
+    /// Cached by [`Mesh::prepare`]: inverse masses and the XPBD gains
+    /// 1 / (wᵢ + wⱼ + α / h²) in stretch and in compression.
+    pub wi: f64,
+    pub wj: f64,
+    pub k_stretch: f64,
+    pub k_compress: f64,
 }
 
 /// A triangle-area constraint.
@@ -87,6 +93,9 @@ pub struct Mesh {
     /// Inverse masses (1 free, 0 held by a gripper or anchored).
     pub w: Vec<f64>,
     pub(crate) dist: Vec<DistanceC>,
+    /// Solve order of `dist`: outward from the held and anchored particles (set by
+    /// [`Mesh::prepare`]), so one Gauss–Seidel sweep carries a pull across the whole mesh.
+    pub(crate) order: Vec<usize>,
     pub(crate) areas: Vec<AreaC>,
     pub(crate) bends: Vec<BendC>,
     pub(crate) alpha_bend: f64,
@@ -155,6 +164,7 @@ impl Mesh {
             v: vec![Point::ZERO; n],
             w: vec![1.0; n],
             dist: Vec::new(),
+            order: Vec::new(),
             areas: Vec::new(),
             bends: Vec::new(),
             alpha_bend: c.bend,
@@ -176,6 +186,10 @@ impl Mesh {
                 alpha_stretch: a_s,
                 alpha_compress: a_c,
                 structural,
+                wi: 1.0,
+                wj: 1.0,
+                k_stretch: 0.0,
+                k_compress: 0.0,
             });
             mesh.dist.len() - 1
         };
@@ -213,8 +227,12 @@ impl Mesh {
         for j in 0..ny - 1 {
             for i in 0..nx - 1 {
                 let (a, b, cc, d) = (idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1));
-                add(&mut mesh, a, cc, c.shear, c.compression, false);
-                add(&mut mesh, b, d, c.shear, c.compression, false);
+                // Shear: the cell's triangulation diagonal (alternating from cell to cell).
+                if (i + j) % 2 == 0 {
+                    add(&mut mesh, a, cc, c.shear, c.compression, false);
+                } else {
+                    add(&mut mesh, b, d, c.shear, c.compression, false);
+                }
                 let (top, bottom) = (h_edge[j * (nx - 1) + i], h_edge[(j + 1) * (nx - 1) + i]);
                 let (left, right) = (v_edge[j * nx + i], v_edge[j * nx + i + 1]);
                 let tris = if (i + j) % 2 == 0 {
@@ -304,32 +322,69 @@ impl Mesh {
         }
     }
 
-    /// One XPBD pass over every constraint, with substep `h` (s).
+    /// Caches inverse masses and XPBD gains for substep `h` (s); call after changing `w`.
+    pub(crate) fn prepare(&mut self, h: f64) {
+        // Graph distance (in edges) of every node from a held or anchored one.
+        let n = self.x.len();
+        let mut adj = vec![Vec::new(); n];
+        for c in &self.dist {
+            adj[c.i].push(c.j);
+            adj[c.j].push(c.i);
+        }
+        let mut hops = vec![usize::MAX; n];
+        let mut queue: std::collections::VecDeque<usize> =
+            (0..n).filter(|&i| self.w[i] == 0.0).collect();
+        for &i in &queue {
+            hops[i] = 0;
+        }
+        while let Some(i) = queue.pop_front() {
+            for &j in &adj[i] {
+                if hops[j] == usize::MAX {
+                    hops[j] = hops[i] + 1;
+                    queue.push_back(j);
+                }
+            }
+        }
+        self.order = (0..self.dist.len()).collect();
+        let key = |c: &DistanceC| hops[c.i].min(hops[c.j]);
+        let dist = &self.dist;
+        self.order.sort_by_key(|&e| key(&dist[e]));
+        let inv_h2 = 1.0 / (h * h);
+        for c in &mut self.dist {
+            c.wi = self.w[c.i];
+            c.wj = self.w[c.j];
+            let ws = c.wi + c.wj;
+            if ws == 0.0 {
+                c.k_stretch = 0.0;
+                c.k_compress = 0.0;
+            } else {
+                c.k_stretch = 1.0 / (ws + c.alpha_stretch * inv_h2);
+                c.k_compress = 1.0 / (ws + c.alpha_compress * inv_h2);
+            }
+        }
+    }
+
+    /// One XPBD pass over every constraint, with substep `h` (s). Needs [`Mesh::prepare`].
     pub(crate) fn solve(&mut self, h: f64) {
         let inv_h2 = 1.0 / (h * h);
         let x = &mut self.x;
         let w = &self.w;
-        for c in &self.dist {
-            let (wi, wj) = (w[c.i], w[c.j]);
-            let ws = wi + wj;
-            if ws == 0.0 {
+        for &e in &self.order {
+            let c = &self.dist[e];
+            if c.k_stretch == 0.0 {
                 continue;
             }
             let d = x[c.i] - x[c.j];
-            let len = d.norm();
-            if len < 1e-12 {
+            let len2 = d.norm_sq();
+            if len2 < 1e-24 {
                 continue;
             }
+            let len = len2.sqrt();
             let cval = len - c.rest;
-            let alpha = if cval > 0.0 {
-                c.alpha_stretch
-            } else {
-                c.alpha_compress
-            } * inv_h2;
-            let dl = -cval / (ws + alpha);
-            let n = d / len;
-            x[c.i] += n * (wi * dl);
-            x[c.j] -= n * (wj * dl);
+            let k = if cval > 0.0 { c.k_stretch } else { c.k_compress };
+            let n = d * (-cval * k / len);
+            x[c.i] += n * c.wi;
+            x[c.j] -= n * c.wj;
         }
         let alpha_area = self.alpha_area * inv_h2;
         for a in &self.areas {
@@ -395,7 +450,7 @@ impl Mesh {
     /// Stretch ratio (length / rest length) of distance constraint `e`.
     pub(crate) fn stretch_ratio(&self, e: usize) -> f64 {
         let c = &self.dist[e];
-        self.x[c.i].dist(self.x[c.j]) / c.rest
+        self.x[c.i].dist_sq(self.x[c.j]).sqrt() / c.rest
     }
 
     /// Per element (triangle, or chain segment) the largest stretch ratio of its structural
@@ -518,6 +573,7 @@ mod tests {
         m.x[j] = m.x[i] + dir * (r * 1.1);
         let keep = m.dist.clone();
         m.dist.truncate(1);
+        m.prepare(1e-3);
         m.solve(1e-3);
         assert!((m.x[i].dist(m.x[j]) / r - 1.0).abs() < 1e-3);
         m.x[j] = m.x[i] + dir * (r * 0.9);

@@ -105,6 +105,18 @@ pub struct FaultEvent {
     pub code: FaultCode,
 }
 
+/// A long-range attachment (Kim et al. 2012): a free node may be at most its rest distance
+/// from a held or anchored material point, so a pull reaches the whole mesh in one sweep and
+/// the object never stretches by lagging behind the gripper.
+#[derive(Clone, Debug)]
+struct Attachment {
+    /// The grasp it follows, or `None` for a fixed anchor at `at`.
+    grasp: Option<usize>,
+    at: Point,
+    /// (node, rest distance px).
+    nodes: Vec<(usize, f64)>,
+}
+
 #[derive(Clone, Debug)]
 struct Grasp {
     arm: usize,
@@ -134,6 +146,9 @@ pub struct Plant {
     arms: Vec<Arm>,
     grasps: Vec<Grasp>,
     anchors: Vec<(usize, Point)>,
+    /// Long-range attachments: for each grasp (by index) or fixed anchor point, every free
+    /// node's rest distance to it (see [`Plant::attachments`]).
+    lra: Vec<Attachment>,
     feedback: Vec<(String, MaterialPoint)>,
     bend_triples: Vec<[usize; 3]>,
     time_ns: u64,
@@ -228,6 +243,25 @@ impl Plant {
                 }
             }
         }
+        let mut lra = Vec::new();
+        let free: Vec<usize> = (0..mesh.x.len()).filter(|&i| mesh.w[i] > 0.0).collect();
+        let attach = |at_rest: Point| -> Vec<(usize, f64)> {
+            free.iter().map(|&i| (i, mesh.rest[i].dist(at_rest))).collect()
+        };
+        for (k, g) in obj.grasps.iter().enumerate() {
+            lra.push(Attachment {
+                grasp: Some(k),
+                at: Point::ZERO,
+                nodes: attach(g.at),
+            });
+        }
+        for a in &obj.anchors {
+            lra.push(Attachment {
+                grasp: None,
+                at: obj.rest_to_image(*a),
+                nodes: attach(*a),
+            });
+        }
         for g in &mut grasps {
             for c in mesh.dist.iter().filter(|c| c.structural) {
                 let hi = g.held.iter().any(|h| h.0 == c.i);
@@ -316,6 +350,7 @@ impl Plant {
             arms,
             grasps,
             anchors,
+            lra,
             feedback,
             bend_triples,
             time_ns: 0,
@@ -328,6 +363,7 @@ impl Plant {
         };
         plant.wrapped = vec![false; plant.mesh.x.len()];
         plant.solved = plant.mesh.x.clone();
+        plant.mesh.prepare(h_s);
         plant.capture_frame();
         Ok(plant)
     }
@@ -373,7 +409,7 @@ impl Plant {
                 continue;
             }
             let mut v = m.v[i] * keep;
-            let s = v.norm();
+            let s = v.norm_sq().sqrt();
             v = if s > dv_table { v * ((s - dv_table) / s) } else { Point::ZERO };
             m.v[i] = v;
             m.x[i] += v * h;
@@ -393,6 +429,19 @@ impl Plant {
         self.wrapped.fill(false);
         for it in 0..self.iterations {
             m.solve(h);
+            for a in &self.lra {
+                let p = match a.grasp {
+                    Some(g) => self.arms[self.grasps[g].arm].ee,
+                    None => a.at,
+                };
+                for &(i, r) in &a.nodes {
+                    let d = m.x[i] - p;
+                    let d2 = d.norm_sq();
+                    if d2 > r * r {
+                        m.x[i] = p + d * (r / d2.sqrt());
+                    }
+                }
+            }
             let last = it + 1 == self.iterations;
             if last {
                 self.solved.copy_from_slice(&m.x);
@@ -441,7 +490,7 @@ impl Plant {
         let mut d = Point::ZERO;
         for &(h, f, rest) in &self.grasps[g].rim {
             let e = x[f] - x[h];
-            let strain = e.norm() / rest - 1.0;
+            let strain = e.norm_sq().sqrt() / rest - 1.0;
             if strain > 0.0 {
                 if let Some(u) = e.normalized() {
                     d += u * strain;

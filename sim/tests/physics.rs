@@ -61,12 +61,17 @@ at = [0, 20]
 [[object.feedback]]
 id = "front"
 at = [120, 20]
+[[arms]]
+name = "left"
+base_px = [0, 480]
+gripper_radius_px = 20
 "#,
     );
     let mut p = Plant::new(&s, 1).unwrap();
     let mut d = Driver::default();
     let mut worst: f64 = 0.0;
     let mut front_max: f64 = 0.0;
+    let mut lost_contact = false;
     let mut edge_worst: f64 = 0.0;
     d.run(
         &mut p,
@@ -75,6 +80,8 @@ at = [120, 20]
         |p, t| {
             worst = worst.max(t.max_penetration_px);
             front_max = front_max.max(t.feedback[0].px.x);
+            // Once it is pushed against the wall (the last second), it stays there.
+            lost_contact |= p.time_s() > 2.2 && !t.in_contact;
             edge_worst = edge_worst.max(t.max_edge_penetration_px);
         },
     );
@@ -84,7 +91,7 @@ at = [120, 20]
     assert!(worst <= 1.0, "penetration {worst} px");
     assert!(edge_worst <= 1.0, "edge penetration {edge_worst} px");
     assert!(front_max <= 401.0, "front reached {front_max}");
-    assert!(t.in_contact);
+    assert!(t.in_contact && !lost_contact);
     assert!(t.feedback[0].px.x > 398.0, "the front stays at the wall");
     // The arm went on pushing past where a rigid block would have stopped it: the block
     // is squeezed against the wall.
