@@ -230,6 +230,7 @@ mod tests {
         ArmCommand {
             arm: ArmName::Left,
             vel_m_s: v,
+            frame: 0,
         }
     }
 

@@ -216,6 +216,9 @@ struct Active {
     vel_px_s: Vec<Point>,
     hold: bool,
     received_ns: u64,
+    /// The perception frame the command was computed from (forwarded to the arm so a
+    /// lockstep plant knows which observation it answers).
+    frame: u64,
 }
 
 #[derive(Clone, Debug)]
@@ -365,6 +368,7 @@ impl Actuator {
                     vel_px_s,
                     hold: cmd.hold,
                     received_ns: now_ns,
+                    frame: cmd.source_seq,
                 });
                 self.watchdog_tripped = false;
                 self.accepted += 1;
@@ -533,6 +537,7 @@ impl Actuator {
             commands.push(ArmCommand {
                 arm: name,
                 vel_m_s: v,
+                frame: self.active.as_ref().map_or(0, |a| a.frame),
             });
             statuses.push(status);
         }

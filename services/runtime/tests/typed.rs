@@ -13,6 +13,7 @@ fn cmd(x: f64) -> ArmCommand {
     ArmCommand {
         arm: ArmName::Left,
         vel_m_s: [x, 0.0],
+        frame: 0,
     }
 }
 

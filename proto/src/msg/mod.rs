@@ -3,6 +3,10 @@
 //!
 //! Units: image space in px (and px/s), arm base frames in m (and m/s).
 
+pub mod plant;
+
+pub use plant::{ArmMode, ArmState, FaultCode, Observation, Truth};
+
 use crate::geom::Point;
 use crate::scenario::ArmName;
 use crate::wire::{check_all_finite, check_point, Invalid, Message};
@@ -75,6 +79,9 @@ impl Message for VelocityCommand {
 pub struct ArmCommand {
     pub arm: ArmName,
     pub vel_m_s: [f64; 2],
+    /// The observation frame this command answers (lockstep: the plant steps once every arm
+    /// has answered the frame it published).
+    pub frame: u64,
 }
 
 impl Message for ArmCommand {
