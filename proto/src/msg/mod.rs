@@ -564,3 +564,35 @@ impl Message for PathSetRequest {
         Ok(())
     }
 }
+
+/// One arm in an [`ActuationReport`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ArmActuation {
+    pub arm: ArmName,
+    /// The command sent this tick, m/s in the base frame (`None`: nothing sent, e.g. e-stop).
+    pub sent_m_s: Option<[f64; 2]>,
+    /// The speed or acceleration limit changed the velocity.
+    pub limited: bool,
+    /// The c₂ guard removed an approach component.
+    pub guard_active: bool,
+    /// The watchdog holds the arm.
+    pub watchdog_tripped: bool,
+    /// d(r, E) at the last reported end-effector position, px.
+    pub ee_clearance_px: Option<f64>,
+}
+
+/// Actuation status, published at every tick: limits, guard, watchdog, faults.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ActuationReport {
+    pub arms: Vec<ArmActuation>,
+    pub accepted: u64,
+    pub rejected: u64,
+    pub watchdog_trips: u64,
+    pub hold: bool,
+    /// An arm is faulted or in e-stop: regulation must pause.
+    pub pause_requested: bool,
+}
+
+impl Message for ActuationReport {
+    const SCHEMA: &'static str = "dom.ActuationReport";
+}

@@ -54,3 +54,30 @@ pub enum QueryError {
         message: String,
     },
 }
+
+/// Why a service stopped with an error.
+#[derive(Debug, thiserror::Error)]
+pub enum ServeError {
+    #[error(transparent)]
+    Runtime(#[from] RuntimeError),
+    /// The service cannot start with this configuration (e.g. a scenario without an object
+    /// for perception).
+    #[error("{service} cannot start: {source}")]
+    Setup {
+        service: dom_proto::keys::Service,
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+}
+
+impl ServeError {
+    pub fn setup(
+        service: dom_proto::keys::Service,
+        e: impl std::error::Error + Send + Sync + 'static,
+    ) -> ServeError {
+        ServeError::Setup {
+            service,
+            source: Box::new(e),
+        }
+    }
+}

@@ -15,13 +15,15 @@
 //! (all services on one in-process session) and distributed (`dom serve <service>`).
 
 pub mod args;
+pub mod clock;
 pub mod error;
 pub mod node;
 pub mod shutdown;
 pub mod typed;
 
 pub use args::{embedded_config, CommonArgs, Mode};
-pub use error::{QueryError, RuntimeError};
+pub use clock::PlantClock;
+pub use error::{QueryError, RuntimeError, ServeError};
 pub use node::{wait_alive, Node, Stats};
 pub use shutdown::Shutdown;
 pub use typed::{Publisher, Qos, Received, RpcFailure, Subscriber};
