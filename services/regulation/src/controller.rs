@@ -341,7 +341,7 @@ impl Regulator {
     ) -> StepOutput {
         let mut command = VelocityCommand::zero(&self.cfg.arms);
         command.source_seq = frame;
-        self.status.phase = self.phase;
+        self.sync_status();
         StepOutput {
             command,
             status: self.status.clone(),
@@ -366,13 +366,19 @@ impl Regulator {
             hold: false,
             source_seq: frame,
         };
-        self.status.phase = self.phase;
+        self.sync_status();
         StepOutput {
             command,
             status: self.status.clone(),
             events,
             error: None,
         }
+    }
+
+    fn sync_status(&mut self) {
+        self.status.phase = self.phase;
+        self.status.relaxed_s = self.relaxed_s;
+        self.status.stuck_events = self.stuck_events;
     }
 
     fn check_input(&self, t_s: f64, st: &PerceptionState) -> Result<Input, RegulationError> {
@@ -629,13 +635,6 @@ impl Regulator {
     ) -> StepOutput {
         let frame = state.frame;
         let baseline = self.cfg.control.controller == ControllerKind::Baseline;
-        self.status.feature_error = self.feature_error(&input.ey);
-        if self.succeeded(&input.ey, state) {
-            self.phase = Phase::Succeeded;
-            self.status.message = "targets reached within tolerance".into();
-            events.push(Event::Succeeded);
-            return self.hold(frame, events, None);
-        }
         let Some(jd) = self.jd.as_ref().map(|j| j.matrix().clone()) else {
             self.status.message = "no deformation Jacobian".into();
             return self.hold(frame, events, None);
@@ -643,8 +642,9 @@ impl Regulator {
         let c = self.cfg.control.clone();
         let ee_refs: Vec<&EeClearance> = input.ee.iter().collect();
         // c₂ looks one step ahead: it acts from the threshold plus the distance an end-effector
-        // covers in one control period at full speed.
-        let c2_activate = self.cfg.constraints.ee_obstacle_px + c.max_ee_speed_px_s * dt;
+        // covers in one nominal control period at full speed.
+        let c2_activate =
+            self.cfg.constraints.ee_obstacle_px + c.max_ee_speed_px_s * self.cfg.nominal_dt();
         let (c2, c2_active) = c2_term(&ee_refs, c2_activate, c.k_c2);
         let off = ConstraintTerm::inactive(input.r.len());
 
@@ -655,6 +655,14 @@ impl Regulator {
             .map(|t| t.update(&input.s, c.xi, c.pivot_radius_px));
         if let Some(o) = &trk {
             self.update_risk_status(o, &mut events);
+        }
+
+        self.status.feature_error = self.feature_error(&input.ey);
+        if self.succeeded(&input.ey, state) {
+            self.phase = Phase::Succeeded;
+            self.status.message = "targets reached within tolerance".into();
+            events.push(Event::Succeeded);
+            return self.hold(frame, events, None);
         }
 
         if baseline {
@@ -668,20 +676,20 @@ impl Regulator {
             return self.moving(frame, &v, events);
         }
 
-        let Some(o) = trk else {
+        let Some(mut o) = trk else {
             self.status.message = "no plan".into();
             return self.hold(frame, events, None);
         };
         let fine = self.tracker.as_ref().is_some_and(PathSetTracker::is_fine);
         if o.fine_entered {
             events.push(Event::FineEntered { tau: o.tau_pivot });
+            // Progress is measured differently from now on (pivot error, not arc length).
+            self.stuck.reset();
             if self.phase == Phase::Tracking {
                 self.phase = Phase::Fine;
             }
         }
-        let in_risk = self.in_risk.is_some();
         if self.phase == Phase::EePath {
-            self.relaxed_s += dt;
             self.status.activation = [false, true, false];
             match self.ee_path_exit(t_s, input) {
                 None => {
@@ -692,6 +700,7 @@ impl Regulator {
                         task[2 * a + 1] = v.y;
                     }
                     let v = combine(&c2, &off, &off, &task);
+                    self.relaxed_s += dt;
                     self.status.message = "tracking the end-effector path σ_EE".into();
                     return self.moving(frame, &v, events);
                 }
@@ -706,16 +715,20 @@ impl Regulator {
                     self.stuck.reset();
                     self.phase = if fine { Phase::Fine } else { Phase::Tracking };
                     events.push(Event::TrackingStarted);
+                    // Tracking resumes from the pivot's new place on σ_p.
+                    if let Some(t) = self.tracker.as_mut() {
+                        o = t.update(&input.s, c.xi, c.pivot_radius_px);
+                    }
+                    self.update_risk_status(&o, &mut events);
                 }
             }
         }
 
-        let a1 = !in_risk;
+        let a1 = self.in_risk.is_none();
         let a3 = fine;
         if !a1 {
             self.relaxed_s += dt;
         }
-        self.status.relaxed_s = self.relaxed_s;
         self.status.activation = [a1, true, a3];
         let Some(pinv) = damped_pinv(&jd, PINV_DAMPING) else {
             self.status.message = "J_d has no pseudo-inverse".into();

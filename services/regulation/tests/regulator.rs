@@ -574,3 +574,77 @@ fn bad_configurations_are_refused() {
     c.control.k_s = f64::NAN;
     assert!(matches!(Regulator::new(c), Err(RegulationError::Config(_))));
 }
+
+#[test]
+fn dual_arm_path_set_tracking_succeeds() {
+    // Two arms hold the ends of a strip; the middle point follows both (coupled A).
+    let a = DMatrix::from_row_slice(
+        6,
+        4,
+        &[
+            1.0, 0.0, 0.0, 0.0, //
+            0.0, 1.0, 0.0, 0.0, //
+            0.5, 0.0, 0.5, 0.0, //
+            0.0, 0.5, 0.0, 0.5, //
+            0.0, 0.0, 1.0, 0.0, //
+            0.0, 0.0, 0.0, 1.0,
+        ],
+    );
+    let s0 = vec![
+        Point::new(100.0, 300.0),
+        Point::new(150.0, 300.0),
+        Point::new(200.0, 300.0),
+    ];
+    let shift = Point::new(250.0, -120.0);
+    let sd: Vec<Point> = s0.iter().map(|p| *p + shift).collect();
+    let features = point_feature("m", sd[1]);
+    let mut plant = Plant::new(
+        &["l", "m", "r"],
+        &[ArmName::Left, ArmName::Right],
+        s0.clone(),
+        vec![s0[0], s0[2]],
+        a,
+        Scene::new(640.0, 480.0, vec![]),
+        &features,
+    );
+    let mut reg = Regulator::new(config(&plant, &features, ControllerKind::Pathset)).unwrap();
+    reg.set_plan(straight_plan(&plant.ids, &s0, &sd, "m"))
+        .unwrap();
+    let log = run(&mut reg, &mut plant, 3000);
+    let last = &log.last().unwrap().1;
+    assert_eq!(
+        last.status.phase,
+        Phase::Succeeded,
+        "{}",
+        last.status.message
+    );
+    assert_eq!(last.command.arms.len(), 2);
+    let s = plant.s();
+    assert!(s[1].dist(sd[1]) <= 5.0);
+    // Path-set tracking kept the strip's shape (both ends near their own targets too).
+    assert!(s[0].dist(sd[0]) < 10.0 && s[2].dist(sd[2]) < 10.0);
+}
+
+#[test]
+fn exploration_without_motion_fails_the_task() {
+    let features = point_feature("p", Point::new(300.0, 150.0));
+    let mut plant = two_point_plant(Scene::new(640.0, 480.0, vec![]), &features);
+    let mut reg = Regulator::new(config(&plant, &features, ControllerKind::Pathset)).unwrap();
+    let mut events = Vec::new();
+    for k in 0..200 {
+        // The arms never move (a stuck actuation): commands are not applied.
+        let st = plant.state();
+        let out = reg.step(k as f64 * DT, &st);
+        events.extend(out.events);
+        if out.status.phase.is_final() {
+            break;
+        }
+    }
+    assert_eq!(reg.phase(), Phase::Failed);
+    let failures = events
+        .iter()
+        .filter(|e| matches!(e, Event::ExplorationFailed { .. }))
+        .count();
+    assert_eq!(failures, 2);
+    assert!(matches!(events.last(), Some(Event::Failed { .. })));
+}
