@@ -10,6 +10,7 @@ use dom_proto::msg::{
 use dom_proto::scenario::{
     ArmName, Constraints, ControlParams, ControllerKind, FeatureSpec, RunParams,
 };
+use dom_proto::wire::Message;
 use dom_proto::{Obstacle, Path, PathSet, Point, PointPath, Polygon, Scene};
 use dom_regulation::{Regulator, RegulatorConfig, StepOutput};
 use nalgebra::{DMatrix, DVector};
@@ -212,6 +213,11 @@ pub fn straight_plan(ids: &[String], s0: &[Point], sd: &[Point], pivot: &str) ->
 pub fn step(reg: &mut Regulator, plant: &mut Plant, k: usize) -> (PerceptionState, StepOutput) {
     let st = plant.state();
     let out = reg.step(k as f64 * DT, &st);
+    // Whatever the regulator publishes must pass the wire checks.
+    out.status.validate().unwrap();
+    out.command.validate().unwrap();
+    assert_eq!(out.command.source_seq, st.frame);
+    assert_eq!(out.command.arms.len(), plant.arms.len());
     plant.apply(&out.command, DT);
     (st, out)
 }
