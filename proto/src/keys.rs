@@ -169,6 +169,10 @@ impl Keys {
     pub fn arm_state(&self, arm: ArmName) -> String {
         self.topic(Service::Plant, &format!("arm/{}/state", arm.as_str()))
     }
+    /// Every arm's state (wildcard over the arm names).
+    pub fn arm_state_all(&self) -> String {
+        self.topic(Service::Plant, "arm/*/state")
+    }
     /// Ground truth of the simulated plant, for evaluation only.
     pub fn truth(&self) -> String {
         self.topic(Service::Plant, "truth")

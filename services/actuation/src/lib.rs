@@ -30,6 +30,8 @@
 //!
 //! No I/O, no async: a service wraps it.
 
+pub mod service;
+
 use dom_proto::msg::{ArmCommand, VelocityCommand, ABSURD_SPEED_PX_S};
 use dom_proto::scenario::{ArmName, ArmSpec};
 use dom_proto::wire::SeqGuard;

@@ -1,0 +1,162 @@
+//! The actuation service: `regulation/command` (image-space velocities) and the arms' states
+//! in; one `actuation/arm/<arm>/command` per arm (m/s, base frame) and `actuation/status` out.
+//!
+//! Lockstep: the actuator ticks once per accepted command, at the command's plant time, so
+//! every observation frame gets exactly one command per arm. Realtime: it ticks on the wall
+//! clock at the control rate, so the watchdog acts when regulation falls silent.
+
+use crate::{ActuationStatus, Actuator, ArmMode, ArmState as ActArmState};
+use dom_proto::keys::Service;
+use dom_proto::msg::{ActuationReport, ArmActuation, ArmCommand, ArmState, VelocityCommand};
+use dom_proto::scenario::{ArmName, ClockKind};
+use dom_proto::Scenario;
+use dom_runtime::{Node, PlantClock, Publisher, Qos, ServeError, Shutdown};
+use std::time::Duration;
+
+/// The arms the scenario's object is grasped by (the arms actuation drives).
+pub fn grasping_arms(s: &Scenario) -> Vec<ArmName> {
+    let mut arms: Vec<ArmName> = s
+        .object
+        .as_ref()
+        .map(|o| o.grasps.iter().map(|g| g.arm).collect())
+        .unwrap_or_default();
+    arms.sort();
+    arms.dedup();
+    arms
+}
+
+/// The actuator's view of a reported arm state.
+pub fn arm_state_of(s: &ArmState) -> ActArmState {
+    let mode = if s.estop {
+        ArmMode::Estop
+    } else {
+        match s.mode {
+            dom_proto::msg::ArmMode::Operational => ArmMode::Operational,
+            dom_proto::msg::ArmMode::Idle => ArmMode::Idle,
+            dom_proto::msg::ArmMode::Fault(code) => ArmMode::Fault(format!("{code:?}")),
+        }
+    };
+    ActArmState {
+        mode,
+        ee_px: s.ee_px,
+    }
+}
+
+/// The wire report of an actuator status.
+pub fn report_of(s: &ActuationStatus) -> ActuationReport {
+    let r = &s.rejected;
+    ActuationReport {
+        arms: s
+            .arms
+            .iter()
+            .map(|a| ArmActuation {
+                arm: a.arm,
+                sent_m_s: a.vel_m_s,
+                limited: a.limited,
+                guard_active: a.guard_active,
+                watchdog_tripped: a.watchdog_tripped,
+                ee_clearance_px: a.ee_clearance_px,
+            })
+            .collect(),
+        accepted: s.accepted,
+        rejected: r.stale_seq
+            + r.from_future
+            + r.too_old
+            + r.non_finite
+            + r.absurd
+            + r.duplicate_arm
+            + r.unknown_arm,
+        watchdog_trips: s.watchdog_trips,
+        hold: s.hold,
+        pause_requested: s.pause_requested,
+    }
+}
+
+struct Outputs {
+    arms: Vec<(ArmName, Publisher<ArmCommand>)>,
+    status: Publisher<ActuationReport>,
+}
+
+impl Outputs {
+    async fn send(&self, act: &mut Actuator, now_ns: u64) -> Result<(), ServeError> {
+        let out = act.tick(now_ns);
+        for c in &out.commands {
+            if let Some((_, p)) = self.arms.iter().find(|(a, _)| *a == c.arm) {
+                p.put(now_ns, c).await?;
+            }
+        }
+        self.status.put(now_ns, &report_of(&out.status)).await?;
+        Ok(())
+    }
+}
+
+/// Serves until `shutdown` fires.
+pub async fn serve(
+    node: &Node,
+    scenario: &Scenario,
+    clock: ClockKind,
+    shutdown: Shutdown,
+) -> Result<(), ServeError> {
+    let arms = grasping_arms(scenario);
+    let mut act =
+        Actuator::new(scenario, &arms).map_err(|e| ServeError::setup(Service::Actuation, e))?;
+    let keys = node.keys();
+    let mut cmds = node
+        .subscriber::<VelocityCommand>(keys.velocity_command())
+        .await?;
+    let mut states = node.subscriber::<ArmState>(keys.arm_state_all()).await?;
+    let mut pubs = Vec::new();
+    for &a in &arms {
+        pubs.push((
+            a,
+            node.publisher::<ArmCommand>(keys.arm_command(a), Qos::Command)
+                .await?,
+        ));
+    }
+    let outputs = Outputs {
+        arms: pubs,
+        status: node
+            .publisher::<ActuationReport>(keys.actuation_status(), Qos::Telemetry)
+            .await?,
+    };
+    let mut plant_time = PlantClock::new(clock);
+    let period = Duration::from_secs_f64(act.period_s());
+    let mut ticker = tokio::time::interval(period);
+    ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    node.announce().await?;
+    loop {
+        tokio::select! {
+            _ = shutdown.wait() => return Ok(()),
+            r = cmds.recv() => {
+                let Some(r) = r else { return Ok(()) };
+                let now = plant_time.now_ns();
+                match act.on_command(now.max(r.msg.stamp_ns), r.msg.seq, r.msg.stamp_ns, &r.msg.body) {
+                    Ok(()) => {
+                        if clock == ClockKind::Lockstep {
+                            plant_time.observe(r.msg.stamp_ns);
+                            outputs.send(&mut act, plant_time.now_ns()).await?;
+                        }
+                    }
+                    Err(e) => {
+                        node.stats().reject(&r.key, "command");
+                        tracing::warn!(key = %r.key, seq = r.msg.seq, error = %e, "command refused");
+                    }
+                }
+            }
+            r = states.recv() => {
+                let Some(r) = r else { return Ok(()) };
+                plant_time.observe(r.msg.stamp_ns);
+                let s = &r.msg.body;
+                if arms.contains(&s.arm) {
+                    if let Err(e) = act.on_arm_state(plant_time.now_ns(), s.arm, &arm_state_of(s)) {
+                        node.stats().reject(&r.key, "arm_state");
+                        tracing::warn!(key = %r.key, error = %e, "arm state refused");
+                    }
+                }
+            }
+            _ = ticker.tick(), if clock == ClockKind::Realtime => {
+                outputs.send(&mut act, plant_time.now_ns()).await?;
+            }
+        }
+    }
+}
