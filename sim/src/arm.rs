@@ -96,7 +96,12 @@ pub struct RejectCounters {
 impl RejectCounters {
     /// All rejections.
     pub fn total(&self) -> u64 {
-        self.estop + self.not_operational + self.not_finite + self.too_large + self.stale + self.late
+        self.estop
+            + self.not_operational
+            + self.not_finite
+            + self.too_large
+            + self.stale
+            + self.late
     }
 }
 
@@ -181,7 +186,8 @@ impl Arm {
     pub fn in_workspace(&self, p: Point) -> bool {
         let b = self.spec.image_to_base(p, self.px_per_m);
         let [lo, hi] = self.ws_box;
-        (0..2).all(|k| b[k] >= lo[k] - WORKSPACE_TOLERANCE_M && b[k] <= hi[k] + WORKSPACE_TOLERANCE_M)
+        (0..2)
+            .all(|k| b[k] >= lo[k] - WORKSPACE_TOLERANCE_M && b[k] <= hi[k] + WORKSPACE_TOLERANCE_M)
     }
 
     /// Whether the end-effector at `p` touches one of `obstacles`.

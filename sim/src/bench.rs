@@ -28,9 +28,8 @@ pub struct BenchFigure {
 /// The benchmark scene: a 20 × 10-node sheet held by both arms among 10 obstacles, one of
 /// which it rubs against.
 pub fn bench_scenario() -> Scenario {
-    let mut text = String::from(
-        "name = \"bench-sheet-20x10\"\n[workspace]\nwidth = 640\nheight = 480\n",
-    );
+    let mut text =
+        String::from("name = \"bench-sheet-20x10\"\n[workspace]\nwidth = 640\nheight = 480\n");
     // Ten obstacles: a row above, a row below, and one the sheet is pushed against.
     let rects = [
         (20.0, 20.0),

@@ -197,7 +197,9 @@ pub(crate) fn project_particles(
                 }
             };
             let target = q + n * (r + CONTACT_SKIN_PX);
-            let depth = (target - solved[i]).dot(n).clamp(0.0, MAX_FRICTION_DEPTH_PX);
+            let depth = (target - solved[i])
+                .dot(n)
+                .clamp(0.0, MAX_FRICTION_DEPTH_PX);
             let prev = mesh.prev[i];
             let disp = target - prev;
             let dn = disp.dot(n);

@@ -42,8 +42,12 @@ pub(crate) struct DistanceC {
 #[derive(Clone, Debug)]
 pub(crate) struct AreaC {
     pub t: [usize; 3],
-    /// Rest area, signed in the image frame, px².
-    pub rest: f64,
+    /// Sign of the rest area (signed in the image frame), |rest area| (px²), the rigid
+    /// floor (px²) and, cached by [`Mesh::prepare`], the nodes' inverse masses.
+    pub sign: f64,
+    pub a0: f64,
+    pub floor: f64,
+    pub w: [f64; 3],
 }
 
 /// A bending constraint on the turning angle at `j` between `i → j` and `j → k`.
@@ -93,14 +97,10 @@ pub struct Mesh {
     /// Inverse masses (1 free, 0 held by a gripper or anchored).
     pub w: Vec<f64>,
     pub(crate) dist: Vec<DistanceC>,
-    /// Solve order of `dist`: outward from the held and anchored particles (set by
-    /// [`Mesh::prepare`]), so one Gauss–Seidel sweep carries a pull across the whole mesh.
-    pub(crate) order: Vec<usize>,
     pub(crate) areas: Vec<AreaC>,
     pub(crate) bends: Vec<BendC>,
     pub(crate) alpha_bend: f64,
     pub(crate) alpha_area: f64,
-    pub(crate) min_area_ratio: f64,
     /// Triangles (empty for a chain).
     pub triangles: Vec<[usize; 3]>,
     /// Elements whose strain is reported: triangles' structural edges, or chain segments.
@@ -164,12 +164,10 @@ impl Mesh {
             v: vec![Point::ZERO; n],
             w: vec![1.0; n],
             dist: Vec::new(),
-            order: Vec::new(),
             areas: Vec::new(),
             bends: Vec::new(),
             alpha_bend: c.bend,
             alpha_area: c.area,
-            min_area_ratio: m.min_area_ratio,
             triangles: Vec::new(),
             elements: Vec::new(),
             boundary_edges: Vec::new(),
@@ -214,14 +212,26 @@ impl Mesh {
         let mut v_edge = vec![0usize; nx * (ny - 1)];
         for j in 0..ny {
             for i in 0..nx - 1 {
-                h_edge[j * (nx - 1) + i] =
-                    add(&mut mesh, idx(i, j), idx(i + 1, j), c.stretch, c.compression, true);
+                h_edge[j * (nx - 1) + i] = add(
+                    &mut mesh,
+                    idx(i, j),
+                    idx(i + 1, j),
+                    c.stretch,
+                    c.compression,
+                    true,
+                );
             }
         }
         for j in 0..ny - 1 {
             for i in 0..nx {
-                v_edge[j * nx + i] =
-                    add(&mut mesh, idx(i, j), idx(i, j + 1), c.stretch, c.compression, true);
+                v_edge[j * nx + i] = add(
+                    &mut mesh,
+                    idx(i, j),
+                    idx(i, j + 1),
+                    c.stretch,
+                    c.compression,
+                    true,
+                );
             }
         }
         for j in 0..ny - 1 {
@@ -236,13 +246,29 @@ impl Mesh {
                 let (top, bottom) = (h_edge[j * (nx - 1) + i], h_edge[(j + 1) * (nx - 1) + i]);
                 let (left, right) = (v_edge[j * nx + i], v_edge[j * nx + i + 1]);
                 let tris = if (i + j) % 2 == 0 {
-                    [([a, b, cc], vec![top, right]), ([a, cc, d], vec![bottom, left])]
+                    [
+                        ([a, b, cc], vec![top, right]),
+                        ([a, cc, d], vec![bottom, left]),
+                    ]
                 } else {
-                    [([a, b, d], vec![top, left]), ([b, cc, d], vec![right, bottom])]
+                    [
+                        ([a, b, d], vec![top, left]),
+                        ([b, cc, d], vec![right, bottom]),
+                    ]
                 };
                 for (t, edges) in tris {
-                    let ra = signed_area(mesh.rest_image[t[0]], mesh.rest_image[t[1]], mesh.rest_image[t[2]]);
-                    mesh.areas.push(AreaC { t, rest: ra });
+                    let ra = signed_area(
+                        mesh.rest_image[t[0]],
+                        mesh.rest_image[t[1]],
+                        mesh.rest_image[t[2]],
+                    );
+                    mesh.areas.push(AreaC {
+                        t,
+                        sign: ra.signum(),
+                        a0: ra.abs(),
+                        floor: m.min_area_ratio * ra.abs(),
+                        w: [1.0; 3],
+                    });
                     mesh.triangles.push(t);
                     mesh.elements.push(edges);
                 }
@@ -322,7 +348,8 @@ impl Mesh {
         }
     }
 
-    /// Caches inverse masses and XPBD gains for substep `h` (s); call after changing `w`.
+    /// Caches inverse masses and XPBD gains for substep `h` (s) and reorders the distance
+    /// constraints; call once after setting `w`, before taking constraint indices.
     pub(crate) fn prepare(&mut self, h: f64) {
         // Graph distance (in edges) of every node from a held or anchored one.
         let n = self.x.len();
@@ -345,10 +372,23 @@ impl Mesh {
                 }
             }
         }
-        self.order = (0..self.dist.len()).collect();
-        let key = |c: &DistanceC| hops[c.i].min(hops[c.j]);
-        let dist = &self.dist;
-        self.order.sort_by_key(|&e| key(&dist[e]));
+        // Solve order: outward from the held and anchored particles, so one Gauss–Seidel
+        // sweep carries a pull across the whole mesh. `elements` follow the renumbering.
+        let mut order: Vec<usize> = (0..self.dist.len()).collect();
+        order.sort_by_key(|&e| hops[self.dist[e].i].min(hops[self.dist[e].j]));
+        let mut new_index = vec![0; order.len()];
+        for (k, &e) in order.iter().enumerate() {
+            new_index[e] = k;
+        }
+        self.dist = order.iter().map(|&e| self.dist[e].clone()).collect();
+        for el in &mut self.elements {
+            for e in el.iter_mut() {
+                *e = new_index[*e];
+            }
+        }
+        for a in &mut self.areas {
+            a.w = a.t.map(|i| self.w[i]);
+        }
         let inv_h2 = 1.0 / (h * h);
         for c in &mut self.dist {
             c.wi = self.w[c.i];
@@ -369,8 +409,7 @@ impl Mesh {
         let inv_h2 = 1.0 / (h * h);
         let x = &mut self.x;
         let w = &self.w;
-        for &e in &self.order {
-            let c = &self.dist[e];
+        for c in &self.dist {
             if c.k_stretch == 0.0 {
                 continue;
             }
@@ -381,36 +420,38 @@ impl Mesh {
             }
             let len = len2.sqrt();
             let cval = len - c.rest;
-            let k = if cval > 0.0 { c.k_stretch } else { c.k_compress };
+            let k = if cval > 0.0 {
+                c.k_stretch
+            } else {
+                c.k_compress
+            };
             let n = d * (-cval * k / len);
             x[c.i] += n * c.wi;
             x[c.j] -= n * c.wj;
         }
         let alpha_area = self.alpha_area * inv_h2;
         for a in &self.areas {
-            let [i, j, k] = a.t;
-            let (wi, wj, wk) = (w[i], w[j], w[k]);
+            let [wi, wj, wk] = a.w;
             if wi + wj + wk == 0.0 {
                 continue;
             }
-            let s = a.rest.signum();
-            let a0 = a.rest.abs();
+            let [i, j, k] = a.t;
             let (pi, pj, pk) = (x[i], x[j], x[k]);
-            let area = s * signed_area(pi, pj, pk);
-            if area >= a0 {
-                continue;
-            }
-            let floor = self.min_area_ratio * a0;
-            let (cval, alpha) = if area < floor {
-                (area - floor, 0.0)
-            } else {
-                (area - a0, alpha_area)
-            };
-            // Gradients of the (sign-corrected) area.
             let u = pj - pi;
             let v = pk - pi;
-            let gj = Point::new(v.y, -v.x) * (0.5 * s);
-            let gk = Point::new(-u.y, u.x) * (0.5 * s);
+            let area = 0.5 * a.sign * u.cross(v);
+            if area >= a.a0 {
+                continue;
+            }
+            let (cval, alpha) = if area < a.floor {
+                (area - a.floor, 0.0)
+            } else {
+                (area - a.a0, alpha_area)
+            };
+            // Gradients of the (sign-corrected) area.
+            let s = 0.5 * a.sign;
+            let gj = Point::new(v.y * s, -v.x * s);
+            let gk = Point::new(-u.y * s, u.x * s);
             let gi = -(gj + gk);
             let den = wi * gi.norm_sq() + wj * gj.norm_sq() + wk * gk.norm_sq() + alpha;
             if den < 1e-12 {
@@ -543,7 +584,11 @@ mod tests {
         let m = Mesh::new(&o);
         assert!(m.is_chain());
         let mp = m.locate(Point::new(55.0, 3.0));
-        assert!(mp.position(&m.x).dist(o.rest_to_image(Point::new(55.0, 3.0))) < 1e-9);
+        assert!(
+            mp.position(&m.x)
+                .dist(o.rest_to_image(Point::new(55.0, 3.0)))
+                < 1e-9
+        );
     }
 
     #[test]
@@ -562,23 +607,20 @@ mod tests {
 
     #[test]
     fn compression_is_soft_and_stretch_is_stiff() {
-        // One substep on two free particles: a stretched edge is corrected almost fully,
-        // a compressed one only a little.
-        let o = obj("sheet", [120.0, 80.0]);
+        // One substep on a single free edge: stretch is corrected almost fully, compression
+        // only a little.
+        let mut o = obj("cable", [10.0, 6.0]);
+        o.material.resolution = Some([2, 1]);
+        o.material.compression_compliance = Some(1e-3);
         let mut m = Mesh::new(&o);
-        let e = 0;
-        let (i, j) = (m.dist[e].i, m.dist[e].j);
-        let r = m.dist[e].rest;
-        let dir = (m.x[j] - m.x[i]) / r;
-        m.x[j] = m.x[i] + dir * (r * 1.1);
-        let keep = m.dist.clone();
-        m.dist.truncate(1);
         m.prepare(1e-3);
+        assert_eq!(m.dist.len(), 1);
+        let dir = (m.x[1] - m.x[0]) / 10.0;
+        m.x[1] = m.x[0] + dir * 11.0;
         m.solve(1e-3);
-        assert!((m.x[i].dist(m.x[j]) / r - 1.0).abs() < 1e-3);
-        m.x[j] = m.x[i] + dir * (r * 0.9);
+        assert!((m.x[0].dist(m.x[1]) / 10.0 - 1.0).abs() < 1e-3);
+        m.x[1] = m.x[0] + dir * 9.0;
         m.solve(1e-3);
-        assert!(m.x[i].dist(m.x[j]) / r < 0.95);
-        m.dist = keep;
+        assert!(m.x[0].dist(m.x[1]) < 9.1);
     }
 }

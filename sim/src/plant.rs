@@ -180,7 +180,13 @@ impl Plant {
         let mat = &obj.material;
         let mut mesh = Mesh::new(obj);
         let scene = scenario.scene();
-        let obstacles = Obstacles::new(scene.obstacles().iter().map(|o| o.polygon.clone()).collect());
+        let obstacles = Obstacles::new(
+            scene
+                .obstacles()
+                .iter()
+                .map(|o| o.polygon.clone())
+                .collect(),
+        );
         let user_polys: Vec<Polygon> = scene
             .user_obstacles()
             .iter()
@@ -215,19 +221,11 @@ impl Plant {
                 mesh.w[i] = 0.0;
             }
             ee_start[arm_index(g.arm)] = Some(ee);
-            let zone_r = PULL_ZONE_NODES * mesh.spacing[0].max(mesh.spacing[1]);
-            let zone = (0..mesh.dist.len())
-                .filter(|&e| {
-                    let c = &mesh.dist[e];
-                    c.structural
-                        && (mesh.rest[c.i].dist(g.at) <= zone_r || mesh.rest[c.j].dist(g.at) <= zone_r)
-                })
-                .collect();
             grasps.push(Grasp {
                 arm: arm_index(g.arm),
                 held,
                 rim: Vec::new(),
-                zone,
+                zone: Vec::new(),
             });
         }
         let mut anchors = Vec::new();
@@ -243,10 +241,24 @@ impl Plant {
                 }
             }
         }
+        mesh.prepare(h_s);
+        let zone_r = PULL_ZONE_NODES * mesh.spacing[0].max(mesh.spacing[1]);
+        for (g, spec) in grasps.iter_mut().zip(&obj.grasps) {
+            g.zone = (0..mesh.dist.len())
+                .filter(|&e| {
+                    let c = &mesh.dist[e];
+                    c.structural
+                        && (mesh.rest[c.i].dist(spec.at) <= zone_r
+                            || mesh.rest[c.j].dist(spec.at) <= zone_r)
+                })
+                .collect();
+        }
         let mut lra = Vec::new();
         let free: Vec<usize> = (0..mesh.x.len()).filter(|&i| mesh.w[i] > 0.0).collect();
         let attach = |at_rest: Point| -> Vec<(usize, f64)> {
-            free.iter().map(|&i| (i, mesh.rest[i].dist(at_rest))).collect()
+            free.iter()
+                .map(|&i| (i, mesh.rest[i].dist(at_rest)))
+                .collect()
         };
         for (k, g) in obj.grasps.iter().enumerate() {
             lra.push(Attachment {
@@ -319,15 +331,19 @@ impl Plant {
             .iter()
             .map(|f| (f.id.clone(), mesh.locate(f.at)))
             .collect();
-        let mut bend_triples: Vec<[usize; 3]> =
-            (1..feedback.len().saturating_sub(1)).map(|i| [i, i - 1, i + 1]).collect();
+        let mut bend_triples: Vec<[usize; 3]> = (1..feedback.len().saturating_sub(1))
+            .map(|i| [i, i - 1, i + 1])
+            .collect();
         if let Some(task) = &scenario.task {
             let idx = |id: &str| feedback.iter().position(|f| f.0 == id);
             for f in &task.features {
                 if let FeatureSpec::Angle { vertex, a, b, .. } = f {
                     if let (Some(v), Some(a), Some(b)) = (idx(vertex), idx(a), idx(b)) {
                         let t = [v, a, b];
-                        if !bend_triples.iter().any(|x| x[0] == v && (x[1..] == [a, b] || x[1..] == [b, a])) {
+                        if !bend_triples
+                            .iter()
+                            .any(|x| x[0] == v && (x[1..] == [a, b] || x[1..] == [b, a]))
+                        {
                             bend_triples.push(t);
                         }
                     }
@@ -363,7 +379,6 @@ impl Plant {
         };
         plant.wrapped = vec![false; plant.mesh.x.len()];
         plant.solved = plant.mesh.x.clone();
-        plant.mesh.prepare(h_s);
         plant.capture_frame();
         Ok(plant)
     }
@@ -389,7 +404,7 @@ impl Plant {
         let now = self.time_ns + self.h_ns;
         // Arms.
         for g in 0..self.grasps.len() {
-            let taut = self.zone_strain(g) > self.pull_limit;
+            let taut = self.zone_taut(g);
             let pull = if taut { self.pull_direction(g) } else { None };
             let a = self.grasps[g].arm;
             self.step_arm(a, now, pull);
@@ -410,7 +425,11 @@ impl Plant {
             }
             let mut v = m.v[i] * keep;
             let s = v.norm_sq().sqrt();
-            v = if s > dv_table { v * ((s - dv_table) / s) } else { Point::ZERO };
+            v = if s > dv_table {
+                v * ((s - dv_table) / s)
+            } else {
+                Point::ZERO
+            };
             m.v[i] = v;
             m.x[i] += v * h;
         }
@@ -471,15 +490,14 @@ impl Plant {
         }
     }
 
-    /// Largest strain of a structural edge in the zone of grasp `g`.
-    fn zone_strain(&self, g: usize) -> f64 {
+    /// Whether a structural edge in the zone of grasp `g` is stretched beyond the pull limit.
+    fn zone_taut(&self, g: usize) -> bool {
         let m = &self.mesh;
-        self.grasps[g]
-            .zone
-            .iter()
-            .map(|&e| m.stretch_ratio(e))
-            .fold(1.0, f64::max)
-            - 1.0
+        let f = (1.0 + self.pull_limit) * (1.0 + self.pull_limit);
+        self.grasps[g].zone.iter().any(|&e| {
+            let c = &m.dist[e];
+            m.x[c.i].dist_sq(m.x[c.j]) > f * c.rest * c.rest
+        })
     }
 
     /// Direction (unit, image) in which the material pulls grasp `g`: the stretched edges
@@ -697,5 +715,4 @@ impl Plant {
     pub fn resolution(&self) -> [usize; 2] {
         [self.mesh.nx, self.mesh.ny]
     }
-
 }

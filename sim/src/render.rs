@@ -192,7 +192,12 @@ pub fn truth_csv(run: &ScriptRun) -> String {
     for f in &run.frames {
         let t = &f.truth;
         let mut row = vec![format!("{:.4}", f.t_s)];
-        for p in t.feedback.iter().map(|p| p.px).chain(t.ee.iter().map(|a| a.px)) {
+        for p in t
+            .feedback
+            .iter()
+            .map(|p| p.px)
+            .chain(t.ee.iter().map(|a| a.px))
+        {
             row.push(format!("{:.4}", p.x));
             row.push(format!("{:.4}", p.y));
         }

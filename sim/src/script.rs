@@ -143,9 +143,9 @@ impl MovesFile {
             let mut last = 0.0;
             for (i, w) in wps.iter().enumerate() {
                 let key = format!("{name}[{i}]");
-                if !(w.t_s.is_finite() && w.t_s > last && w.t_s <= MAX_SCRIPT_S)
-                    && !(i == 0 && w.t_s == 0.0)
-                {
+                let first_at_zero = i == 0 && w.t_s == 0.0;
+                let in_order = w.t_s.is_finite() && w.t_s > last && w.t_s <= MAX_SCRIPT_S;
+                if !(first_at_zero || in_order) {
                     return Err(invalid(
                         format!("{key}.t_s"),
                         w.t_s,
@@ -159,7 +159,11 @@ impl MovesFile {
                         return Err(invalid(key, "both at_px and by_px", "exactly one of them"))
                     }
                     (None, None) => {
-                        return Err(invalid(key, "neither at_px nor by_px", "exactly one of them"))
+                        return Err(invalid(
+                            key,
+                            "neither at_px nor by_px",
+                            "exactly one of them",
+                        ))
                     }
                     _ => return Err(invalid(key, "a non-finite point", "finite coordinates")),
                 }
@@ -251,7 +255,11 @@ pub struct ScriptRun {
 /// tick (the first at t = 0).
 ///
 /// Fails when the plant cannot be made ([`Plant::new`]) or the moves file is invalid.
-pub fn run_script(scenario: &Scenario, moves: &MovesFile, seed: u64) -> Result<ScriptRun, ScriptError> {
+pub fn run_script(
+    scenario: &Scenario,
+    moves: &MovesFile,
+    seed: u64,
+) -> Result<ScriptRun, ScriptError> {
     moves.validate()?;
     let mut plant = Plant::new(scenario, seed)?;
     let rate = moves.rate_hz.unwrap_or(scenario.control.rate_hz);
@@ -323,7 +331,10 @@ mod tests {
         assert_eq!(ok.end_time(), 2.0);
         for (text, key) in [
             ("[[left]]\nt_s = 1\n", "left[0]"),
-            ("[[left]]\nt_s = 1\nat_px = [1, 1]\nby_px = [1, 1]\n", "left[0]"),
+            (
+                "[[left]]\nt_s = 1\nat_px = [1, 1]\nby_px = [1, 1]\n",
+                "left[0]",
+            ),
             (
                 "[[right]]\nt_s = 2\nat_px = [1, 1]\n[[right]]\nt_s = 1\nat_px = [1, 1]\n",
                 "right[1].t_s",
@@ -358,8 +369,14 @@ mod tests {
                 },
             ],
         );
-        assert_eq!(reference(&k, 0.5), (Point::new(5.0, 0.0), Point::new(10.0, 0.0)));
-        assert_eq!(reference(&k, 2.0), (Point::new(10.0, 10.0), Point::new(0.0, 10.0)));
+        assert_eq!(
+            reference(&k, 0.5),
+            (Point::new(5.0, 0.0), Point::new(10.0, 0.0))
+        );
+        assert_eq!(
+            reference(&k, 2.0),
+            (Point::new(10.0, 10.0), Point::new(0.0, 10.0))
+        );
         assert_eq!(reference(&k, 5.0), (Point::new(10.0, 20.0), Point::ZERO));
     }
 }

@@ -41,7 +41,11 @@ fn collision_fault_stops_the_arm_and_clears() {
     let st = p.arm_state(Left);
     assert_eq!(st.mode, ArmMode::Fault(FaultCode::ObstacleCollision));
     assert_eq!(st.velocity_m_s, [0.0, 0.0]);
-    assert!(st.ee_px.y >= 140.0 + 2.0 - 1e-9, "stopped outside the post: {:?}", st.ee_px);
+    assert!(
+        st.ee_px.y >= 140.0 + 2.0 - 1e-9,
+        "stopped outside the post: {:?}",
+        st.ee_px
+    );
     assert!(st.ee_px.y < 145.0);
     assert_eq!(p.faults().len(), 1);
     // Commands are refused while faulted.
@@ -75,7 +79,11 @@ fn timeout_decelerates_to_rest_within_the_accel_limit_and_clears() {
     p.step(0.03).unwrap();
     let st = p.arm_state(Left);
     assert_eq!(st.mode, ArmMode::Fault(FaultCode::CommandTimeout));
-    assert!(st.velocity_m_s[1] < 0.0, "still braking: {:?}", st.velocity_m_s);
+    assert!(
+        st.velocity_m_s[1] < 0.0,
+        "still braking: {:?}",
+        st.velocity_m_s
+    );
     p.step(0.1).unwrap();
     let st = p.arm_state(Left);
     assert_eq!(st.velocity_m_s, [0.0, 0.0]);
@@ -101,7 +109,11 @@ fn workspace_limit_fault_and_clear() {
     d.run(&mut p, 1.0, |_| vec![(Left, [0.0, 0.05])], |_, _| {});
     let st = p.arm_state(Left);
     assert_eq!(st.mode, ArmMode::Fault(FaultCode::WorkspaceLimit));
-    assert!((st.ee_base_m[1] - 0.3).abs() < 1e-6, "stopped on the box: {:?}", st.ee_base_m);
+    assert!(
+        (st.ee_base_m[1] - 0.3).abs() < 1e-6,
+        "stopped on the box: {:?}",
+        st.ee_base_m
+    );
     p.clear_fault(Left).unwrap();
     d.seq[0] = 1000;
     d.run(&mut p, 0.3, |_| vec![(Left, [0.0, -0.05])], |_, _| {});
@@ -190,12 +202,18 @@ fn estop_stops_both_arms_at_once_and_needs_enable_after_release() {
     );
     p.set_estop(true);
     let at: Vec<Point> = p.arm_states().iter().map(|a| a.ee_px).collect();
-    assert!(p.arm_states().iter().all(|a| a.ee_px != Point::new(200.0, 200.0)));
+    assert!(p
+        .arm_states()
+        .iter()
+        .all(|a| a.ee_px != Point::new(200.0, 200.0)));
     for a in p.arm_states() {
         assert_eq!(a.velocity_m_s, [0.0, 0.0]);
         assert!(a.estop);
     }
-    assert_eq!(p.command(Left, cmd(1000, &p, [0.0, 0.01])), Err(RejectReason::EStop));
+    assert_eq!(
+        p.command(Left, cmd(1000, &p, [0.0, 0.01])),
+        Err(RejectReason::EStop)
+    );
     p.step(0.5).unwrap();
     let now: Vec<Point> = p.arm_states().iter().map(|a| a.ee_px).collect();
     assert_eq!(at, now);
@@ -218,7 +236,9 @@ fn estop_stops_both_arms_at_once_and_needs_enable_after_release() {
 
 #[test]
 fn same_seed_same_run_and_the_camera_is_seeded() {
-    let s = scenario(&format!("{SHEET}\n[camera]\nnoise_px = 0.5\ndropout = 0.2\n"));
+    let s = scenario(&format!(
+        "{SHEET}\n[camera]\nnoise_px = 0.5\ndropout = 0.2\n"
+    ));
     let run = |seed| {
         let mut p = Plant::new(&s, seed).unwrap();
         let mut d = Driver::default();
@@ -275,7 +295,10 @@ fn same_seed_same_run_and_the_camera_is_seeded() {
 #[test]
 fn bad_plants_and_steps_are_refused() {
     let no_object = scenario("");
-    assert!(matches!(Plant::new(&no_object, 1), Err(dom_sim::SimError::NoObject)));
+    assert!(matches!(
+        Plant::new(&no_object, 1),
+        Err(dom_sim::SimError::NoObject)
+    ));
     let in_post = scenario(&SHEET.replace("origin = [200, 200]", "origin = [190, 110]"));
     assert!(matches!(
         Plant::new(&in_post, 1),

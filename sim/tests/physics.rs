@@ -87,7 +87,10 @@ gripper_radius_px = 20
     );
     let t = p.truth();
     let ee = p.arm_state(Left).ee_px;
-    eprintln!("penetration {worst:.4}, front max {front_max:.3}, ee {ee:?}, in contact {}", t.in_contact);
+    eprintln!(
+        "penetration {worst:.4}, front max {front_max:.3}, ee {ee:?}, in contact {}",
+        t.in_contact
+    );
     assert!(worst <= 1.0, "penetration {worst} px");
     assert!(edge_worst <= 1.0, "edge penetration {edge_worst} px");
     assert!(front_max <= 401.0, "front reached {front_max}");
@@ -169,11 +172,22 @@ fn sheet_held_by_two_arms_squeezes_through_a_narrower_gap() {
         p.arm_state(Right).mode
     );
     assert!(worst <= 0.05, "a particle went {worst} px into an obstacle");
-    assert!(straddle <= 1.0, "an edge went {straddle} px into an obstacle");
+    assert!(
+        straddle <= 1.0,
+        "an edge went {straddle} px into an obstacle"
+    );
     for f in &t.feedback {
-        assert!(f.px.x > 340.0, "{} is at {:?}, not through the gap", f.id, f.px);
+        assert!(
+            f.px.x > 340.0,
+            "{} is at {:?}, not through the gap",
+            f.id,
+            f.px
+        );
     }
-    assert!(tail_spread_in_gap < 80.0, "tail spread {tail_spread_in_gap} px in the gap");
+    assert!(
+        tail_spread_in_gap < 80.0,
+        "tail spread {tail_spread_in_gap} px in the gap"
+    );
     assert!(t.max_strain < 0.05);
     assert_eq!(p.arm_state(Left).mode, ArmMode::Operational);
 }
@@ -240,7 +254,10 @@ at = [200, 10]
         },
     );
     let bend_b: Vec<f64> = angles.iter().map(|a| a[0]).collect();
-    eprintln!("bend at b every 0.4 s: {:?}", bend_b.iter().step_by(40).collect::<Vec<_>>());
+    eprintln!(
+        "bend at b every 0.4 s: {:?}",
+        bend_b.iter().step_by(40).collect::<Vec<_>>()
+    );
     eprintln!("all: {:?}", angles.iter().step_by(40).collect::<Vec<_>>());
     let total = bend_b.last().unwrap() - bend_b[0];
     assert!(total > 10.0, "bends by {total}°");
