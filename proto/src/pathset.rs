@@ -35,3 +35,19 @@ impl PathSet {
         self.paths.is_empty()
     }
 }
+
+/// Θ(S, s_p) of §IV-A: the largest distance from the pivot to a point of S, px.
+pub fn theta(points: &[crate::Point], pivot: crate::Point) -> f64 {
+    points.iter().map(|p| p.dist(pivot)).fold(0.0, f64::max)
+}
+
+/// δ_p of eq. (16): max(Θ(S₀, s₀,p), Θ(S_d, s_d,p)), px — the clearance a pivot path needs
+/// for its forward transfer to stay free (transfer assumption 1).
+pub fn delta_p(
+    s0: &[crate::Point],
+    s0p: crate::Point,
+    sd: &[crate::Point],
+    sdp: crate::Point,
+) -> f64 {
+    theta(s0, s0p).max(theta(sd, sdp))
+}

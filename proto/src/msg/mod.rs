@@ -596,3 +596,39 @@ pub struct ActuationReport {
 impl Message for ActuationReport {
     const SCHEMA: &'static str = "dom.ActuationReport";
 }
+
+/// What a client asks regulation to do.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ControlAction {
+    /// Hold the arms (the task state is kept).
+    Pause,
+    /// Continue after a pause (also after an e-stop was released).
+    Resume,
+    /// End the task (`Stopped`).
+    Stop,
+    /// Plan again from the current feedback vector, then continue tracking.
+    Replan,
+    /// Only report the status.
+    Status,
+}
+
+/// Request to regulation's control queryable.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ControlRequest {
+    pub action: ControlAction,
+}
+
+impl Message for ControlRequest {
+    const SCHEMA: &'static str = "dom.ControlRequest";
+}
+
+/// Regulation's answer: its status after the request.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ControlReply {
+    pub status: RegulationStatus,
+}
+
+impl Message for ControlReply {
+    const SCHEMA: &'static str = "dom.ControlReply";
+}

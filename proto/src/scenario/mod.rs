@@ -192,6 +192,19 @@ impl ObjectSpec {
     pub fn feedback_point(&self, id: &str) -> Option<&FeedbackSpec> {
         self.feedback.iter().find(|f| f.id == id)
     }
+    /// d(s_i, C) of eq. (9) at rest for the material point `at`: its distance to the rest
+    /// shape's boundary, px.
+    pub fn rest_boundary_distance(&self, at: Point) -> f64 {
+        let [w, h] = self.size;
+        at.x.min(at.y).min(w - at.x).min(h - at.y).max(0.0)
+    }
+    /// The arms that grasp the object, sorted and without repeats.
+    pub fn arms(&self) -> Vec<ArmName> {
+        let mut arms: Vec<ArmName> = self.grasps.iter().map(|g| g.arm).collect();
+        arms.sort();
+        arms.dedup();
+        arms
+    }
     /// Initial image positions of the feedback points (S₀ at rest), in declaration order.
     pub fn rest_feedback(&self) -> Vec<(String, Point)> {
         self.feedback
@@ -338,6 +351,33 @@ impl std::str::FromStr for CostKind {
     }
 }
 
+/// How RRT* picks the Near() set for choose-parent and rewire (Karaman & Frazzoli 2011).
+/// Both variants are asymptotically optimal.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NearKind {
+    /// k-nearest RRT*: the k(n) = ⌈2e · ln n⌉ nearest nodes (k_RRT = 2e > e(1 + 1/d) in 2-D),
+    /// none farther than `near_radius_px`. About 50 neighbours at 10⁴ nodes.
+    #[default]
+    KNearest,
+    /// Radius RRT*: every node within r(n) = γ (ln n / n)^{1/2}, capped by `near_radius_px`
+    /// and never below `step_px`.
+    Radius,
+}
+
+impl std::str::FromStr for NearKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "k_nearest" => Ok(NearKind::KNearest),
+            "radius" => Ok(NearKind::Radius),
+            _ => Err(format!(
+                "unknown near variant `{s}`, expected k_nearest or radius"
+            )),
+        }
+    }
+}
+
 /// Parameters of the pivot planner (Algorithms 1–2) and path-set generation (§IV).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -350,8 +390,11 @@ pub struct PlannerParams {
     pub time_budget_ms: f64,
     /// Steer step: the longest new edge, px.
     pub step_px: f64,
-    /// Radius of Near(), px (the neighbourhood for choose-parent and rewire).
+    /// Radius of Near(), px (the neighbourhood for choose-parent and rewire): the cap of the
+    /// shrinking radius with `near = "radius"`, the farthest neighbour with `"k_nearest"`.
     pub near_radius_px: f64,
+    /// How Near() is chosen: `"k_nearest"` (default) or `"radius"`, see [`NearKind`].
+    pub near: NearKind,
     /// A node within this distance of the goal reaches the goal region, px.
     pub goal_radius_px: f64,
     /// Probability of sampling the goal itself.
@@ -374,6 +417,22 @@ pub struct PlannerParams {
     pub densify_px: f64,
 }
 
+/// δ of a bare pivot problem when `planner.clearance_px` is not set, px.
+pub const BARE_PIVOT_CLEARANCE_PX: f64 = 2.0;
+
+impl PlannerParams {
+    /// The sampling clearance δ of a pivot plan (§III-A): `clearance_px` when set; else
+    /// k_δ · d(s_p, C) for a feedback point at distance `point_clearance` px from the
+    /// object's boundary (Algorithm 1, line 1); else [`BARE_PIVOT_CLEARANCE_PX`].
+    pub fn pivot_clearance(&self, point_clearance: Option<f64>) -> f64 {
+        match (self.clearance_px, point_clearance) {
+            (Some(c), _) => c,
+            (None, Some(d)) => self.k_delta * d,
+            (None, None) => BARE_PIVOT_CLEARANCE_PX,
+        }
+    }
+}
+
 impl Default for PlannerParams {
     fn default() -> Self {
         PlannerParams {
@@ -383,6 +442,7 @@ impl Default for PlannerParams {
             time_budget_ms: 2_000.0,
             step_px: 25.0,
             near_radius_px: 60.0,
+            near: NearKind::KNearest,
             goal_radius_px: 5.0,
             goal_bias: 0.05,
             clearance_px: None,

@@ -13,18 +13,6 @@ use dom_proto::Scenario;
 use dom_runtime::{Node, PlantClock, Publisher, Qos, ServeError, Shutdown};
 use std::time::Duration;
 
-/// The arms the scenario's object is grasped by (the arms actuation drives).
-pub fn grasping_arms(s: &Scenario) -> Vec<ArmName> {
-    let mut arms: Vec<ArmName> = s
-        .object
-        .as_ref()
-        .map(|o| o.grasps.iter().map(|g| g.arm).collect())
-        .unwrap_or_default();
-    arms.sort();
-    arms.dedup();
-    arms
-}
-
 /// The actuator's view of a reported arm state.
 pub fn arm_state_of(s: &ArmState) -> ActArmState {
     let mode = if s.estop {
@@ -97,7 +85,11 @@ pub async fn serve(
     clock: ClockKind,
     shutdown: Shutdown,
 ) -> Result<(), ServeError> {
-    let arms = grasping_arms(scenario);
+    let arms = scenario
+        .object
+        .as_ref()
+        .map(|o| o.arms())
+        .unwrap_or_default();
     let mut act =
         Actuator::new(scenario, &arms).map_err(|e| ServeError::setup(Service::Actuation, e))?;
     let keys = node.keys();

@@ -16,7 +16,7 @@
 
 use anyhow::Context;
 use clap::Args;
-use dom_planner::{default_clearance, plan_pivot, PivotPlan, PlanError};
+use dom_planner::{plan_pivot, PivotPlan, PlanError};
 use dom_proto::scenario::{CostKind, ObjectSpec, Problem};
 use dom_proto::svg::{Style, Svg};
 use dom_proto::{Passage, PassageCrossing, Path, PathSet, Point, Scenario, Scene};
@@ -137,13 +137,6 @@ fn passage_docs(passages: &[Passage]) -> Vec<PassageDoc> {
         .collect()
 }
 
-/// d(s_i, C) of eq. (9) at rest: the distance from a feedback point to the object's boundary,
-/// px (the rest shape is the `size` rectangle in the object frame).
-pub fn rest_boundary_distance(object: &ObjectSpec, at: Point) -> f64 {
-    let [w, h] = object.size;
-    at.x.min(at.y).min(w - at.x).min(h - at.y).max(0.0)
-}
-
 /// Plans a scenario with `cost` (see the module docs for the steps).
 pub fn plan_scenario(s: &Scenario, cost: CostKind) -> Result<PlanDoc, PlanFailure> {
     let t_all = Instant::now();
@@ -151,7 +144,7 @@ pub fn plan_scenario(s: &Scenario, cost: CostKind) -> Result<PlanDoc, PlanFailur
     let params = &s.planner;
     match s.problem()? {
         Problem::Pivot { start, goal } => {
-            let clearance = default_clearance(params, None);
+            let clearance = params.pivot_clearance(None);
             let t = Instant::now();
             let plan = plan_pivot(&scene, start, goal, params, cost, clearance)?;
             let planner_ms = ms(t);
@@ -242,7 +235,7 @@ fn plan_object(
         .feedback_point(&target.pivot)
         .map(|f| f.at)
         .expect("the pivot is a declared feedback point");
-    let clearance = default_clearance(params, Some(rest_boundary_distance(object, at)));
+    let clearance = params.pivot_clearance(Some(object.rest_boundary_distance(at)));
     let t = Instant::now();
     let plan = plan_pivot(scene, s0p, sdp, params, cost, clearance)?;
     let planner_ms = ms(t);

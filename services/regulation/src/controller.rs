@@ -323,6 +323,19 @@ impl Regulator {
         self.pending.push(Event::Resumed);
     }
 
+    /// Ends the task as `Failed` with `reason` (e.g. planning failed). Ignored once the task
+    /// has ended.
+    pub fn fail(&mut self, reason: &str) {
+        if self.phase.is_final() {
+            return;
+        }
+        self.phase = Phase::Failed;
+        self.status.message = format!("failed: {reason}");
+        self.pending.push(Event::Failed {
+            reason: reason.to_string(),
+        });
+    }
+
     /// Ends the task (`Stopped`). Ignored once the task has ended.
     pub fn stop(&mut self) {
         if self.phase.is_final() {

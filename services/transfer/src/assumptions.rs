@@ -4,16 +4,8 @@ use crate::collide::{min_clearance, point_free};
 use dom_proto::{Path, Point, Scene};
 use serde::Serialize;
 
-/// Θ(S, s_p) = max_i ‖s_i − s_p‖ (§IV-A), px; 0 for an empty set.
-pub fn theta(points: &[Point], pivot: Point) -> f64 {
-    points.iter().map(|p| p.dist(pivot)).fold(0.0, f64::max)
-}
-
-/// δ_p = max(Θ(S₀, s_0,p), Θ(S_d, s_d,p)) of eq. (16), px: the clearance a pivot path must
-/// keep for the directly transferred set to stay in X_free.
-pub fn delta_p(s0: &[Point], s0p: Point, sd: &[Point], sdp: Point) -> f64 {
-    theta(s0, s0p).max(theta(sd, sdp))
-}
+/// Θ(S, s_p) and δ_p (eq. 16) live in dom-proto: regulation needs them too.
+pub use dom_proto::pathset::{delta_p, theta};
 
 /// The directly transferred target configuration S_d,ref = S₀ + (s_d,p − s_0,p) (§IV-A).
 pub fn sd_ref(s0: &[Point], s0p: Point, sdp: Point) -> Vec<Point> {

@@ -1,0 +1,334 @@
+//! The regulation service: the task lifecycle over Zenoh.
+//!
+//! In: `perception/state`, `actuation/status`, the arms' states, and the control queryable
+//! (`regulation/rpc/control`: pause, resume, stop, replan, status). Out: `regulation/command`
+//! (image-space velocities), `regulation/status` at control rate and `regulation/plan` (the
+//! [`TaskPlan`] being tracked, on every change).
+//!
+//! Planning (after the exploratory motions, and on `replan`) asks the planning services in
+//! turn — target (Algorithm 5), the planner twice (in the δ_p-interior for transfer
+//! assumption 1, then passage-aware in the small δ-interior), then transfer (§IV) — starting
+//! from the current feedback vector S. While it plans, regulation answers nothing: in
+//! lockstep the plant waits (so runs stay deterministic), in realtime actuation's watchdog
+//! holds the arms.
+//!
+//! An arm fault or e-stop reported by actuation pauses the task. It resumes by itself once
+//! every arm is operational again after a *fault*; after an *e-stop* it waits for an explicit
+//! `resume` request (nothing moves until released and resumed).
+
+use crate::{Event, Regulator, RegulatorConfig};
+use dom_proto::keys::{Keys, Service};
+use dom_proto::msg::{
+    ActuationReport, ArmState, ControlAction, ControlReply, ControlRequest, NamedPoint,
+    PathSetRequest, PerceptionState, PivotPlanReply, PivotPlanRequest, RegulationStatus, SceneSpec,
+    TargetReply, TargetRequest, TaskPlan, VelocityCommand,
+};
+use dom_proto::scenario::{ClockKind, ControllerKind, CostKind};
+use dom_proto::Scenario;
+use dom_runtime::typed::{query, queryable, request_of, respond};
+use dom_runtime::{Node, Qos, QueryError, ServeError, Shutdown};
+use std::time::Duration;
+
+/// How long regulation waits for each planning service, s. Planning is bounded by the
+/// planner's own time budget (`planner.time_budget_ms`); this only catches a missing service.
+pub const PLANNING_QUERY_TIMEOUT_S: f64 = 30.0;
+
+/// Options of one regulation service.
+#[derive(Clone, Debug)]
+pub struct RegulationOptions {
+    /// Overrides `control.controller` of the scenario when set.
+    pub controller: Option<ControllerKind>,
+    pub clock: ClockKind,
+}
+
+/// Why planning did not give a plan.
+#[derive(Debug, thiserror::Error)]
+pub enum PlanningError {
+    #[error("{stage}: {source}")]
+    Query {
+        stage: &'static str,
+        #[source]
+        source: QueryError,
+    },
+    #[error("the scenario has no object and task")]
+    NoTask,
+    #[error("the path set is not feasible (method {method})")]
+    Infeasible { method: String },
+}
+
+/// Plans a task from the current feedback vector through the planning services.
+pub async fn plan_task(
+    session: &zenoh::Session,
+    keys: &Keys,
+    scenario: &Scenario,
+    s0: Vec<NamedPoint>,
+    stamp_ns: u64,
+) -> Result<TaskPlan, PlanningError> {
+    let (object, task) = scenario.closed_loop().map_err(|_| PlanningError::NoTask)?;
+    let t = Duration::from_secs_f64(PLANNING_QUERY_TIMEOUT_S);
+    let scene = SceneSpec::of(scenario);
+    let q = |stage: &'static str| move |source| PlanningError::Query { stage, source };
+    let target = query::<TargetRequest, TargetReply>(
+        session,
+        &keys.target_rpc(),
+        stamp_ns,
+        &TargetRequest {
+            scene: scene.clone(),
+            s0: s0.clone(),
+            task: task.clone(),
+            constraints: scenario.constraints.clone(),
+        },
+        t,
+    )
+    .await
+    .map_err(q("target"))?
+    .body;
+    let sd: Vec<NamedPoint> = s0
+        .iter()
+        .map(|p| {
+            target
+                .s_d
+                .iter()
+                .find(|d| d.id == p.id)
+                .cloned()
+                .unwrap_or_else(|| p.clone())
+        })
+        .collect();
+    let find = |v: &[NamedPoint]| v.iter().find(|p| p.id == target.pivot).map(|p| p.at);
+    let (Some(s0p), Some(sdp)) = (find(&s0), find(&sd)) else {
+        return Err(PlanningError::Query {
+            stage: "target",
+            source: QueryError::Remote {
+                key: keys.target_rpc(),
+                kind: "bad_reply".into(),
+                message: format!("pivot {} is not a feedback point", target.pivot),
+            },
+        });
+    };
+    let pts = |v: &[NamedPoint]| v.iter().map(|p| p.at).collect::<Vec<_>>();
+    let delta_p = dom_proto::pathset::delta_p(&pts(&s0), s0p, &pts(&sd), sdp);
+    let plan_req = |cost: CostKind, clearance_px: f64| PivotPlanRequest {
+        scene: scene.clone(),
+        start: s0p,
+        goal: sdp,
+        params: scenario.planner.clone(),
+        cost,
+        clearance_px,
+    };
+    // transfer assumption 1: a pivot path in the δ_p-interior; "no path" is an answer
+    let delta_plan = query::<PivotPlanRequest, PivotPlanReply>(
+        session,
+        &keys.planner_rpc(),
+        stamp_ns,
+        &plan_req(CostKind::Clearance, delta_p),
+        t,
+    )
+    .await
+    .ok()
+    .map(|r| r.body.path);
+    let at = object
+        .feedback_point(&target.pivot)
+        .map(|f| f.at)
+        .unwrap_or_default();
+    let clearance = scenario
+        .planner
+        .pivot_clearance(Some(object.rest_boundary_distance(at)));
+    let pivot = query::<PivotPlanRequest, PivotPlanReply>(
+        session,
+        &keys.planner_rpc(),
+        stamp_ns,
+        &plan_req(scenario.planner.cost, clearance),
+        t,
+    )
+    .await
+    .map_err(q("planner"))?
+    .body;
+    let plan = query::<PathSetRequest, TaskPlan>(
+        session,
+        &keys.transfer_rpc(),
+        stamp_ns,
+        &PathSetRequest {
+            scene,
+            passages: pivot.passages,
+            s0,
+            sd,
+            pivot: target.pivot.clone(),
+            pivot_path: pivot.path,
+            crossings: pivot.crossings,
+            pivot_path_delta_p: delta_plan,
+            params: scenario.planner.clone(),
+        },
+        t,
+    )
+    .await
+    .map_err(q("transfer"))?
+    .body;
+    if !plan.feasible {
+        return Err(PlanningError::Infeasible {
+            method: plan.method,
+        });
+    }
+    Ok(plan)
+}
+
+fn current_s(state: &PerceptionState) -> Vec<NamedPoint> {
+    state
+        .points
+        .iter()
+        .map(|p| NamedPoint {
+            id: p.id.clone(),
+            at: p.at,
+        })
+        .collect()
+}
+
+/// The regulator configuration of a scenario.
+pub fn regulator_config(
+    s: &Scenario,
+    controller: Option<ControllerKind>,
+) -> Result<RegulatorConfig, ServeError> {
+    let (object, task) = s
+        .closed_loop()
+        .map_err(|e| ServeError::setup(Service::Regulation, e))?;
+    let mut control = s.control.clone();
+    if let Some(c) = controller {
+        control.controller = c;
+    }
+    Ok(RegulatorConfig {
+        control,
+        constraints: s.constraints.clone(),
+        run: s.run.clone(),
+        arms: object.arms(),
+        scene: s.scene(),
+        ids: object.feedback.iter().map(|f| f.id.clone()).collect(),
+        features: task.features.clone(),
+    })
+}
+
+/// Serves until `shutdown` fires (the task ending does not stop the service: it keeps
+/// answering with holds and status until told to stop).
+pub async fn serve(
+    node: &Node,
+    scenario: &Scenario,
+    opts: RegulationOptions,
+    shutdown: Shutdown,
+) -> Result<(), ServeError> {
+    let cfg = regulator_config(scenario, opts.controller)?;
+    let mut reg = Regulator::new(cfg).map_err(|e| ServeError::setup(Service::Regulation, e))?;
+    let keys = node.keys().clone();
+    let mut states = node
+        .subscriber::<PerceptionState>(keys.perception_state())
+        .await?;
+    let mut act = node
+        .subscriber::<ActuationReport>(keys.actuation_status())
+        .await?;
+    let mut arms = node.subscriber::<ArmState>(keys.arm_state_all()).await?;
+    let control = queryable(node.session(), keys.regulation_rpc()).await?;
+    let cmd_out = node
+        .publisher::<VelocityCommand>(keys.velocity_command(), Qos::Command)
+        .await?;
+    let status_out = node
+        .publisher::<RegulationStatus>(keys.regulation_status(), Qos::Command)
+        .await?;
+    let plan_out = node
+        .publisher::<TaskPlan>(keys.regulation_plan(), Qos::Command)
+        .await?;
+    node.announce().await?;
+
+    let mut fault_pause = false;
+    let mut estop_seen = false;
+    let mut replan = false;
+    loop {
+        tokio::select! {
+            _ = shutdown.wait() => return Ok(()),
+            r = states.recv() => {
+                let Some(mut r) = r else { return Ok(()) };
+                if opts.clock == ClockKind::Realtime {
+                    // act on the newest state; older queued ones are stale by now
+                    if let Some(newer) = states.latest() {
+                        r = newer;
+                    }
+                }
+                let state = r.msg.body;
+                let stamp = state.frame_stamp_ns;
+                if replan && !reg.phase().is_final() {
+                    replan = false;
+                    match plan_task(node.session(), &keys, scenario, current_s(&state), stamp).await {
+                        Ok(plan) => {
+                            plan_out.put(stamp, &plan).await?;
+                            if let Err(e) = reg.set_plan(plan) {
+                                reg.fail(&format!("the replanned path set was refused: {e}"));
+                            }
+                        }
+                        Err(e) => tracing::warn!(error = %e, "replanning failed; tracking the old plan"),
+                    }
+                }
+                let out = reg.step(stamp as f64 * 1e-9, &state);
+                if let Some(e) = &out.error {
+                    node.stats().reject(&r.key, "regulation");
+                    tracing::warn!(key = %r.key, error = %e, "perception state refused");
+                }
+                let mut status = out.status.clone();
+                if out.events.iter().any(|e| matches!(e, Event::PlanNeeded)) {
+                    match plan_task(node.session(), &keys, scenario, current_s(&state), stamp).await {
+                        Ok(plan) => {
+                            plan_out.put(stamp, &plan).await?;
+                            if let Err(e) = reg.set_plan(plan) {
+                                reg.fail(&format!("the path set was refused: {e}"));
+                            }
+                        }
+                        Err(e) => reg.fail(&format!("planning failed: {e}")),
+                    }
+                    status = reg.status().clone();
+                }
+                for e in &out.events {
+                    tracing::info!(event = ?e, "regulation");
+                }
+                let mut cmd = out.command;
+                cmd.source_seq = state.frame;
+                cmd_out.put(stamp, &cmd).await?;
+                status_out.put(stamp, &status).await?;
+            }
+            r = act.recv() => {
+                let Some(r) = r else { return Ok(()) };
+                let pause = r.msg.body.pause_requested;
+                if pause && !fault_pause {
+                    fault_pause = true;
+                    reg.pause("an arm is faulted or in e-stop");
+                } else if !pause && fault_pause {
+                    fault_pause = false;
+                    if !estop_seen {
+                        reg.resume();
+                    }
+                }
+            }
+            r = arms.recv() => {
+                let Some(r) = r else { return Ok(()) };
+                if r.msg.body.estop {
+                    estop_seen = true;
+                }
+            }
+            q = control.recv_async() => {
+                let Ok(query) = q else { return Ok(()) };
+                let result = request_of::<ControlRequest>(&query, node.stats()).map(|req| {
+                    match req.body.action {
+                        ControlAction::Pause => reg.pause("requested"),
+                        ControlAction::Resume => {
+                            estop_seen = false;
+                            if !fault_pause {
+                                reg.resume();
+                            }
+                        }
+                        ControlAction::Stop => reg.stop(),
+                        ControlAction::Replan => replan = true,
+                        ControlAction::Status => {}
+                    }
+                    ControlReply { status: reg.status().clone() }
+                });
+                if let Err(e) = respond(&query, 0, result).await {
+                    tracing::warn!(error = %e, "control reply not sent");
+                }
+            }
+        }
+    }
+}
