@@ -263,7 +263,7 @@ pub(crate) fn max_penetration(mesh: &Mesh, obs: &Obstacles) -> f64 {
     worst.max(0.0)
 }
 
-/// Samples per boundary edge of [`max_edge_penetration`].
+/// Samples per boundary edge of the edge-penetration measure (`Truth::max_edge_penetration_px`).
 pub const EDGE_SAMPLES: usize = 9;
 
 /// Deepest point of a boundary edge inside an obstacle (sampled at [`EDGE_SAMPLES`] points

@@ -18,7 +18,7 @@
 //! * [`plant`] — [`Plant`]: all of it stepped together, deterministic for a seed.
 //! * [`script`] — scripted arm waypoints (a TOML moves file) driven by a P-controller.
 //! * [`render`] — `frames.svg` and `truth.csv` of a scripted run.
-//! * [`bench`] — speed figures.
+//! * [`mod@bench`] — speed figures.
 //!
 //! ```
 //! use dom_sim::{ArmCommand, Plant};

@@ -1,10 +1,19 @@
 //! The plant: object, arms and camera stepped together at a fixed substep.
 //!
-//! One substep (1 ms by default) does, in order: arms (watchdog, limits, faults, pull limit)
-//! → grasped and anchored particles set kinematically → free particles predicted with
-//! damping and table friction → XPBD constraint iterations → edge and particle contact with
-//! obstacles and walls → velocities from positions. Camera frames are taken at the camera
-//! rate, on the first substep at or after each frame time.
+//! One substep (1 ms by default) does, in order:
+//! 1. arms: watchdog, speed/acceleration limits, workspace and collision faults, and the pull
+//!    limit (an arm does not move further against material stretched beyond
+//!    `pull_limit_strain` within [`PULL_ZONE_NODES`] node spacings of its grasp);
+//! 2. grasped particles follow their end-effector rigidly, anchored ones stay put;
+//! 3. free particles are predicted from their velocity with damping, viscous table drag and
+//!    Coulomb table friction (quasi-static: the object stops when the arms stop);
+//! 4. `iterations` × (XPBD constraint sweep outward from the held particles → long-range
+//!    attachments (no free particle farther from a grasp or anchor than at rest) → edge and
+//!    particle contact with obstacles and walls; friction on the last pass);
+//! 5. velocities from positions.
+//!
+//! Camera frames are taken at the camera rate, on the first substep at or after each frame
+//! time. Everything is deterministic; the seed drives only the camera noise and dropouts.
 
 use crate::arm::{Arm, ArmCommand, ArmMode, ArmState, FaultCode, RejectReason};
 use crate::camera::{Camera, EePixel, Observation};
@@ -147,7 +156,7 @@ pub struct Plant {
     grasps: Vec<Grasp>,
     anchors: Vec<(usize, Point)>,
     /// Long-range attachments: for each grasp (by index) or fixed anchor point, every free
-    /// node's rest distance to it (see [`Plant::attachments`]).
+    /// node's rest distance to it.
     lra: Vec<Attachment>,
     feedback: Vec<(String, MaterialPoint)>,
     bend_triples: Vec<[usize; 3]>,
