@@ -31,27 +31,7 @@ pub const SANITY_SPEED_FACTOR: f64 = 10.0;
 /// Tolerance of the workspace-box check, m.
 pub const WORKSPACE_TOLERANCE_M: f64 = 1e-9;
 
-/// Why an arm faulted.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum FaultCode {
-    ObstacleCollision,
-    WorkspaceLimit,
-    CommandTimeout,
-    TooManyLateCommands,
-}
-
-/// The mode of an arm's state machine.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ArmMode {
-    /// Enabled = false: the arm holds still and rejects commands.
-    Idle,
-    /// Following velocity commands.
-    Operational,
-    /// Stopped after a fault, until the fault is cleared.
-    Fault(FaultCode),
-}
+pub use dom_proto::msg::plant::{ArmMode, ArmState, FaultCode, RejectCounters, RejectReason};
 
 /// One velocity command for an arm.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -62,72 +42,6 @@ pub struct ArmCommand {
     pub stamp_ns: u64,
     /// End-effector velocity in the arm's base frame, m/s.
     pub velocity_m_s: [f64; 2],
-}
-
-/// Why a command was rejected. A rejected command never moves anything.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, thiserror::Error)]
-#[serde(rename_all = "snake_case")]
-pub enum RejectReason {
-    #[error("e-stop engaged")]
-    EStop,
-    #[error("arm not operational (mode {0:?})")]
-    NotOperational(ArmMode),
-    #[error("velocity is not finite")]
-    NotFinite,
-    #[error("speed {speed_m_s} m/s beyond the sanity bound {bound_m_s} m/s")]
-    TooLarge { speed_m_s: f64, bound_m_s: f64 },
-    #[error("seq {seq} is not after the last accepted seq {last}")]
-    Stale { seq: u64, last: u64 },
-    #[error("command is {age_ms} ms old (at most {max_ms} ms)")]
-    Late { age_ms: f64, max_ms: f64 },
-}
-
-/// Rejected commands, by reason.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub struct RejectCounters {
-    pub estop: u64,
-    pub not_operational: u64,
-    pub not_finite: u64,
-    pub too_large: u64,
-    pub stale: u64,
-    pub late: u64,
-}
-
-impl RejectCounters {
-    /// All rejections.
-    pub fn total(&self) -> u64 {
-        self.estop
-            + self.not_operational
-            + self.not_finite
-            + self.too_large
-            + self.stale
-            + self.late
-    }
-}
-
-/// What an arm reports (telemetry).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct ArmState {
-    pub arm: ArmName,
-    pub mode: ArmMode,
-    /// Whether the e-stop is engaged.
-    pub estop: bool,
-    /// End-effector position in the image, px.
-    pub ee_px: Point,
-    /// End-effector position in the base frame, m.
-    pub ee_base_m: [f64; 2],
-    /// Actual end-effector velocity in the base frame, m/s.
-    pub velocity_m_s: [f64; 2],
-    /// The velocity being followed (last accepted command, speed-limited), base frame, m/s.
-    pub commanded_m_s: [f64; 2],
-    /// Whether the arm is stalled against the taut object (its pull limit) this substep.
-    pub pull_limited: bool,
-    /// Last accepted command's seq.
-    pub last_seq: Option<u64>,
-    /// Accepted commands.
-    pub accepted: u64,
-    pub rejects: RejectCounters,
-    pub last_reject: Option<RejectReason>,
 }
 
 /// One simulated arm (internal state; see [`ArmState`] for what it reports).

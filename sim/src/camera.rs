@@ -12,36 +12,7 @@ use dom_proto::scenario::{ArmName, CameraSpec};
 use dom_proto::Rng;
 use serde::{Deserialize, Serialize};
 
-/// A feedback point as the tracker reports it.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct TrackedPoint {
-    pub id: String,
-    /// Image position, px; `None` when the tracker lost the point in this frame.
-    pub px: Option<Point>,
-}
-
-/// An end-effector's image position.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct EePixel {
-    pub arm: ArmName,
-    /// px.
-    pub px: Point,
-}
-
-/// One camera frame: what the controllers see.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Observation {
-    /// Frame number, from 0.
-    pub seq: u64,
-    /// Sim time of the exposure, ns.
-    pub stamp_ns: u64,
-    /// Feedback points in the scenario's declaration order.
-    pub feedback: Vec<TrackedPoint>,
-    /// The object's silhouette as polygon vertices, px.
-    pub contour: Vec<Point>,
-    /// End-effectors, left first.
-    pub ee: Vec<EePixel>,
-}
+pub use dom_proto::msg::plant::{EePixel, Observation, TrackedPoint};
 
 #[derive(Clone, Debug)]
 pub(crate) struct Camera {

@@ -82,18 +82,28 @@ impl Obstacles {
     }
 }
 
-fn mesh_aabb(mesh: &Mesh) -> Aabb {
-    Aabb::from_points(mesh.x.iter().copied())
+/// Bounding box of the mesh's particles, grown by [`BROADPHASE_MARGIN_PX`] so it still
+/// holds them after the small moves of one contact pass.
+pub(crate) fn broadphase_box(mesh: &Mesh) -> Aabb {
+    Aabb::from_points(mesh.x.iter().copied()).inflated(BROADPHASE_MARGIN_PX)
 }
+
+/// Margin of [`broadphase_box`], px.
+pub const BROADPHASE_MARGIN_PX: f64 = 1.0;
 
 /// Edge projection (see the module doc): a convex obstacle corner must not be on the
 /// obstacle's side of a boundary edge within the edge's span; when it is, the edge's two
 /// particles are moved (point–edge constraint) so the edge passes outside the corner. Marks
 /// the particles it moved in `wrapped` (their contact in this substep is frictionless: an
 /// edge wrapped round a corner slides round it). Returns how many corrections were made.
-pub(crate) fn project_edges(mesh: &mut Mesh, obs: &Obstacles, wrapped: &mut [bool]) -> usize {
+pub(crate) fn project_edges(
+    mesh: &mut Mesh,
+    obs: &Obstacles,
+    bb: &Aabb,
+    wrapped: &mut [bool],
+) -> usize {
     let r = mesh.radius + CONTACT_SKIN_PX;
-    let bb = mesh_aabb(mesh).inflated(r);
+    let bb = bb.inflated(r);
     let mut count = 0;
     for (k, poly) in obs.polys.iter().enumerate() {
         if !poly.aabb().overlaps(&bb) {
@@ -158,11 +168,12 @@ pub(crate) fn project_particles(
     mesh: &mut Mesh,
     obs: &Obstacles,
     mu: f64,
+    bb: &Aabb,
     solved: &[Point],
     wrapped: &[bool],
 ) -> usize {
     let r = mesh.radius;
-    let bb = mesh_aabb(mesh).inflated(r + CONTACT_SKIN_PX);
+    let bb = bb.inflated(r + CONTACT_SKIN_PX);
     let mut count = 0;
     for (k, poly) in obs.polys.iter().enumerate() {
         if !poly.aabb().overlaps(&bb) {

@@ -38,6 +38,19 @@ pub(crate) struct DistanceC {
     pub k_compress: f64,
 }
 
+/// The part of a distance constraint the solver reads every sweep, packed small so the
+/// whole set stays in the L1 cache.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct DistHot {
+    i: u32,
+    j: u32,
+    rest: f64,
+    wi: f64,
+    wj: f64,
+    k_stretch: f64,
+    k_compress: f64,
+}
+
 /// A triangle-area constraint.
 #[derive(Clone, Debug)]
 pub(crate) struct AreaC {
@@ -97,6 +110,9 @@ pub struct Mesh {
     /// Inverse masses (1 free, 0 held by a gripper or anchored).
     pub w: Vec<f64>,
     pub(crate) dist: Vec<DistanceC>,
+    /// Solver copy of the active (not fully held) distance constraints, set by
+    /// [`Mesh::prepare`].
+    hot: Vec<DistHot>,
     pub(crate) areas: Vec<AreaC>,
     pub(crate) bends: Vec<BendC>,
     pub(crate) alpha_bend: f64,
@@ -164,6 +180,7 @@ impl Mesh {
             v: vec![Point::ZERO; n],
             w: vec![1.0; n],
             dist: Vec::new(),
+            hot: Vec::new(),
             areas: Vec::new(),
             bends: Vec::new(),
             alpha_bend: c.bend,
@@ -402,6 +419,20 @@ impl Mesh {
                 c.k_compress = 1.0 / (ws + c.alpha_compress * inv_h2);
             }
         }
+        self.hot = self
+            .dist
+            .iter()
+            .filter(|c| c.k_stretch != 0.0)
+            .map(|c| DistHot {
+                i: c.i as u32,
+                j: c.j as u32,
+                rest: c.rest,
+                wi: c.wi,
+                wj: c.wj,
+                k_stretch: c.k_stretch,
+                k_compress: c.k_compress,
+            })
+            .collect();
     }
 
     /// One XPBD pass over every constraint, with substep `h` (s). Needs [`Mesh::prepare`].
@@ -409,11 +440,9 @@ impl Mesh {
         let inv_h2 = 1.0 / (h * h);
         let x = &mut self.x;
         let w = &self.w;
-        for c in &self.dist {
-            if c.k_stretch == 0.0 {
-                continue;
-            }
-            let d = x[c.i] - x[c.j];
+        for c in &self.hot {
+            let (i, j) = (c.i as usize, c.j as usize);
+            let d = x[i] - x[j];
             let len2 = d.norm_sq();
             if len2 < 1e-24 {
                 continue;
@@ -426,8 +455,8 @@ impl Mesh {
                 c.k_compress
             };
             let n = d * (-cval * k / len);
-            x[c.i] += n * c.wi;
-            x[c.j] -= n * c.wj;
+            x[i] += n * c.wi;
+            x[j] -= n * c.wj;
         }
         let alpha_area = self.alpha_area * inv_h2;
         for a in &self.areas {

@@ -34,97 +34,9 @@ pub const PULL_ZONE_NODES: f64 = 3.0;
 /// RNG stream of the camera (noise and dropouts).
 pub const CAMERA_STREAM: u64 = 1;
 
-/// A feedback point's exact position.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct NamedPoint {
-    pub id: String,
-    /// px.
-    pub px: Point,
-}
-
-/// An end-effector's exact position.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct ArmPoint {
-    pub arm: ArmName,
-    /// px.
-    pub px: Point,
-}
-
-/// Distance from an end-effector to the nearest obstacle or wall.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct EeClearance {
-    pub arm: ArmName,
-    /// px.
-    pub px: f64,
-    /// Name of the nearest obstacle (or wall).
-    pub obstacle: String,
-}
-
-/// The angle at `vertex` between the sides to `a` and `b`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct BendAngle {
-    pub vertex: String,
-    pub a: String,
-    pub b: String,
-    /// Degrees in [0, 180] (180 = straight).
-    pub deg: f64,
-}
-
-/// Ground truth of the simulation at one instant. Controllers never get this.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Truth {
-    /// Sim time, ns.
-    pub stamp_ns: u64,
-    /// Feedback points, exact, in declaration order.
-    pub feedback: Vec<NamedPoint>,
-    /// End-effectors, exact, left first.
-    pub ee: Vec<ArmPoint>,
-    /// Every particle of the mesh, px.
-    pub particles: Vec<Point>,
-    /// Per element (triangle, or chain segment) the largest stretch ratio of its edges
-    /// (length / rest length).
-    pub element_stretch: Vec<f64>,
-    /// Largest stretch strain (max element_stretch − 1).
-    pub max_strain: f64,
-    /// Whether the object touches an obstacle or wall (within the contact tolerance).
-    pub in_contact: bool,
-    /// Smallest distance from the object (particles and boundary edges; a cable's radius
-    /// subtracted) to an obstacle or wall, px.
-    pub do_obstacle_px: f64,
-    /// The obstacle or wall it is measured to.
-    pub do_nearest_obstacle: String,
-    /// Deepest particle penetration into an obstacle or wall, px (0 when none).
-    pub max_penetration_px: f64,
-    /// Deepest point of a boundary edge inside an obstacle or wall, px (0 when none): a
-    /// corner poking between particles or an edge straddling a thin obstacle.
-    pub max_edge_penetration_px: f64,
-    /// End-effector clearances, left first.
-    pub ee_obstacle: Vec<EeClearance>,
-    /// Angles at each interior feedback point (between its neighbours in declaration order)
-    /// and at each angle feature of the task.
-    pub bend_deg: Vec<BendAngle>,
-}
-
-/// A fault as it happened.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct FaultEvent {
-    /// Sim time, ns.
-    pub t_ns: u64,
-    pub arm: ArmName,
-    pub code: FaultCode,
-}
-
-/// A long-range attachment (Kim et al. 2012): a free node may be at most its rest distance
-/// from a held or anchored material point, so a pull reaches the whole mesh in one sweep and
-/// the object never stretches by lagging behind the gripper.
-#[derive(Clone, Debug)]
-struct Attachment {
-    /// The grasp it follows, or `None` for a fixed anchor at `at`.
-    grasp: Option<usize>,
-    at: Point,
-    /// (node, rest distance px).
-    nodes: Vec<(usize, f64)>,
-}
+pub use dom_proto::msg::plant::{
+    ArmPoint, BendAngle, EeObstacle as EeClearance, FaultEvent, Truth, TruthPoint as NamedPoint,
+};
 
 #[derive(Clone, Debug)]
 struct Grasp {
@@ -474,9 +386,10 @@ impl Plant {
             if last {
                 self.solved.copy_from_slice(&m.x);
             }
-            contact::project_edges(m, &self.obstacles, &mut self.wrapped);
+            let bb = contact::broadphase_box(m);
+            contact::project_edges(m, &self.obstacles, &bb, &mut self.wrapped);
             let mu = if last { self.friction } else { 0.0 };
-            contact::project_particles(m, &self.obstacles, mu, &self.solved, &self.wrapped);
+            contact::project_particles(m, &self.obstacles, mu, &bb, &self.solved, &self.wrapped);
         }
         for i in 0..m.x.len() {
             if m.w[i] > 0.0 {

@@ -1,0 +1,245 @@
+//! The plant on the key space: what the hardware (two arms and a camera) would publish and
+//! accept.
+//!
+//! Out: `plant/observation` (camera frames), `plant/arm/<arm>/state` (with every frame),
+//! `plant/truth` (ground truth, for evaluation only). In: `actuation/arm/<arm>/command`, and
+//! the queryables `plant/rpc/estop` and `plant/rpc/clear_fault`.
+//!
+//! Two clocks (DESIGN.md "Time"):
+//! * **lockstep**: the camera runs at the control rate, so each frame gets one command per
+//!   arm. After publishing frame k the plant waits until every operational grasping arm has a
+//!   command answering frame k (or [`PlantOptions::lockstep_timeout`] of wall time passes: a
+//!   *miss*, logged and counted, and the plant steps with what it has — the arms' own command
+//!   timeouts then act), applies them and steps one control period. Deterministic for a seed.
+//! * **realtime**: the plant steps on the wall clock every [`REALTIME_TICK_MS`] and publishes
+//!   each camera frame (30 Hz by default) as it is captured; commands apply when they arrive.
+
+use crate::arm::ArmCommand as SimCommand;
+use crate::{Plant, SimError};
+use dom_proto::keys::Service;
+use dom_proto::msg::plant::{ClearFaultRequest, EstopRequest, PlantReply};
+use dom_proto::msg::{ArmCommand, ArmState, Observation, Truth};
+use dom_proto::scenario::{ArmName, ClockKind};
+use dom_proto::Scenario;
+use dom_runtime::typed::{queryable, request_of, respond};
+use dom_runtime::{Node, Publisher, Qos, Received, RpcFailure, ServeError, Shutdown, Subscriber};
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+/// Wall-clock period of the realtime stepping loop, ms (the physics substeps inside each call
+/// of `step` stay at the fixed substep rate).
+pub const REALTIME_TICK_MS: u64 = 2;
+
+/// Options of the plant service.
+#[derive(Clone, Debug)]
+pub struct PlantOptions {
+    pub clock: ClockKind,
+    pub seed: u64,
+    /// Lockstep: how long to wait for the commands of a frame before stepping anyway.
+    pub lockstep_timeout: Duration,
+}
+
+impl PlantOptions {
+    pub fn new(clock: ClockKind, seed: u64) -> PlantOptions {
+        PlantOptions {
+            clock,
+            seed,
+            lockstep_timeout: Duration::from_secs(30),
+        }
+    }
+}
+
+/// Counters of the plant service.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PlantCounters {
+    pub frames: u64,
+    /// Lockstep frames stepped without every command.
+    pub misses: u64,
+    /// Commands the arms refused.
+    pub refused: u64,
+}
+
+struct Outputs {
+    obs: Publisher<Observation>,
+    truth: Publisher<Truth>,
+    arms: Vec<(ArmName, Publisher<ArmState>)>,
+}
+
+impl Outputs {
+    async fn publish(&self, plant: &Plant) -> Result<Observation, ServeError> {
+        let o = plant.observe();
+        let stamp = o.stamp_ns;
+        for (arm, p) in &self.arms {
+            p.put(stamp, &plant.arm_state(*arm)).await?;
+        }
+        self.truth.put(plant.time_ns(), &plant.truth()).await?;
+        self.obs.put(stamp, &o).await?;
+        Ok(o)
+    }
+}
+
+/// The scenario as the plant runs it under `clock`: in lockstep the camera runs at the
+/// control rate (one frame per control period).
+pub fn plant_scenario(s: &Scenario, clock: ClockKind) -> Scenario {
+    let mut s = s.clone();
+    if clock == ClockKind::Lockstep {
+        s.camera.rate_hz = s.control.rate_hz;
+    }
+    s
+}
+
+fn apply(plant: &mut Plant, r: &Received<ArmCommand>, counters: &mut PlantCounters) {
+    let c = &r.msg.body;
+    let cmd = SimCommand {
+        seq: r.msg.seq,
+        stamp_ns: r.msg.stamp_ns,
+        velocity_m_s: c.vel_m_s,
+    };
+    if let Err(e) = plant.command(c.arm, cmd) {
+        counters.refused += 1;
+        tracing::debug!(arm = c.arm.as_str(), error = %e, "command refused by the arm");
+    }
+}
+
+fn reply(plant: &Plant) -> PlantReply {
+    PlantReply {
+        arms: plant.arm_states(),
+    }
+}
+
+fn sim_failure(e: SimError) -> RpcFailure {
+    RpcFailure {
+        kind: "refused".into(),
+        message: e.to_string(),
+    }
+}
+
+/// Serves the plant until `shutdown` fires; returns its counters.
+pub async fn serve(node: &Node, scenario: &Scenario, opts: PlantOptions, shutdown: Shutdown) -> Result<PlantCounters, ServeError> {
+    let s = plant_scenario(scenario, opts.clock);
+    let mut plant = Plant::new(&s, opts.seed).map_err(|e| ServeError::setup(Service::Plant, e))?;
+    let keys = node.keys().clone();
+    let grasping: Vec<ArmName> = s.object.as_ref().map(|o| o.arms()).unwrap_or_default();
+    let mut arms = Vec::new();
+    for a in ArmName::ALL {
+        arms.push((a, node.publisher::<ArmState>(keys.arm_state(a), Qos::Command).await?));
+    }
+    let out = Outputs {
+        obs: node.publisher::<Observation>(keys.observation(), Qos::Command).await?,
+        truth: node.publisher::<Truth>(keys.truth(), Qos::Command).await?,
+        arms,
+    };
+    let mut left: Subscriber<ArmCommand> = node.subscriber(keys.arm_command(ArmName::Left)).await?;
+    let mut right: Subscriber<ArmCommand> = node.subscriber(keys.arm_command(ArmName::Right)).await?;
+    let estop_q = queryable(node.session(), keys.estop_rpc()).await?;
+    let clear_q = queryable(node.session(), keys.clear_fault_rpc()).await?;
+    node.announce().await?;
+
+    let mut counters = PlantCounters::default();
+    let dt = 1.0 / s.control.rate_hz;
+    let start = Instant::now();
+    let mut tick = tokio::time::interval(Duration::from_millis(REALTIME_TICK_MS));
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let mut last_frame = None;
+    // lockstep bookkeeping: the frame being answered, its wall deadline, who answered
+    let mut waiting: Option<(u64, Instant)> = None;
+    let mut answered: BTreeMap<ArmName, Received<ArmCommand>> = BTreeMap::new();
+    if opts.clock == ClockKind::Lockstep {
+        let o = out.publish(&plant).await?;
+        counters.frames += 1;
+        waiting = Some((o.seq, Instant::now() + opts.lockstep_timeout));
+    }
+    loop {
+        let lockstep_deadline = waiting.map(|(_, d)| tokio::time::Instant::from_std(d));
+        tokio::select! {
+            _ = shutdown.wait() => return Ok(counters),
+            r = left.recv() => {
+                let Some(r) = r else { return Ok(counters) };
+                on_command(&mut plant, opts.clock, waiting, &mut answered, r, &mut counters);
+            }
+            r = right.recv() => {
+                let Some(r) = r else { return Ok(counters) };
+                on_command(&mut plant, opts.clock, waiting, &mut answered, r, &mut counters);
+            }
+            q = estop_q.recv_async() => {
+                let Ok(q) = q else { return Ok(counters) };
+                let result = request_of::<EstopRequest>(&q, node.stats()).map(|req| {
+                    plant.set_estop(req.body.engage);
+                    reply(&plant)
+                });
+                let _ = respond(&q, plant.time_ns(), result).await;
+            }
+            q = clear_q.recv_async() => {
+                let Ok(q) = q else { return Ok(counters) };
+                let result = request_of::<ClearFaultRequest>(&q, node.stats()).and_then(|req| {
+                    plant.clear_fault(req.body.arm).map_err(sim_failure)?;
+                    plant.enable(req.body.arm).map_err(sim_failure)?;
+                    Ok(reply(&plant))
+                });
+                let _ = respond(&q, plant.time_ns(), result).await;
+            }
+            _ = async { tokio::time::sleep_until(lockstep_deadline.unwrap_or_else(tokio::time::Instant::now)).await }, if lockstep_deadline.is_some() => {
+                counters.misses += 1;
+                tracing::warn!(frame = waiting.map(|w| w.0), "lockstep: commands missing, stepping without them");
+                answered.clear();
+                step(&mut plant, dt)?;
+                let o = out.publish(&plant).await?;
+                counters.frames += 1;
+                waiting = Some((o.seq, Instant::now() + opts.lockstep_timeout));
+            }
+            _ = tick.tick(), if opts.clock == ClockKind::Realtime => {
+                let target = start.elapsed().as_secs_f64();
+                let lag = target - plant.time_s();
+                if lag > 0.0 {
+                    step(&mut plant, lag)?;
+                }
+                let o = plant.observe();
+                if last_frame != Some(o.seq) {
+                    last_frame = Some(o.seq);
+                    out.publish(&plant).await?;
+                    counters.frames += 1;
+                }
+            }
+        }
+        if let Some((frame, _)) = waiting {
+            let needed: Vec<ArmName> = grasping
+                .iter()
+                .copied()
+                .filter(|&a| matches!(plant.arm_state(a).mode, dom_proto::msg::ArmMode::Operational) && !plant.estop())
+                .collect();
+            if needed.iter().all(|a| answered.contains_key(a)) {
+                for r in std::mem::take(&mut answered).values() {
+                    apply(&mut plant, r, &mut counters);
+                }
+                step(&mut plant, dt)?;
+                let o = out.publish(&plant).await?;
+                counters.frames += 1;
+                debug_assert!(o.seq > frame);
+                waiting = Some((o.seq, Instant::now() + opts.lockstep_timeout));
+            }
+        }
+    }
+}
+
+fn on_command(
+    plant: &mut Plant,
+    clock: ClockKind,
+    waiting: Option<(u64, Instant)>,
+    answered: &mut BTreeMap<ArmName, Received<ArmCommand>>,
+    r: Received<ArmCommand>,
+    counters: &mut PlantCounters,
+) {
+    match (clock, waiting) {
+        (ClockKind::Realtime, _) => apply(plant, &r, counters),
+        (ClockKind::Lockstep, Some((frame, _))) if r.msg.body.frame == frame => {
+            answered.insert(r.msg.body.arm, r);
+        }
+        (ClockKind::Lockstep, _) => {
+            tracing::debug!(frame = r.msg.body.frame, "command for another frame ignored");
+        }
+    }
+}
+
+fn step(plant: &mut Plant, dt: f64) -> Result<(), ServeError> {
+    plant.step(dt).map_err(|e| ServeError::failed(Service::Plant, e))
+}
