@@ -8,9 +8,8 @@
 
 use crate::object::{MaterialPoint, Mesh};
 use dom_proto::geom::Point;
-use dom_proto::scenario::{ArmName, CameraSpec};
+use dom_proto::scenario::CameraSpec;
 use dom_proto::Rng;
-use serde::{Deserialize, Serialize};
 
 pub use dom_proto::msg::plant::{EePixel, Observation, TrackedPoint};
 

@@ -60,6 +60,7 @@ pub mod object;
 pub mod plant;
 pub mod render;
 pub mod script;
+pub mod service;
 
 pub use arm::{
     ArmCommand, ArmMode, ArmState, FaultCode, RejectCounters, RejectReason, SANITY_SPEED_FACTOR,

@@ -15,7 +15,7 @@
 //! Camera frames are taken at the camera rate, on the first substep at or after each frame
 //! time. Everything is deterministic; the seed drives only the camera noise and dropouts.
 
-use crate::arm::{Arm, ArmCommand, ArmMode, ArmState, FaultCode, RejectReason};
+use crate::arm::{Arm, ArmCommand, ArmMode, ArmState, RejectReason};
 use crate::camera::{Camera, EePixel, Observation};
 use crate::contact::{self, Obstacles, CONTACT_TOLERANCE_PX};
 use crate::object::{MaterialPoint, Mesh};
@@ -23,7 +23,6 @@ use crate::SimError;
 use dom_proto::geom::{Point, Polygon};
 use dom_proto::scenario::{ArmName, FeatureSpec, ObjectKind, ObjectSpec};
 use dom_proto::{Rng, Scenario, Scene};
-use serde::{Deserialize, Serialize};
 
 /// Standard gravity, m/s² (for table friction).
 pub const GRAVITY_M_S2: f64 = 9.81;
@@ -37,6 +36,18 @@ pub const CAMERA_STREAM: u64 = 1;
 pub use dom_proto::msg::plant::{
     ArmPoint, BendAngle, EeObstacle as EeClearance, FaultEvent, Truth, TruthPoint as NamedPoint,
 };
+
+/// A long-range attachment (Kim et al. 2012): a free node may be at most its rest distance
+/// from a held or anchored material point, so a pull reaches the whole mesh in one sweep and
+/// the object never stretches by lagging behind the gripper.
+#[derive(Clone, Debug)]
+struct Attachment {
+    /// The grasp it follows, or `None` for a fixed anchor at `at`.
+    grasp: Option<usize>,
+    at: Point,
+    /// (node, rest distance px).
+    nodes: Vec<(usize, f64)>,
+}
 
 #[derive(Clone, Debug)]
 struct Grasp {

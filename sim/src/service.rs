@@ -115,22 +115,34 @@ fn sim_failure(e: SimError) -> RpcFailure {
 }
 
 /// Serves the plant until `shutdown` fires; returns its counters.
-pub async fn serve(node: &Node, scenario: &Scenario, opts: PlantOptions, shutdown: Shutdown) -> Result<PlantCounters, ServeError> {
+pub async fn serve(
+    node: &Node,
+    scenario: &Scenario,
+    opts: PlantOptions,
+    shutdown: Shutdown,
+) -> Result<PlantCounters, ServeError> {
     let s = plant_scenario(scenario, opts.clock);
     let mut plant = Plant::new(&s, opts.seed).map_err(|e| ServeError::setup(Service::Plant, e))?;
     let keys = node.keys().clone();
     let grasping: Vec<ArmName> = s.object.as_ref().map(|o| o.arms()).unwrap_or_default();
     let mut arms = Vec::new();
     for a in ArmName::ALL {
-        arms.push((a, node.publisher::<ArmState>(keys.arm_state(a), Qos::Command).await?));
+        arms.push((
+            a,
+            node.publisher::<ArmState>(keys.arm_state(a), Qos::Command)
+                .await?,
+        ));
     }
     let out = Outputs {
-        obs: node.publisher::<Observation>(keys.observation(), Qos::Command).await?,
+        obs: node
+            .publisher::<Observation>(keys.observation(), Qos::Command)
+            .await?,
         truth: node.publisher::<Truth>(keys.truth(), Qos::Command).await?,
         arms,
     };
     let mut left: Subscriber<ArmCommand> = node.subscriber(keys.arm_command(ArmName::Left)).await?;
-    let mut right: Subscriber<ArmCommand> = node.subscriber(keys.arm_command(ArmName::Right)).await?;
+    let mut right: Subscriber<ArmCommand> =
+        node.subscriber(keys.arm_command(ArmName::Right)).await?;
     let estop_q = queryable(node.session(), keys.estop_rpc()).await?;
     let clear_q = queryable(node.session(), keys.clear_fault_rpc()).await?;
     node.announce().await?;
@@ -205,7 +217,12 @@ pub async fn serve(node: &Node, scenario: &Scenario, opts: PlantOptions, shutdow
             let needed: Vec<ArmName> = grasping
                 .iter()
                 .copied()
-                .filter(|&a| matches!(plant.arm_state(a).mode, dom_proto::msg::ArmMode::Operational) && !plant.estop())
+                .filter(|&a| {
+                    matches!(
+                        plant.arm_state(a).mode,
+                        dom_proto::msg::ArmMode::Operational
+                    ) && !plant.estop()
+                })
                 .collect();
             if needed.iter().all(|a| answered.contains_key(a)) {
                 for r in std::mem::take(&mut answered).values() {
@@ -235,11 +252,16 @@ fn on_command(
             answered.insert(r.msg.body.arm, r);
         }
         (ClockKind::Lockstep, _) => {
-            tracing::debug!(frame = r.msg.body.frame, "command for another frame ignored");
+            tracing::debug!(
+                frame = r.msg.body.frame,
+                "command for another frame ignored"
+            );
         }
     }
 }
 
 fn step(plant: &mut Plant, dt: f64) -> Result<(), ServeError> {
-    plant.step(dt).map_err(|e| ServeError::failed(Service::Plant, e))
+    plant
+        .step(dt)
+        .map_err(|e| ServeError::failed(Service::Plant, e))
 }

@@ -466,6 +466,28 @@ pub enum ControllerKind {
     Baseline,
 }
 
+impl std::str::FromStr for ControllerKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "pathset" => Ok(ControllerKind::Pathset),
+            "baseline" => Ok(ControllerKind::Baseline),
+            _ => Err(format!(
+                "unknown controller `{s}`, expected pathset or baseline"
+            )),
+        }
+    }
+}
+
+impl ControllerKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ControllerKind::Pathset => "pathset",
+            ControllerKind::Baseline => "baseline",
+        }
+    }
+}
+
 /// Parameters of regulation (§V).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -523,6 +545,19 @@ impl Default for ControlParams {
 pub enum ClockKind {
     Lockstep,
     Realtime,
+}
+
+impl std::str::FromStr for ClockKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "lockstep" => Ok(ClockKind::Lockstep),
+            "realtime" => Ok(ClockKind::Realtime),
+            _ => Err(format!(
+                "unknown clock `{s}`, expected lockstep or realtime"
+            )),
+        }
+    }
 }
 
 /// Run-level settings.

@@ -68,9 +68,26 @@ pub enum ServeError {
         #[source]
         source: Box<dyn std::error::Error + Send + Sync>,
     },
+    /// The service failed while running.
+    #[error("{service} failed: {source}")]
+    Failed {
+        service: dom_proto::keys::Service,
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
 }
 
 impl ServeError {
+    /// The service cannot go on (e.g. the simulation diverged).
+    pub fn failed(
+        service: dom_proto::keys::Service,
+        e: impl std::error::Error + Send + Sync + 'static,
+    ) -> ServeError {
+        ServeError::Failed {
+            service,
+            source: Box::new(e),
+        }
+    }
     pub fn setup(
         service: dom_proto::keys::Service,
         e: impl std::error::Error + Send + Sync + 'static,
