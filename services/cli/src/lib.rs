@@ -4,6 +4,9 @@
 pub mod bench;
 pub mod gen;
 pub mod plan;
+pub mod report;
+pub mod run;
+pub mod serve;
 pub mod simcmd;
 
 use clap::{Parser, Subcommand};
@@ -30,6 +33,11 @@ pub enum Command {
     Bench(bench::BenchArgs),
     /// Generate scenario files (random polygon scenes).
     Gen(gen::GenArgs),
+    /// Run a scenario closed-loop: the plant and every service in this process on one
+    /// in-process Zenoh session; writes report.json and report.svg.
+    Run(run::RunArgs),
+    /// Run one service on a Zenoh network (the distributed deployment).
+    Serve(serve::ServeArgs),
 }
 
 /// Runs one command; the exit code is 0 on success, 1 when the command ran but its result is
@@ -40,6 +48,8 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Sim(a) => simcmd::run(&a),
         Command::Bench(a) => bench::run(&a),
         Command::Gen(a) => gen::run(&a),
+        Command::Run(a) => run::run(&a),
+        Command::Serve(a) => serve::run(&a),
     }
 }
 
@@ -53,4 +63,14 @@ pub fn ensure_dir(dir: &std::path::Path) -> anyhow::Result<PathBuf> {
 /// Writes `text` to `path`, naming the path on failure.
 pub fn write_file(path: &std::path::Path, text: &str) -> anyhow::Result<()> {
     std::fs::write(path, text).map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))
+}
+
+/// Logs to stderr, filtered by `RUST_LOG` (default: warnings, and info from dom).
+pub fn init_logging() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
 }

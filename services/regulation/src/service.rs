@@ -33,6 +33,11 @@ use std::time::Duration;
 /// planner's own time budget (`planner.time_budget_ms`); this only catches a missing service.
 pub const PLANNING_QUERY_TIMEOUT_S: f64 = 30.0;
 
+/// Regulation declares success when its *perceived* errors are within this fraction of the
+/// scenario's tolerances, so that the true errors (which the report measures) are inside
+/// them despite camera noise and tracking lag.
+pub const SUCCESS_MARGIN: f64 = 0.8;
+
 /// Options of one regulation service.
 #[derive(Clone, Debug)]
 pub struct RegulationOptions {
@@ -197,7 +202,11 @@ pub fn regulator_config(
     Ok(RegulatorConfig {
         control,
         constraints: s.constraints.clone(),
-        run: s.run.clone(),
+        run: dom_proto::scenario::RunParams {
+            tolerance_px: s.run.tolerance_px * SUCCESS_MARGIN,
+            tolerance_deg: s.run.tolerance_deg * SUCCESS_MARGIN,
+            ..s.run.clone()
+        },
         arms: object.arms(),
         scene: s.scene(),
         ids: object.feedback.iter().map(|f| f.id.clone()).collect(),

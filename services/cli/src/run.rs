@@ -1,0 +1,301 @@
+//! `dom run`: the plant and every service as tasks of one process on one in-process Zenoh
+//! session (nothing to install or start), a live progress line, and a report measured from
+//! the plant's ground truth.
+//!
+//! The services start in pipeline order and the plant last, once every other service is
+//! alive, so no frame is published before its consumers listen. The run ends when regulation
+//! reports a final phase, or when the plant's time passes `run.duration_s` plus
+//! [`END_GRACE_S`] (regulation times out first; the grace only catches a silent regulation).
+
+use crate::report::{Recorder, RunReport};
+use anyhow::Context;
+use clap::Args;
+use dom_proto::keys::{Keys, Service};
+use dom_proto::msg::{RegulationStatus, TaskPlan, Truth};
+use dom_proto::scenario::{ClockKind, ControllerKind};
+use dom_proto::Scenario;
+use dom_runtime::{embedded_config, wait_alive, Node, ServeError, Shutdown};
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+/// Sim time allowed past `run.duration_s` before the driver ends a run itself, s.
+pub const END_GRACE_S: f64 = 2.0;
+/// How long services get to come up, s.
+pub const STARTUP_TIMEOUT_S: f64 = 20.0;
+
+#[derive(Args, Debug, Clone)]
+pub struct RunArgs {
+    /// Scenario file (TOML) with an [object] and a [task].
+    pub scenario: PathBuf,
+    /// The controller: pathset (§V) or baseline (eq. 34).
+    #[arg(long)]
+    pub controller: Option<ControllerKind>,
+    /// lockstep (deterministic, faster than real time) or realtime.
+    #[arg(long)]
+    pub clock: Option<ClockKind>,
+    /// Seed of the plant (camera noise) and the planner.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Directory for report.json and report.svg (default out/run-<scenario name>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print report.json to stdout and nothing else there.
+    #[arg(long)]
+    pub json: bool,
+    /// No live progress line.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// What a run is asked to do, after command-line overrides.
+#[derive(Clone, Debug)]
+pub struct RunConfig {
+    pub scenario: Scenario,
+    pub controller: ControllerKind,
+    pub clock: ClockKind,
+    pub seed: u64,
+    /// Print a live progress line on stderr.
+    pub progress: bool,
+}
+
+impl RunConfig {
+    /// The scenario with the overrides of `a` applied.
+    pub fn from_args(a: &RunArgs) -> anyhow::Result<RunConfig> {
+        let mut s = Scenario::load(&a.scenario)?;
+        s.closed_loop()?;
+        let seed = a.seed.unwrap_or(s.run.seed);
+        s.planner.seed = seed;
+        s.run.seed = seed;
+        let controller = a.controller.unwrap_or(s.control.controller);
+        let clock = a.clock.unwrap_or(s.run.clock);
+        s.control.controller = controller;
+        s.run.clock = clock;
+        Ok(RunConfig {
+            scenario: s,
+            controller,
+            clock,
+            seed,
+            progress: !a.quiet && !a.json,
+        })
+    }
+}
+
+fn fresh_rig() -> Keys {
+    static N: AtomicU64 = AtomicU64::new(0);
+    Keys::new(&format!("run{}", N.fetch_add(1, Ordering::Relaxed)))
+        .expect("run rig names are valid")
+}
+
+type Task = tokio::task::JoinHandle<Result<(), ServeError>>;
+
+async fn spawn_service(
+    session: &zenoh::Session,
+    keys: &Keys,
+    service: Service,
+    cfg: &RunConfig,
+    shutdown: &Shutdown,
+) -> anyhow::Result<Task> {
+    let node = Node::on_session(session.clone(), keys.clone(), service).await?;
+    let s = cfg.scenario.clone();
+    let stop = shutdown.clone();
+    let clock = cfg.clock;
+    let controller = cfg.controller;
+    let seed = cfg.seed;
+    Ok(tokio::spawn(async move {
+        match service {
+            Service::Perception => dom_perception::service::serve(&node, &s, stop).await,
+            Service::Target => Ok(dom_target::service::serve(&node, stop).await?),
+            Service::Planner => Ok(dom_planner::service::serve(&node, stop).await?),
+            Service::Transfer => Ok(dom_transfer::service::serve(&node, stop).await?),
+            Service::Regulation => {
+                let opts = dom_regulation::service::RegulationOptions {
+                    controller: Some(controller),
+                    clock,
+                };
+                dom_regulation::service::serve(&node, &s, opts, stop).await
+            }
+            Service::Actuation => dom_actuation::service::serve(&node, &s, clock, stop).await,
+            Service::Plant => {
+                let opts = dom_sim::service::PlantOptions::new(clock, seed);
+                dom_sim::service::serve(&node, &s, opts, stop)
+                    .await
+                    .map(|c| {
+                        tracing::info!(
+                            frames = c.frames,
+                            misses = c.misses,
+                            refused = c.refused,
+                            "plant done"
+                        );
+                    })
+            }
+            other => {
+                tracing::warn!(service = other.as_str(), "not part of an embedded run");
+                Ok(())
+            }
+        }
+    }))
+}
+
+/// Runs one scenario embedded and returns its report.
+pub async fn run_embedded(cfg: &RunConfig) -> anyhow::Result<RunReport> {
+    let session = zenoh::open(embedded_config()?)
+        .await
+        .map_err(|e| anyhow::anyhow!("zenoh: {e}"))?;
+    let keys = fresh_rig();
+    let shutdown = Shutdown::new();
+    let mut tasks = Vec::new();
+    let startup = Duration::from_secs_f64(STARTUP_TIMEOUT_S);
+    for service in [
+        Service::Perception,
+        Service::Target,
+        Service::Planner,
+        Service::Transfer,
+        Service::Regulation,
+        Service::Actuation,
+    ] {
+        tasks.push((
+            service,
+            spawn_service(&session, &keys, service, cfg, &shutdown).await?,
+        ));
+        anyhow::ensure!(
+            wait_alive(&session, &keys, service, startup).await,
+            "{service} did not come up"
+        );
+    }
+    let monitor = Node::on_session(session.clone(), keys.clone(), Service::Cli).await?;
+    let mut truth = monitor.subscriber::<Truth>(keys.truth()).await?;
+    let mut status = monitor
+        .subscriber::<RegulationStatus>(keys.regulation_status())
+        .await?;
+    let mut plans = monitor
+        .subscriber::<TaskPlan>(keys.regulation_plan())
+        .await?;
+    tasks.push((
+        Service::Plant,
+        spawn_service(&session, &keys, Service::Plant, cfg, &shutdown).await?,
+    ));
+
+    let s = &cfg.scenario;
+    let mut rec = Recorder::new(s, cfg.controller, cfg.seed)?;
+    let wall = Instant::now();
+    let end_s = s.run.duration_s + END_GRACE_S;
+    // a wall-clock guard so a wedged run cannot hang a test suite: generous for lockstep
+    let wall_limit = Duration::from_secs_f64((s.run.duration_s * 20.0).max(120.0));
+    let mut last_status: Option<RegulationStatus> = None;
+    let mut last_print = Instant::now();
+    loop {
+        tokio::select! {
+            r = truth.recv() => {
+                let Some(r) = r else { break };
+                rec.on_truth(&r.msg.body);
+                if r.msg.body.stamp_ns as f64 * 1e-9 > end_s {
+                    tracing::warn!("regulation did not end the run by its time limit; ending it");
+                    break;
+                }
+            }
+            r = status.recv() => {
+                let Some(r) = r else { break };
+                let st = r.msg.body;
+                rec.on_status(&st, r.msg.stamp_ns);
+                let done = st.phase.is_final();
+                if cfg.progress && (done || last_print.elapsed() > Duration::from_millis(100)) {
+                    last_print = Instant::now();
+                    progress_line(&st, r.msg.stamp_ns, rec.min_do_obstacle_px());
+                }
+                last_status = Some(st);
+                if done {
+                    break;
+                }
+            }
+            r = plans.recv() => {
+                let Some(r) = r else { break };
+                rec.on_plan(r.msg.body);
+            }
+            _ = tokio::time::sleep(Duration::from_millis(200)) => {
+                if wall.elapsed() > wall_limit {
+                    tracing::error!("the run exceeded its wall-clock limit");
+                    break;
+                }
+                if let Some((service, _)) = tasks.iter().find(|(_, t)| t.is_finished()) {
+                    tracing::error!(service = service.as_str(), "a service stopped during the run");
+                    break;
+                }
+            }
+        }
+    }
+    // drain what is already queued so the report sees the last frames
+    while let Some(r) = truth.try_recv() {
+        rec.on_truth(&r.msg.body);
+    }
+    if cfg.progress {
+        eprintln!();
+    }
+    shutdown.trigger();
+    let mut failures = Vec::new();
+    for (service, t) in tasks {
+        match tokio::time::timeout(Duration::from_secs(10), t).await {
+            Ok(Ok(Ok(()))) => {}
+            Ok(Ok(Err(e))) => failures.push(format!("{service}: {e}")),
+            Ok(Err(e)) => failures.push(format!("{service} panicked: {e}")),
+            Err(_) => failures.push(format!("{service} did not stop")),
+        }
+    }
+    let mut report = rec.finish(last_status.as_ref());
+    report.service_errors = failures;
+    report.wall_s = wall.elapsed().as_secs_f64();
+    Ok(report)
+}
+
+fn progress_line(st: &RegulationStatus, stamp_ns: u64, min_do: f64) {
+    let a = |b: bool| if b { '1' } else { '0' };
+    let line = format!(
+        "\r t={:6.2}s  {:<10} feature err {:7.1}  pivot {:6.1}px  a=[{}{}{}]  min d(O,E) {:5.1}px  stuck {}",
+        stamp_ns as f64 * 1e-9,
+        format!("{:?}", st.phase).to_lowercase(),
+        st.feature_error,
+        st.pivot_error_px,
+        a(st.activation[0]),
+        a(st.activation[1]),
+        a(st.activation[2]),
+        min_do,
+        st.stuck_events
+    );
+    let mut err = std::io::stderr();
+    let _ = err.write_all(line.as_bytes());
+    let _ = err.flush();
+}
+
+/// The `dom run` command.
+pub fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
+    let cfg = RunConfig::from_args(a)?;
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("starting the async runtime")?;
+    let report = rt.block_on(run_embedded(&cfg))?;
+    let json = serde_json::to_string_pretty(&report)?;
+    let dir = a
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out").join(format!("run-{}", cfg.scenario.name)));
+    crate::ensure_dir(&dir)?;
+    crate::write_file(&dir.join("report.json"), &json)?;
+    crate::write_file(
+        &dir.join("report.svg"),
+        &crate::report::report_svg(&report, &cfg.scenario),
+    )?;
+    if a.json {
+        println!("{json}");
+    } else {
+        println!("{}", report.summary());
+        println!("wrote {}", dir.display());
+    }
+    Ok(if report.success {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}

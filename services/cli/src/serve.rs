@@ -1,0 +1,103 @@
+//! `dom serve <service>`: one service on a Zenoh network, the same code as the embedded run.
+//!
+//! ```text
+//! dom serve planner --zenoh deploy/zenoh/client.json5
+//! dom serve plant --scenario sim/scenarios/narrow-passage.toml --connect tcp/127.0.0.1:7447
+//! ```
+
+use clap::Args;
+use dom_proto::keys::Service;
+use dom_proto::scenario::{ClockKind, ControllerKind};
+use dom_proto::Scenario;
+use dom_runtime::{CommonArgs, Node, ServeError, Shutdown};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Args, Debug)]
+pub struct ServeArgs {
+    /// plant, perception, target, planner, transfer, regulation or actuation.
+    pub service: Service,
+    /// The scenario (needed by plant, perception, regulation and actuation).
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// Clock of the run (plant, regulation, actuation); default from the scenario.
+    #[arg(long)]
+    pub clock: Option<ClockKind>,
+    /// Regulation's controller; default from the scenario.
+    #[arg(long)]
+    pub controller: Option<ControllerKind>,
+    /// Plant seed; default from the scenario.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    #[command(flatten)]
+    pub common: CommonArgs,
+}
+
+/// Runs the service until SIGINT/SIGTERM.
+pub async fn serve(a: &ServeArgs) -> anyhow::Result<()> {
+    let scenario = match &a.scenario {
+        Some(p) => Some(Scenario::load(p)?),
+        None => None,
+    };
+    let need = || -> anyhow::Result<&Scenario> {
+        scenario
+            .as_ref()
+            .ok_or_else(|| anyhow::anyhow!("`dom serve {}` needs --scenario FILE", a.service))
+    };
+    let node = Node::open(a.common.config()?, a.common.keys()?, a.service).await?;
+    let shutdown = Shutdown::new();
+    shutdown.on_signals();
+    let stop = shutdown.clone();
+    tracing::info!(
+        service = a.service.as_str(),
+        rig = node.keys().rig(),
+        "serving"
+    );
+    let r: Result<(), ServeError> = match a.service {
+        Service::Target => Ok(dom_target::service::serve(&node, stop).await?),
+        Service::Planner => Ok(dom_planner::service::serve(&node, stop).await?),
+        Service::Transfer => Ok(dom_transfer::service::serve(&node, stop).await?),
+        Service::Perception => dom_perception::service::serve(&node, need()?, stop).await,
+        Service::Actuation => {
+            let s = need()?;
+            dom_actuation::service::serve(&node, s, a.clock.unwrap_or(s.run.clock), stop).await
+        }
+        Service::Regulation => {
+            let s = need()?;
+            let opts = dom_regulation::service::RegulationOptions {
+                controller: a.controller,
+                clock: a.clock.unwrap_or(s.run.clock),
+            };
+            dom_regulation::service::serve(&node, s, opts, stop).await
+        }
+        Service::Plant => {
+            let s = need()?;
+            let opts = dom_sim::service::PlantOptions::new(
+                a.clock.unwrap_or(s.run.clock),
+                a.seed.unwrap_or(s.run.seed),
+            );
+            dom_sim::service::serve(&node, s, opts, stop)
+                .await
+                .map(|c| {
+                    tracing::info!(
+                        frames = c.frames,
+                        misses = c.misses,
+                        refused = c.refused,
+                        "plant stopped"
+                    );
+                })
+        }
+        other => anyhow::bail!("`dom serve {other}` is not available in this build"),
+    };
+    r?;
+    Ok(())
+}
+
+pub fn run(a: &ServeArgs) -> anyhow::Result<ExitCode> {
+    crate::init_logging();
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?;
+    rt.block_on(serve(a))?;
+    Ok(ExitCode::SUCCESS)
+}
