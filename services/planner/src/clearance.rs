@@ -299,6 +299,9 @@ pub fn point_clear(poly: &Polygon, p: Point, c: f64) -> bool {
 
 /// Whether the segment keeps at least `c` px (> 0) from the solid polygon. Squared
 /// distances with early exits; the same answer as `polygon.dist_to_segment(s) >= c`.
+///
+/// Per polygon edge, a box test first: an edge whose box, grown by `c`, is disjoint from the
+/// segment's box is more than `c` away (along x or y alone) and needs no distance.
 pub fn segment_clear(poly: &Polygon, s: &Segment, c: f64) -> bool {
     let bb = poly.aabb().inflated(c);
     let sb = s.aabb();
@@ -308,9 +311,15 @@ pub fn segment_clear(poly: &Polygon, s: &Segment, c: f64) -> bool {
     let c2 = c * c;
     let v = poly.vertices();
     let n = v.len();
+    // the segment's box grown by c: an edge must overlap it to come within c
+    let (x0, x1, y0, y1) = (sb.min.x - c, sb.max.x + c, sb.min.y - c, sb.max.y + c);
     for i in 0..n {
-        let e = Segment::new(v[i], v[(i + 1) % n]);
-        if segment_dist_sq(&e, s) < c2 {
+        let (p, q) = (v[i], v[(i + 1) % n]);
+        if p.x.max(q.x) < x0 || p.x.min(q.x) > x1 || p.y.max(q.y) < y0 || p.y.min(q.y) > y1 {
+            continue;
+        }
+        let e = Segment::new(p, q);
+        if segment_dist_sq_below(&e, s, c2) {
             return false;
         }
     }
@@ -318,15 +327,14 @@ pub fn segment_clear(poly: &Polygon, s: &Segment, c: f64) -> bool {
     !poly.contains(s.a)
 }
 
-/// Squared distance between two closed segments.
-fn segment_dist_sq(e: &Segment, s: &Segment) -> f64 {
-    if e.intersects(s) {
-        return 0.0;
-    }
-    e.dist_sq_to_point(s.a)
-        .min(e.dist_sq_to_point(s.b))
-        .min(s.dist_sq_to_point(e.a))
-        .min(s.dist_sq_to_point(e.b))
+/// Whether the squared distance between two closed segments is below `c2`: the four
+/// end-point distances first (the usual way to come close), the crossing test last.
+fn segment_dist_sq_below(e: &Segment, s: &Segment, c2: f64) -> bool {
+    e.dist_sq_to_point(s.a) < c2
+        || e.dist_sq_to_point(s.b) < c2
+        || s.dist_sq_to_point(e.a) < c2
+        || s.dist_sq_to_point(e.b) < c2
+        || e.intersects(s)
 }
 
 /// Squared distance from a point to a box (0 inside).

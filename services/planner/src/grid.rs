@@ -120,7 +120,9 @@ impl Grid {
 #[inline]
 fn clamp_index(f: f64, n: usize) -> usize {
     if f >= 1.0 {
-        (f as usize).min(n - 1)
+        // through u32: a float→u32 cast is a few instructions, a float→usize one many more
+        // on x86-64; grids never have 2³² cells along an axis
+        (f as u32 as usize).min(n - 1)
     } else {
         0
     }

@@ -35,22 +35,25 @@ pub mod cost;
 pub mod crossings;
 mod error;
 mod grid;
+pub mod nodegrid;
 pub mod passages;
 pub mod rrt;
 pub mod scenes;
+pub mod service;
 
 pub use bench::{bench_plan, BenchFigure};
 pub use clearance::ClearanceMap;
 pub use cost::{CostModel, NO_PASSAGE};
 pub use crossings::path_crossings;
 pub use error::{Endpoint, PlanError};
+pub use nodegrid::NodeGrid;
 pub use passages::{find_passages, PassageIndex};
-pub use rrt::{GoalPath, RrtRun, RrtStar, Tree, TreeInvariantError, TreeNode};
+pub use rrt::{k_nearest, GoalPath, RrtRun, RrtStar, Tree, TreeInvariantError, TreeNode};
 pub use scenes::{
     random_obstacles, random_pivot_scenario, random_scene, SceneGenConfig, SceneGenError,
 };
 
-pub use dom_proto::scenario::{CostKind, PlannerParams};
+pub use dom_proto::scenario::{CostKind, NearKind, PlannerParams};
 use dom_proto::{Passage, PassageCrossing, Path, Point, Scene};
 use serde::Serialize;
 use std::time::Instant;

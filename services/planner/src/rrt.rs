@@ -1,11 +1,15 @@
-//! RRT* of Algorithm 1 with the node cost of Algorithm 2 (eq. 10–11), on a kd-tree.
+//! RRT* of Algorithm 1 with the node cost of Algorithm 2 (eq. 10–11), on a grid of node
+//! buckets ([`NodeGrid`]).
 //!
 //! * **SampleFree(δ)** draws uniform points of the image until one is at least δ from every
 //!   obstacle and wall (at most [`MAX_SAMPLE_ATTEMPTS`] draws per iteration); with probability
 //!   `goal_bias` the goal itself is the sample.
-//! * **Nearest / Near** are kd-tree queries (kiddo). The Near radius shrinks like
-//!   γ (ln n / n)^{1/2} (the RRT* rate in 2-D), capped by `near_radius_px` and never below
-//!   `step_px`.
+//! * **Nearest / Near** are exact [`NodeGrid`] queries. Near is chosen by `params.near`
+//!   ([`NearKind`]): by default the k(n) = ⌈[`K_NEAREST_FACTOR`] · ln n⌉ nearest nodes
+//!   (k-nearest RRT*) no farther than `near_radius_px`; with [`NearKind::Radius`] every node
+//!   within a radius that shrinks like γ (ln n / n)^{1/2} (the RRT* rate in 2-D), capped by
+//!   `near_radius_px` and never below `step_px`. Both are asymptotically optimal; k-nearest
+//!   looks at ~50 nodes at 10⁴ nodes where the radius looks at ~150–190.
 //! * **Steer** moves at most `step_px` from the nearest node towards the sample.
 //! * **ObstacleFree** requires the whole edge to keep clearance δ (the δ-interior), see
 //!   [`crate::clearance`]. The start and goal may themselves be closer than δ to an obstacle
@@ -30,18 +34,11 @@
 use crate::clearance::ClearanceMap;
 use crate::cost::{CostModel, NO_PASSAGE};
 use crate::error::{Endpoint, PlanError};
+use crate::nodegrid::{Neighbour, NodeGrid};
 use crate::passages::{find_passages, PassageIndex};
-use dom_proto::scenario::{CostKind, PlannerParams};
+use dom_proto::scenario::{CostKind, NearKind, PlannerParams};
 use dom_proto::{Passage, Path, Point, Rng, Scene, Segment};
-use kiddo::SquaredEuclidean;
 use std::time::Instant;
-
-/// Leaf bucket size of the kd-tree of tree nodes (kiddo's `B`); measured on the benchmark
-/// scenes, where Near returns ~100–200 nodes.
-pub const KD_BUCKET: usize = 64;
-
-/// The kd-tree of tree-node positions: item = node index.
-type NodeTree = kiddo::float::kdtree::KdTree<f64, u32, 2, KD_BUCKET, u32>;
 
 /// Draws per iteration before SampleFree gives up (the iteration then adds no node).
 pub const MAX_SAMPLE_ATTEMPTS: usize = 64;
@@ -51,7 +48,7 @@ pub const MAX_SAMPLE_ATTEMPTS: usize = 64;
 pub const IMPROVEMENT_EPS_REL: f64 = 1e-9;
 
 /// Samples closer than this to an existing node are dropped (duplicates would give
-/// zero-length edges and degenerate kd-tree buckets), px.
+/// zero-length edges), px.
 pub const DUPLICATE_EPS_PX: f64 = 1e-9;
 
 /// The wall clock is read every this many iterations.
@@ -61,6 +58,11 @@ pub const TIME_CHECK_EVERY: usize = 16;
 /// (μ / π)^{1/2}: the 2-D γ_RRT* bound 2 (1 + 1/d)^{1/d} (μ(X_free)/ζ_d)^{1/d}, with μ(X_free)
 /// estimated from the δ-clearance map ([`ClearanceMap::free_fraction`]).
 pub const RADIUS_GAMMA_FACTOR: f64 = 2.449_489_742_783_178; // 2·√(3/2)
+
+/// k_RRT of the k-nearest Near set k(n) = ⌈k_RRT · ln n⌉ ([`NearKind::KNearest`]): 2e, above
+/// the bound e (1 + 1/d) = 1.5 e for d = 2 that makes k-nearest RRT* asymptotically optimal
+/// (Karaman & Frazzoli 2011, Theorem 38).
+pub const K_NEAREST_FACTOR: f64 = 2.0 * std::f64::consts::E;
 
 /// Stream number of the planner's generator derived from `params.seed`.
 pub const PLANNER_RNG_STREAM: u64 = 0x504c_414e; // "PLAN"
@@ -323,6 +325,8 @@ pub struct RrtStar<'s> {
     index: PassageIndex,
     /// γ of the shrinking Near radius, px.
     gamma: f64,
+    /// Estimated area of the δ-interior, px².
+    free_area: f64,
 }
 
 fn check_param(
@@ -494,6 +498,7 @@ impl<'s> RrtStar<'s> {
             passages,
             index,
             gamma,
+            free_area,
         }
     }
 
@@ -534,6 +539,15 @@ impl<'s> RrtStar<'s> {
         }
     }
 
+    /// Near(new) in a tree of `n` nodes (the new one counted), by `params.near`.
+    fn near(&self, nodes: &NodeGrid, q: Point, n: usize, out: &mut Vec<Neighbour>) {
+        let p = &self.params;
+        match p.near {
+            NearKind::KNearest => nodes.k_nearest(q, k_nearest(n), p.near_radius_px, out),
+            NearKind::Radius => nodes.within(q, self.near_radius(n), out),
+        }
+    }
+
     fn near_radius(&self, n: usize) -> f64 {
         let p = &self.params;
         let nf = n.max(2) as f64;
@@ -567,8 +581,14 @@ impl<'s> RrtStar<'s> {
         let model = self.model;
         let mut rng = Rng::derive(p.seed, PLANNER_RNG_STREAM);
         let mut g = Growing::new(start, start_req, &model, p.iterations);
-        let mut kd: NodeTree = NodeTree::with_capacity(p.iterations.clamp(64, 1 << 20));
-        kd.add(&[start.x, start.y], 0u32);
+        let mut kd = NodeGrid::new(
+            self.scene.width,
+            self.scene.height,
+            p.iterations + 1,
+            self.free_area,
+        );
+        kd.add(start, 0u32);
+        let mut near: Vec<Neighbour> = Vec::new();
         let improves = |new: f64, old: f64| new < old - IMPROVEMENT_EPS_REL * (1.0 + old.abs());
         let mut cands: Vec<(f64, u32, f64, u32)> = Vec::new();
         // per Near node (by position in the Near list): whether its edge to the new node is
@@ -592,9 +612,11 @@ impl<'s> RrtStar<'s> {
                     None => continue,
                 }
             };
-            let nn = kd.nearest_one::<SquaredEuclidean>(&[target.x, target.y]);
+            let Some(nn) = kd.nearest(target) else {
+                break; // unreachable: the root is always stored
+            };
             let nearest = nn.item as usize;
-            let d_near = nn.distance.sqrt();
+            let d_near = nn.dist_sq.sqrt();
             if d_near < DUPLICATE_EPS_PX {
                 continue;
             }
@@ -616,8 +638,7 @@ impl<'s> RrtStar<'s> {
                 continue;
             }
             // Near
-            let r = self.near_radius(g.len() + 1);
-            let near = kd.within_unsorted::<SquaredEuclidean>(&[new_p.x, new_p.y], r * r);
+            self.near(&kd, new_p, g.len() + 1, &mut near);
             // GetParent: the nearest node first (its edge is known free), then the others by
             // increasing cost lower bound, stopping once the bound cannot beat the best.
             // Costs only need the passages narrower than the parent's minimum width
@@ -635,7 +656,7 @@ impl<'s> RrtStar<'s> {
                     near_free[j] = 1;
                     continue;
                 }
-                let d = nb.distance.sqrt();
+                let d = nb.dist_sq.sqrt();
                 if d < DUPLICATE_EPS_PX {
                     continue;
                 }
@@ -677,7 +698,7 @@ impl<'s> RrtStar<'s> {
                 Hot::new(&model, hp.len + d, hp.width.min(w), c),
                 new_req,
             );
-            kd.add(&[new_p.x, new_p.y], new_i as u32);
+            kd.add(new_p, new_i as u32);
             if is_goal {
                 goal_node = Some(new_i);
             }
@@ -688,7 +709,7 @@ impl<'s> RrtStar<'s> {
                 if x == parent || x == 0 || near_free[j] == 2 {
                     continue;
                 }
-                let d = nb.distance.sqrt();
+                let d = nb.dist_sq.sqrt();
                 if d < DUPLICATE_EPS_PX {
                     continue;
                 }
@@ -731,18 +752,16 @@ impl<'s> RrtStar<'s> {
     fn best_goal_path(
         &self,
         tree: &Tree,
-        kd: &NodeTree,
+        kd: &NodeGrid,
         goal: Point,
         goal_req: f64,
         goal_node: Option<usize>,
     ) -> Option<GoalPath> {
         let nodes = tree.nodes();
         let r = self.params.goal_radius_px;
-        let mut near: Vec<usize> = kd
-            .within_unsorted::<SquaredEuclidean>(&[goal.x, goal.y], r * r)
-            .iter()
-            .map(|nb| nb.item as usize)
-            .collect();
+        let mut found = Vec::new();
+        kd.within(goal, r, &mut found);
+        let mut near: Vec<usize> = found.iter().map(|nb| nb.item as usize).collect();
         near.extend(goal_node);
         near.sort_unstable();
         near.dedup();
@@ -781,6 +800,12 @@ impl<'s> RrtStar<'s> {
             node,
         })
     }
+}
+
+/// k(n) = ⌈[`K_NEAREST_FACTOR`] · ln n⌉ of k-nearest RRT*, at least 1.
+pub fn k_nearest(n: usize) -> usize {
+    let nf = n.max(2) as f64;
+    ((K_NEAREST_FACTOR * nf.ln()).ceil() as usize).max(1)
 }
 
 /// The per-node values the Near loops read, packed together for the cache.

@@ -1,0 +1,496 @@
+//! The spatial index of RRT* tree nodes: a uniform grid of buckets over the image, answering
+//! the three queries of Algorithm 1 exactly — Nearest, k-nearest and fixed-radius Near.
+//!
+//! The tree lives in a bounded image and its nodes fill it roughly uniformly, so a grid
+//! sized for a few nodes per cell ([`NODES_PER_CELL`]) answers a query by scanning a handful
+//! of cells around the query point, without the recursion and heap of a kd-tree, and with
+//! no allocation per query (results go into a caller-owned buffer). Cells are scanned in
+//! square rings around the query cell, clipped to the bounding box of the occupied cells, so
+//! a query far from a young, compact tree skips the empty image between them.
+//!
+//! Ties are broken by node index: the nearest node, and the k nearest nodes, are the least in
+//! the order (squared distance, index), so answers do not depend on the scan order.
+
+use dom_proto::Point;
+
+/// Target mean number of nodes per cell when the tree holds its expected node count: the
+/// cell side is `(image area · NODES_PER_CELL / expected nodes)^{1/2}`.
+pub const NODES_PER_CELL: f64 = 4.0;
+
+/// Smallest cell side, px.
+pub const MIN_CELL_PX: f64 = 1.0;
+
+/// Most cells of a grid (bounds the memory for tiny cells on huge images).
+pub const MAX_CELLS: usize = 1 << 20;
+
+/// Relative shrink of the ring distance bounds, so that float round-off of a squared
+/// distance never lets a query stop before a node that ties or beats its answer.
+const RING_BOUND_SHRINK: f64 = 1e-9;
+
+/// One stored node: its position and index.
+#[derive(Clone, Copy, Debug)]
+struct Entry {
+    x: f64,
+    y: f64,
+    item: u32,
+}
+
+/// A neighbour found by a query: node index and squared distance to the query point, px².
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Neighbour {
+    /// The node index given to [`NodeGrid::add`].
+    pub item: u32,
+    /// Squared distance to the query point, px².
+    pub dist_sq: f64,
+}
+
+impl Neighbour {
+    /// The (squared distance, index) order that breaks ties by index.
+    fn key_cmp(&self, other: &Neighbour) -> std::cmp::Ordering {
+        self.dist_sq
+            .total_cmp(&other.dist_sq)
+            .then(self.item.cmp(&other.item))
+    }
+}
+
+/// Inclusive cell-index box of the occupied cells.
+#[derive(Clone, Copy, Debug)]
+struct CellBox {
+    x0: usize,
+    x1: usize,
+    y0: usize,
+    y1: usize,
+}
+
+/// A uniform grid of node buckets over `[0, width] × [0, height]` (see the module docs).
+/// Points and query points must lie in that area (the planner only stores and queries
+/// points of the image).
+#[derive(Clone, Debug)]
+pub struct NodeGrid {
+    cell: f64,
+    inv_cell: f64,
+    nx: usize,
+    ny: usize,
+    cells: Vec<Vec<Entry>>,
+    occupied: Option<CellBox>,
+    len: usize,
+    free_area: f64,
+    /// Running mean of the k-th neighbour distance over its uniform estimate: a speed hint
+    /// for the next k-nearest guess (answers never depend on it).
+    knn_ratio: std::cell::Cell<f64>,
+}
+
+impl NodeGrid {
+    /// An empty grid for an image of `width × height` px (positive, finite) that is expected
+    /// to hold about `expected` nodes, spread over at most `free_area` px² of it (the
+    /// k-nearest radius guess, [`NodeGrid::k_nearest`]; any value is correct, a close one is
+    /// fastest).
+    pub fn new(width: f64, height: f64, expected: usize, free_area: f64) -> NodeGrid {
+        let area = (width * height).max(1.0);
+        let mut cell = (area * NODES_PER_CELL / expected.max(1) as f64)
+            .sqrt()
+            .max(MIN_CELL_PX);
+        let count = |c: f64| {
+            (((width / c).ceil() as usize).max(1))
+                .saturating_mul(((height / c).ceil() as usize).max(1))
+        };
+        while count(cell) > MAX_CELLS {
+            cell *= 2.0;
+        }
+        let nx = ((width / cell).ceil() as usize).max(1);
+        let ny = ((height / cell).ceil() as usize).max(1);
+        NodeGrid {
+            cell,
+            inv_cell: 1.0 / cell,
+            nx,
+            ny,
+            cells: vec![Vec::new(); nx * ny],
+            occupied: None,
+            len: 0,
+            free_area: if free_area > 0.0 { free_area } else { area },
+            knn_ratio: std::cell::Cell::new(1.0),
+        }
+    }
+
+    /// Number of stored nodes.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether no node is stored.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// The cell side, px.
+    pub fn cell_px(&self) -> f64 {
+        self.cell
+    }
+
+    fn cell_of(&self, p: Point) -> (usize, usize) {
+        (
+            clamp_index(p.x * self.inv_cell, self.nx),
+            clamp_index(p.y * self.inv_cell, self.ny),
+        )
+    }
+
+    /// Stores node `item` at `p`.
+    pub fn add(&mut self, p: Point, item: u32) {
+        let (ix, iy) = self.cell_of(p);
+        self.cells[iy * self.nx + ix].push(Entry {
+            x: p.x,
+            y: p.y,
+            item,
+        });
+        self.len += 1;
+        self.occupied = Some(match self.occupied {
+            None => CellBox {
+                x0: ix,
+                x1: ix,
+                y0: iy,
+                y1: iy,
+            },
+            Some(b) => CellBox {
+                x0: b.x0.min(ix),
+                x1: b.x1.max(ix),
+                y0: b.y0.min(iy),
+                y1: b.y1.max(iy),
+            },
+        });
+    }
+
+    /// Calls `f` on every entry of the cells of ring `r` around cell `(cx, cy)` (the cells at
+    /// Chebyshev cell distance exactly `r`) that lie in the occupied box `b`.
+    fn for_ring<F: FnMut(&Entry)>(&self, cx: usize, cy: usize, r: usize, b: CellBox, mut f: F) {
+        let (cx, cy, ri) = (cx as isize, cy as isize, r as isize);
+        let (bx0, bx1, by0, by1) = (b.x0 as isize, b.x1 as isize, b.y0 as isize, b.y1 as isize);
+        let mut row = |iy: isize, xa: isize, xb: isize| {
+            if iy < by0 || iy > by1 {
+                return;
+            }
+            let base = iy as usize * self.nx;
+            for ix in xa.max(bx0)..=xb.min(bx1) {
+                for e in &self.cells[base + ix as usize] {
+                    f(e);
+                }
+            }
+        };
+        row(cy - ri, cx - ri, cx + ri);
+        if r == 0 {
+            return;
+        }
+        row(cy + ri, cx - ri, cx + ri);
+        for ix in [cx - ri, cx + ri] {
+            if ix < bx0 || ix > bx1 {
+                continue;
+            }
+            for iy in (cy - ri + 1).max(by0)..=(cy + ri - 1).min(by1) {
+                for e in &self.cells[iy as usize * self.nx + ix as usize] {
+                    f(e);
+                }
+            }
+        }
+    }
+
+    /// The first ring around `(cx, cy)` that meets `b`.
+    fn first_ring(cx: usize, cy: usize, b: CellBox) -> usize {
+        (b.x0.saturating_sub(cx))
+            .max(cx.saturating_sub(b.x1))
+            .max(b.y0.saturating_sub(cy))
+            .max(cy.saturating_sub(b.y1))
+    }
+
+    /// Whether rings up to `r` around `(cx, cy)` cover `b`.
+    fn ring_covers(cx: usize, cy: usize, r: usize, b: CellBox) -> bool {
+        cx.saturating_sub(r) <= b.x0
+            && cx + r >= b.x1
+            && cy.saturating_sub(r) <= b.y0
+            && cy + r >= b.y1
+    }
+
+    /// The nearest node to `q` (ties: the least index), or `None` when the grid is empty.
+    pub fn nearest(&self, q: Point) -> Option<Neighbour> {
+        let b = self.occupied?;
+        let (cx, cy) = self.cell_of(q);
+        let mut best = Neighbour {
+            item: u32::MAX,
+            dist_sq: f64::INFINITY,
+        };
+        let mut r = Self::first_ring(cx, cy, b);
+        loop {
+            // every entry of ring r or beyond is farther than (r − 1) · cell from q
+            if r >= 1 {
+                let bound = (r - 1) as f64 * self.cell * (1.0 - RING_BOUND_SHRINK);
+                if best.dist_sq < bound * bound {
+                    break;
+                }
+            }
+            self.for_ring(cx, cy, r, b, |e| {
+                let n = Neighbour {
+                    item: e.item,
+                    dist_sq: dist_sq(q, e),
+                };
+                if n.key_cmp(&best).is_lt() {
+                    best = n;
+                }
+            });
+            if Self::ring_covers(cx, cy, r, b) {
+                break;
+            }
+            r += 1;
+        }
+        Some(best)
+    }
+
+    /// Every node within `radius` px of `q` (closed disc) into `out` (cleared first), in scan
+    /// order.
+    pub fn within(&self, q: Point, radius: f64, out: &mut Vec<Neighbour>) {
+        out.clear();
+        let Some(b) = self.occupied else {
+            return;
+        };
+        let r2 = radius * radius;
+        let (_, y0) = self.cell_of(Point::new(q.x, q.y - radius));
+        let (_, y1) = self.cell_of(Point::new(q.x, q.y + radius));
+        for iy in y0.max(b.y0)..=y1.min(b.y1) {
+            // the row's cells that meet the disc: |dx| ≤ (r² − dy²)^{1/2} with dy the
+            // distance from q to the row's band
+            let band0 = iy as f64 * self.cell;
+            let dy = (band0 - q.y).max(q.y - (band0 + self.cell)).max(0.0);
+            let hw2 = r2 - dy * dy;
+            if hw2 < 0.0 {
+                continue;
+            }
+            let hw = hw2.sqrt() + ROW_SLACK_PX;
+            let (x0, _) = self.cell_of(Point::new(q.x - hw, q.y));
+            let (x1, _) = self.cell_of(Point::new(q.x + hw, q.y));
+            let (xa, xb) = (x0.max(b.x0), x1.min(b.x1));
+            if xa > xb {
+                continue;
+            }
+            let base = iy * self.nx;
+            for cell in &self.cells[base + xa..=base + xb] {
+                for e in cell {
+                    let d2 = dist_sq(q, e);
+                    if d2 <= r2 {
+                        out.push(Neighbour {
+                            item: e.item,
+                            dist_sq: d2,
+                        });
+                    }
+                }
+            }
+        }
+    }
+
+    /// The `k` nearest nodes to `q` no farther than `max_radius` px (fewer when fewer are
+    /// that close) into `out` (cleared first), in no particular order. Ties at the k-th
+    /// distance are broken by the least index.
+    ///
+    /// A fixed-radius query with a radius guessed from the node density (the k-th neighbour
+    /// distance of uniformly spread nodes, scaled by the running ratio of the distances
+    /// actually found, times [`KNN_GUESS_MARGIN`]) usually holds k nodes
+    /// already; otherwise the radius grows by [`KNN_GROWTH`] until it does or reaches
+    /// `max_radius`. The k least of the candidates are then selected.
+    pub fn k_nearest(&self, q: Point, k: usize, max_radius: f64, out: &mut Vec<Neighbour>) {
+        out.clear();
+        let Some(b) = self.occupied else {
+            return;
+        };
+        if k == 0 || max_radius.is_nan() || max_radius < 0.0 {
+            return;
+        }
+        // area per node: the free area, or the occupied cells of a young, compact tree
+        let occupied_area = ((b.x1 - b.x0 + 1) * (b.y1 - b.y0 + 1)) as f64 * self.cell * self.cell;
+        let per_node = occupied_area.min(self.free_area) / self.len as f64;
+        let uniform = (k as f64 * per_node / std::f64::consts::PI).sqrt();
+        let mut radius = (uniform * self.knn_ratio.get() * KNN_GUESS_MARGIN).min(max_radius);
+        loop {
+            self.within(q, radius, out);
+            if out.len() >= k || out.len() == self.len || radius >= max_radius {
+                break;
+            }
+            // grow to where the density seen so far puts k nodes, by at least KNN_GROWTH
+            let seen = out.len().max(1) as f64;
+            let grow = ((k as f64 / seen).sqrt() * KNN_GUESS_MARGIN).max(KNN_GROWTH);
+            radius = (radius * grow).min(max_radius);
+        }
+        if out.len() < k {
+            return;
+        }
+        if out.len() > k {
+            select_k_least(out, k, radius * radius);
+        }
+        // learn how far the k-th neighbour really is, relative to the uniform estimate
+        let kth = out.iter().map(|n| n.dist_sq).fold(0.0, f64::max).sqrt();
+        if uniform > 0.0 && kth.is_finite() {
+            let r = self.knn_ratio.get();
+            self.knn_ratio.set(r + (kth / uniform - r) * KNN_RATIO_RATE);
+        }
+    }
+}
+
+/// Keeps the `k` least of `v` (all within squared distance `r2`) in the order (squared
+/// distance, index), `k < v.len()`. A radix step first: squared distances are binned
+/// uniformly on [0, r2] (uniformly spread nodes fill the bins evenly), the bins below the one
+/// holding the k-th element are kept whole, and only that bin is selected from.
+fn select_k_least(v: &mut Vec<Neighbour>, k: usize, r2: f64) {
+    let scale = if r2 > 0.0 { KNN_BINS as f64 / r2 } else { 0.0 };
+    // d² ≤ r2, so the bin is in [0, KNN_BINS]; through u32 for a cheap cast
+    let bin = |n: &Neighbour| ((n.dist_sq * scale) as u32 as usize).min(KNN_BINS - 1);
+    let mut counts = [0u32; KNN_BINS];
+    for n in v.iter() {
+        counts[bin(n)] += 1;
+    }
+    // b: the bin of the k-th least; the bins below it hold `below` < k elements
+    let mut below = 0;
+    let mut b = 0;
+    while b + 1 < KNN_BINS && below + (counts[b] as usize) < k {
+        below += counts[b] as usize;
+        b += 1;
+    }
+    // the bins < b to the front, then bin b after them
+    let mut w = 0;
+    for i in 0..v.len() {
+        if bin(&v[i]) < b {
+            v.swap(w, i);
+            w += 1;
+        }
+    }
+    let mut e = w;
+    for i in w..v.len() {
+        if bin(&v[i]) == b {
+            v.swap(e, i);
+            e += 1;
+        }
+    }
+    let need = k - below;
+    let tail = &mut v[w..e];
+    if tail.len() > need {
+        tail.select_nth_unstable_by(need - 1, Neighbour::key_cmp);
+    }
+    v.truncate(k);
+}
+
+/// Bins of the radix step of the k-nearest selection.
+const KNN_BINS: usize = 32;
+
+/// Margin on the guessed k-th neighbour distance of [`NodeGrid::k_nearest`]: > 1 so that the
+/// first query usually holds k nodes despite obstacles and density fluctuations.
+pub const KNN_GUESS_MARGIN: f64 = 1.15;
+
+/// Rate of the running mean of (k-th neighbour distance / uniform estimate) that scales the
+/// [`NodeGrid::k_nearest`] radius guess.
+pub const KNN_RATIO_RATE: f64 = 0.125;
+
+/// Absolute slack on the half-width of a row's span in [`NodeGrid::within`], px: covers the
+/// square root's round-off (the scanned cells only need to be a superset).
+const ROW_SLACK_PX: f64 = 1e-9;
+
+/// Least growth of the [`NodeGrid::k_nearest`] radius when a query held fewer than k nodes.
+pub const KNN_GROWTH: f64 = 1.2;
+
+fn dist_sq(q: Point, e: &Entry) -> f64 {
+    let (dx, dy) = (e.x - q.x, e.y - q.y);
+    dx * dx + dy * dy
+}
+
+/// `floor(f)` clamped to `[0, n)` (NaN goes to 0).
+#[inline]
+fn clamp_index(f: f64, n: usize) -> usize {
+    if f >= 1.0 {
+        // through u32: a float→u32 cast is a few instructions, a float→usize one many more
+        // on x86-64; grids never have 2³² cells along an axis
+        (f as u32 as usize).min(n - 1)
+    } else {
+        0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use dom_proto::Rng;
+
+    fn brute(pts: &[Point], q: Point) -> Vec<Neighbour> {
+        let mut v: Vec<Neighbour> = pts
+            .iter()
+            .enumerate()
+            .map(|(i, p)| Neighbour {
+                item: i as u32,
+                dist_sq: p.dist_sq(q),
+            })
+            .collect();
+        v.sort_by(Neighbour::key_cmp);
+        v
+    }
+
+    fn sorted(mut v: Vec<Neighbour>) -> Vec<Neighbour> {
+        v.sort_by(Neighbour::key_cmp);
+        v
+    }
+
+    #[test]
+    fn queries_match_brute_force() {
+        for (n, expected, clustered) in [(1, 1000, false), (40, 5000, true), (3000, 3000, false)] {
+            let mut rng = Rng::new(n as u64);
+            let (w, h) = (500.0, 300.0);
+            let mut g = NodeGrid::new(w, h, expected, 0.6 * w * h);
+            let mut pts = Vec::new();
+            for i in 0..n {
+                let p = if clustered {
+                    Point::new(rng.range(10.0, 60.0), rng.range(5.0, 40.0))
+                } else {
+                    Point::new(rng.range(0.0, w), rng.range(0.0, h))
+                };
+                // a few exact duplicates and border points
+                let p = match i % 97 {
+                    5 if i > 0 => pts[0],
+                    7 => Point::new(w, h),
+                    _ => p,
+                };
+                g.add(p, i as u32);
+                pts.push(p);
+            }
+            let mut out = Vec::new();
+            for t in 0..300 {
+                let q = if t % 50 == 0 {
+                    pts[0]
+                } else {
+                    Point::new(rng.range(0.0, w), rng.range(0.0, h))
+                };
+                let all = brute(&pts, q);
+                assert_eq!(g.nearest(q), Some(all[0]), "nearest of {q:?}");
+                for radius in [0.0, 7.0, 25.0, 90.0, 1e4] {
+                    g.within(q, radius, &mut out);
+                    let want: Vec<_> = all
+                        .iter()
+                        .copied()
+                        .filter(|x| x.dist_sq <= radius * radius)
+                        .collect();
+                    assert_eq!(sorted(out.clone()), want, "within {radius} of {q:?}");
+                    for k in [1, 5, 50] {
+                        g.k_nearest(q, k, radius, &mut out);
+                        let want: Vec<_> = want.iter().copied().take(k).collect();
+                        assert_eq!(sorted(out.clone()), want, "{k} nearest ≤ {radius} of {q:?}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn an_empty_grid_answers_nothing() {
+        let g = NodeGrid::new(100.0, 50.0, 10, 0.0);
+        let mut out = vec![Neighbour {
+            item: 3,
+            dist_sq: 1.0,
+        }];
+        assert!(g.is_empty());
+        assert_eq!(g.nearest(Point::new(1.0, 1.0)), None);
+        g.within(Point::new(1.0, 1.0), 10.0, &mut out);
+        assert!(out.is_empty());
+        g.k_nearest(Point::new(1.0, 1.0), 3, 10.0, &mut out);
+        assert!(out.is_empty());
+    }
+}
