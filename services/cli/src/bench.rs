@@ -14,6 +14,9 @@ pub enum Suite {
     Plan,
     /// The plant (sim_sheet_20x10: real-time factor of a 20×10 sheet, 10 obstacles, 1 kHz).
     Sim,
+    /// Loop latency observation → arm command (loop_embedded: every service on one
+    /// in-process session, lockstep, the dual-arm narrow-passage task).
+    Loop,
 }
 
 #[derive(Args, Debug)]
@@ -35,7 +38,54 @@ pub fn figures(suite: Suite, filter: Option<&str>) -> Vec<BenchFigure> {
             f.extend(dom_transfer::bench_transfer(filter));
             f
         }
-        Suite::Sim => Vec::new(),
+        Suite::Sim => dom_sim::bench::bench_sim()
+            .into_iter()
+            .filter(|b| filter.is_none_or(|f| b.name.contains(f)))
+            .map(|b| BenchFigure {
+                name: b.name,
+                median_ms: b.median_ms,
+                min_ms: b.min_ms,
+                runs: b.runs,
+                realtime_factor: b.realtime_factor,
+                p50_ms: None,
+                p99_ms: None,
+            })
+            .collect(),
+        Suite::Loop => loop_figures(),
+    }
+}
+
+/// Scenario of the loop benchmark.
+pub const LOOP_SCENARIO: &str = "sim/scenarios/narrow-passage.toml";
+
+fn loop_figures() -> Vec<BenchFigure> {
+    let run = || -> anyhow::Result<BenchFigure> {
+        let s = dom_proto::Scenario::load(LOOP_SCENARIO)?;
+        let cfg = crate::run::RunConfig {
+            seed: s.run.seed,
+            scenario: s,
+            controller: dom_proto::scenario::ControllerKind::Pathset,
+            clock: dom_proto::scenario::ClockKind::Lockstep,
+            progress: false,
+            probe_latency: true,
+        };
+        let rt = tokio::runtime::Builder::new_multi_thread()
+            .enable_all()
+            .build()?;
+        let r = rt.block_on(crate::run::run_embedded(&cfg))?;
+        let mut lat = r.loop_latency_ms.clone();
+        lat.sort_by(f64::total_cmp);
+        let mut f = BenchFigure::from_samples("loop_embedded", &lat);
+        f.p50_ms = Some(dom_proto::bench::percentile(&lat, 0.5));
+        f.p99_ms = Some(dom_proto::bench::percentile(&lat, 0.99));
+        Ok(f)
+    };
+    match run() {
+        Ok(f) => vec![f],
+        Err(e) => {
+            eprintln!("dom bench loop: {e:#}");
+            Vec::new()
+        }
     }
 }
 

@@ -8,6 +8,7 @@ pub mod report;
 pub mod run;
 pub mod serve;
 pub mod simcmd;
+pub mod suite;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -38,6 +39,8 @@ pub enum Command {
     Run(run::RunArgs),
     /// Run one service on a Zenoh network (the distributed deployment).
     Serve(serve::ServeArgs),
+    /// Every closed-loop scenario × seeds, path-set and baseline side by side.
+    Suite(suite::SuiteArgs),
 }
 
 /// Runs one command; the exit code is 0 on success, 1 when the command ran but its result is
@@ -50,6 +53,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Gen(a) => gen::run(&a),
         Command::Run(a) => run::run(&a),
         Command::Serve(a) => serve::run(&a),
+        Command::Suite(a) => suite::run(&a),
     }
 }
 

@@ -69,6 +69,9 @@ pub struct RunReport {
     pub ee_paths: Vec<(ArmName, Vec<Point>)>,
     /// The planned path set that was tracked (if any).
     pub plan: Option<TaskPlan>,
+    /// Observation → command latency per frame, ms (only when probed).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub loop_latency_ms: Vec<f64>,
 }
 
 impl RunReport {
@@ -288,6 +291,7 @@ impl Recorder {
             feedback_paths: self.fb_paths,
             ee_paths: self.ee_paths,
             plan: self.plan,
+            loop_latency_ms: Vec::new(),
         }
     }
 }

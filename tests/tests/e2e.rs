@@ -1,0 +1,81 @@
+//! End to end, in lockstep: the plant and every service on one in-process session, the
+//! paper's tasks, measured from the plant's ground truth.
+
+use dom_cli::report::RunReport;
+use dom_cli::run::{run_embedded, RunConfig};
+use dom_proto::msg::Phase;
+use dom_proto::scenario::{ClockKind, ControllerKind};
+use dom_tests::scenario;
+
+async fn run(name: &str, controller: ControllerKind) -> RunReport {
+    let s = scenario(name);
+    let cfg = RunConfig {
+        seed: s.run.seed,
+        scenario: s,
+        controller,
+        clock: ClockKind::Lockstep,
+        progress: false,
+        probe_latency: false,
+    };
+    let r = run_embedded(&cfg)
+        .await
+        .unwrap_or_else(|e| panic!("{name}: {e:#}"));
+    assert!(
+        r.service_errors.is_empty(),
+        "{name}: {:?}",
+        r.service_errors
+    );
+    eprintln!("{}", r.summary());
+    r
+}
+
+fn assert_clean_success(r: &RunReport) {
+    assert!(r.success, "{}", r.summary());
+    assert_eq!(r.final_phase, Some(Phase::Succeeded), "{}", r.message);
+    assert_eq!(r.ee_obstacle_contacts, 0, "{}", r.summary());
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn single_point_gets_stuck_plans_an_ee_path_and_succeeds() {
+    let r = run("single-point", ControllerKind::Pathset).await;
+    assert_clean_success(&r);
+    assert!(
+        r.stuck_events >= 1,
+        "the stuck → σ_EE → resume sequence did not happen"
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn same_seed_same_run() {
+    let a = run("single-point", ControllerKind::Pathset).await;
+    let b = run("single-point", ControllerKind::Pathset).await;
+    assert_eq!(a.duration_s, b.duration_s);
+    assert_eq!(a.final_feature_error, b.final_feature_error);
+    assert_eq!(a.feedback_paths, b.feedback_paths);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn realtime_clock_runs_on_the_wall_clock() {
+    let mut s = scenario("single-point");
+    s.run.duration_s = 2.0;
+    let cfg = RunConfig {
+        seed: 1,
+        scenario: s,
+        controller: ControllerKind::Pathset,
+        clock: ClockKind::Realtime,
+        progress: false,
+        probe_latency: false,
+    };
+    let r = run_embedded(&cfg).await.unwrap();
+    assert!(r.service_errors.is_empty(), "{:?}", r.service_errors);
+    // the camera runs at 30 Hz of wall time; the run ends on the time limit
+    assert!(r.wall_s >= 2.0, "{}", r.wall_s);
+    let rate = r.frames as f64 / r.duration_s;
+    assert!(
+        (20.0..=40.0).contains(&rate),
+        "{} frames in {:.2} s",
+        r.frames,
+        r.duration_s
+    );
+    assert_eq!(r.ee_obstacle_contacts, 0);
+}
