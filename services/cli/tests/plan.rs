@@ -51,7 +51,8 @@ fn fig12_length_cost_takes_the_narrow_passages() {
 
 #[test]
 fn fig12_composite_cost_takes_the_wider_of_aligned_passages() {
-    for name in ["fig12b"] {
+    {
+        let name = "fig12b";
         let d = plan(name, None);
         let c = crossed(&d);
         assert!(

@@ -1,49 +1,15 @@
 //! The ordered passage list P_σ(1) of a path (§III-B): where the path passes through valid
 //! passages, in order of the path parameter τ.
 
-use crate::passages::crossing_params;
-use dom_proto::{Passage, PassageCrossing, Path};
-
-/// Every crossing of `path` through a segment of `passages`, ordered by τ (ties by passage
-/// index). `PassageCrossing::passage` indexes `passages`.
-///
-/// A crossing is a point shared by a path edge and a passage segment (collinear overlaps,
-/// sliding along a passage, are not crossings, as in the planner). A crossing exactly at a
-/// path vertex is reported once, on the edge leaving the vertex. A path that crosses the same
-/// passage several times gets one entry per crossing.
-pub fn path_crossings(path: &Path, passages: &[Passage]) -> Vec<PassageCrossing> {
-    let n_seg = path.points().len().saturating_sub(1);
-    let mut out = Vec::new();
-    for (i, seg) in path.segments().enumerate() {
-        let (tau0, tau1) = (path.tau_of_vertex(i), path.tau_of_vertex(i + 1));
-        let bb = seg.aabb();
-        for (k, p) in passages.iter().enumerate() {
-            if !bb.overlaps(&p.segment.aabb()) {
-                continue;
-            }
-            let Some((t, u)) = crossing_params(&seg, &p.segment) else {
-                continue;
-            };
-            if t >= 1.0 && i + 1 < n_seg {
-                continue; // reported at t = 0 of the next edge
-            }
-            out.push(PassageCrossing {
-                passage: k,
-                obstacles: [p.a.clone(), p.b.clone()],
-                tau: tau0 + t * (tau1 - tau0),
-                point: p.segment.a.lerp(p.segment.b, u),
-                width: p.width,
-            });
-        }
-    }
-    out.sort_by(|a, b| a.tau.total_cmp(&b.tau).then(a.passage.cmp(&b.passage)));
-    out
-}
+/// Every crossing of a path through a segment of the valid passages, ordered by τ: one
+/// implementation for the whole stack, in dom-proto (the transfer service lists the crossings
+/// of the smoothed pivot path with it).
+pub use dom_proto::passage::path_crossings;
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use dom_proto::{Point, Segment};
+    use dom_proto::{Passage, Path, Point, Segment};
 
     fn passage(name: &str, a: Point, b: Point) -> Passage {
         Passage {

@@ -58,18 +58,14 @@ use dom_proto::{Passage, PassageCrossing, Path, Point, Scene};
 use serde::Serialize;
 use std::time::Instant;
 
-/// δ of a bare pivot problem when `clearance_px` is not set, px.
-pub const BARE_PIVOT_CLEARANCE_PX: f64 = 2.0;
+/// δ of a bare pivot problem when `clearance_px` is not set, px (defined in dom-proto).
+pub use dom_proto::scenario::BARE_PIVOT_CLEARANCE_PX;
 
 /// The sampling clearance δ for a plan (see "Choosing δ" in the crate docs): `clearance_px`
 /// when set; else k_δ · `point_clearance` for a feedback point whose distance to the
 /// obstacles d(s_i, C) is `point_clearance` px; else [`BARE_PIVOT_CLEARANCE_PX`].
 pub fn default_clearance(params: &PlannerParams, point_clearance: Option<f64>) -> f64 {
-    match (params.clearance_px, point_clearance) {
-        (Some(c), _) => c,
-        (None, Some(d)) => params.k_delta * d,
-        (None, None) => BARE_PIVOT_CLEARANCE_PX,
-    }
+    params.pivot_clearance(point_clearance)
 }
 
 /// A planned pivot path with everything downstream stages need.

@@ -15,7 +15,7 @@ use dom_proto::Point;
 
 /// Target mean number of nodes per cell when the tree holds its expected node count: the
 /// cell side is `(image area · NODES_PER_CELL / expected nodes)^{1/2}`.
-pub const NODES_PER_CELL: f64 = 4.0;
+pub const NODES_PER_CELL: f64 = 1.0;
 
 /// Smallest cell side, px.
 pub const MIN_CELL_PX: f64 = 1.0;

@@ -60,6 +60,6 @@ mod tests {
         c.observe(1_000_000_000);
         std::thread::sleep(std::time::Duration::from_millis(5));
         let now = c.now_ns();
-        assert!(now >= 1_005_000_000 && now < 1_500_000_000, "{now}");
+        assert!((1_005_000_000..1_500_000_000).contains(&now), "{now}");
     }
 }
