@@ -1,9 +1,12 @@
-//! Contract tests of the target and transfer services through Zenoh alone: query their
-//! inputs, check their outputs and schema, and check that bad payloads are rejected, counted,
-//! and leave the service alive.
+//! Contract tests of the target, transfer and planner services through Zenoh alone: query
+//! their inputs, check their outputs and schema, and check that bad payloads are rejected,
+//! counted, and leave the service alive.
 
 use dom_proto::keys::Service;
-use dom_proto::msg::{NamedPoint, PathSetRequest, SceneSpec, TargetReply, TargetRequest, TaskPlan};
+use dom_proto::msg::{
+    NamedPoint, PathSetRequest, PivotPlanReply, PivotPlanRequest, SceneSpec, TargetReply,
+    TargetRequest, TaskPlan,
+};
 use dom_proto::wire::{encode, Message};
 use dom_proto::{Path, Point};
 use dom_runtime::typed::query;
@@ -175,4 +178,102 @@ async fn transfer_service_contract() {
     shutdown.trigger();
     let node = server.await.unwrap().unwrap();
     assert_eq!(node.stats().rejected_total(), 1);
+}
+
+/// The bare pivot problem of Fig. 12(b) as a planner request.
+fn pivot_request(name: &str) -> PivotPlanRequest {
+    let s = scenario(name);
+    PivotPlanRequest {
+        scene: SceneSpec::of(&s),
+        start: s.start.expect("a bare pivot problem has a start"),
+        goal: s.goal.expect("a bare pivot problem has a goal"),
+        clearance_px: s.planner.pivot_clearance(None),
+        cost: s.planner.cost,
+        params: s.planner.clone(),
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn planner_service_contract() {
+    let session = session().await;
+    let keys = fresh_keys("planner");
+    let node = Node::on_session(session.clone(), keys.clone(), Service::Planner)
+        .await
+        .unwrap();
+    let shutdown = Shutdown::new();
+    let stop = shutdown.clone();
+    let server =
+        tokio::spawn(async move { dom_planner::service::serve(&node, stop).await.map(|_| node) });
+    assert!(wait_alive(&session, &keys, Service::Planner, T).await);
+
+    // Fig. 12(b), composite cost: through the wide (100 px) passages E1–E2 and E4–E5
+    let req = pivot_request("fig12b");
+    let rep = query::<PivotPlanRequest, PivotPlanReply>(&session, &keys.planner_rpc(), 7, &req, T)
+        .await
+        .unwrap();
+    assert_eq!(rep.schema, PivotPlanReply::SCHEMA);
+    assert_eq!(rep.stamp_ns, 7, "the reply carries the request's stamp");
+    let plan = &rep.body;
+    assert_eq!(plan.path.start(), req.start);
+    assert_eq!(plan.path.end(), req.goal);
+    assert_eq!(plan.clearance_px, req.clearance_px);
+    assert!(plan.iterations > 0 && plan.length >= req.start.dist(req.goal));
+    assert!(plan.crossings.len() >= 2, "{:?}", plan.crossings);
+    for w in plan.crossings.windows(2) {
+        assert!(w[0].tau <= w[1].tau, "crossings in path order");
+    }
+    for c in &plan.crossings {
+        let p = &plan.passages[c.passage];
+        assert_eq!(c.obstacles, [p.a.clone(), p.b.clone()]);
+        assert_eq!(c.width, p.width);
+    }
+    let crosses = |a: &str, b: &str| {
+        plan.crossings
+            .iter()
+            .any(|c| c.obstacles.contains(&a.to_string()) && c.obstacles.contains(&b.to_string()))
+    };
+    assert!(
+        crosses("E1", "E2") && crosses("E4", "E5"),
+        "{:?}",
+        plan.crossings
+    );
+    assert_eq!(plan.min_passage_width, Some(100.0));
+    assert!((plan.cost - plan.length / 100.0).abs() < 1e-9 * plan.cost);
+
+    // bad payloads: garbage and a NaN start are refused at the door (counted); a start inside
+    // an obstacle is a remote bad_request
+    assert!(!raw_query(&session, &keys.planner_rpc(), b"garbage".to_vec()).await);
+    let mut nan = pivot_request("fig12b");
+    nan.start = Point::new(f64::NAN, 240.0);
+    assert!(!raw_query(&session, &keys.planner_rpc(), encode(1, 0, &nan)).await);
+    let mut inside = pivot_request("fig12b");
+    inside.start = Point::new(220.0, 50.0); // inside E1
+    match query::<PivotPlanRequest, PivotPlanReply>(&session, &keys.planner_rpc(), 0, &inside, T)
+        .await
+    {
+        Err(QueryError::Remote { kind, message, .. }) => {
+            assert_eq!(kind, "bad_request");
+            assert!(message.contains("E1"), "{message}");
+        }
+        other => panic!("expected a remote error, got {other:?}"),
+    }
+    // still alive and answering, deterministically (iteration-bounded unless the time budget
+    // ends first: compare the path only when both ran every iteration)
+    let again =
+        query::<PivotPlanRequest, PivotPlanReply>(&session, &keys.planner_rpc(), 8, &req, T)
+            .await
+            .unwrap();
+    assert_eq!(again.stamp_ns, 8);
+    if again.body.iterations == plan.iterations && plan.iterations == req.params.iterations {
+        assert_eq!(again.body.path, plan.path, "deterministic answers");
+    }
+
+    shutdown.trigger();
+    let node = server.await.unwrap().unwrap();
+    assert_eq!(
+        node.stats().rejected_total(),
+        2,
+        "{:?}",
+        node.stats().rejected_by_kind()
+    );
 }

@@ -15,7 +15,7 @@ use dom_proto::Point;
 
 /// Target mean number of nodes per cell when the tree holds its expected node count: the
 /// cell side is `(image area · NODES_PER_CELL / expected nodes)^{1/2}`.
-pub const NODES_PER_CELL: f64 = 1.0;
+pub const NODES_PER_CELL: f64 = 4.0;
 
 /// Smallest cell side, px.
 pub const MIN_CELL_PX: f64 = 1.0;
@@ -246,6 +246,12 @@ impl NodeGrid {
     /// order.
     pub fn within(&self, q: Point, radius: f64, out: &mut Vec<Neighbour>) {
         out.clear();
+        self.scan_disc(q, radius, |n| out.push(n));
+    }
+
+    /// Calls `f` on every node within `radius` px of `q` (closed disc), in scan order.
+    #[inline]
+    fn scan_disc<F: FnMut(Neighbour)>(&self, q: Point, radius: f64, mut f: F) {
         let Some(b) = self.occupied else {
             return;
         };
@@ -273,7 +279,7 @@ impl NodeGrid {
                 for e in cell {
                     let d2 = dist_sq(q, e);
                     if d2 <= r2 {
-                        out.push(Neighbour {
+                        f(Neighbour {
                             item: e.item,
                             dist_sq: d2,
                         });
@@ -305,8 +311,16 @@ impl NodeGrid {
         let per_node = occupied_area.min(self.free_area) / self.len as f64;
         let uniform = (k as f64 * per_node / std::f64::consts::PI).sqrt();
         let mut radius = (uniform * self.knn_ratio.get() * KNN_GUESS_MARGIN).min(max_radius);
+        let mut counts = [0u32; KNN_BINS];
         loop {
-            self.within(q, radius, out);
+            // scan, binning the squared distances uniformly on [0, r²] for the selection
+            out.clear();
+            counts.fill(0);
+            let scale = knn_bin_scale(radius);
+            self.scan_disc(q, radius, |n| {
+                counts[knn_bin(n.dist_sq, scale)] += 1;
+                out.push(n);
+            });
             if out.len() >= k || out.len() == self.len || radius >= max_radius {
                 break;
             }
@@ -319,7 +333,7 @@ impl NodeGrid {
             return;
         }
         if out.len() > k {
-            select_k_least(out, k, radius * radius);
+            select_k_least(out, k, &counts, knn_bin_scale(radius));
         }
         // learn how far the k-th neighbour really is, relative to the uniform estimate
         let kth = out.iter().map(|n| n.dist_sq).fold(0.0, f64::max).sqrt();
@@ -330,18 +344,26 @@ impl NodeGrid {
     }
 }
 
-/// Keeps the `k` least of `v` (all within squared distance `r2`) in the order (squared
-/// distance, index), `k < v.len()`. A radix step first: squared distances are binned
-/// uniformly on [0, r2] (uniformly spread nodes fill the bins evenly), the bins below the one
-/// holding the k-th element are kept whole, and only that bin is selected from.
-fn select_k_least(v: &mut Vec<Neighbour>, k: usize, r2: f64) {
-    let scale = if r2 > 0.0 { KNN_BINS as f64 / r2 } else { 0.0 };
-    // d² ≤ r2, so the bin is in [0, KNN_BINS]; through u32 for a cheap cast
-    let bin = |n: &Neighbour| ((n.dist_sq * scale) as u32 as usize).min(KNN_BINS - 1);
-    let mut counts = [0u32; KNN_BINS];
-    for n in v.iter() {
-        counts[bin(n)] += 1;
+/// The factor that maps a squared distance in [0, r²] to its bin.
+fn knn_bin_scale(radius: f64) -> f64 {
+    let r2 = radius * radius;
+    if r2 > 0.0 {
+        KNN_BINS as f64 / r2
+    } else {
+        0.0
     }
+}
+
+/// The bin of squared distance `d2` (monotone in `d2`); through u32 for a cheap cast.
+#[inline]
+fn knn_bin(d2: f64, scale: f64) -> usize {
+    ((d2 * scale) as u32 as usize).min(KNN_BINS - 1)
+}
+
+/// Keeps the `k` least of `v` in the order (squared distance, index), `k < v.len()`, given
+/// the bin `counts` of `v` ([`knn_bin`] with `scale`). A radix step: the bins below the one
+/// holding the k-th element are kept whole, and only that bin is selected from.
+fn select_k_least(v: &mut Vec<Neighbour>, k: usize, counts: &[u32; KNN_BINS], scale: f64) {
     // b: the bin of the k-th least; the bins below it hold `below` < k elements
     let mut below = 0;
     let mut b = 0;
@@ -352,14 +374,14 @@ fn select_k_least(v: &mut Vec<Neighbour>, k: usize, r2: f64) {
     // the bins < b to the front, then bin b after them
     let mut w = 0;
     for i in 0..v.len() {
-        if bin(&v[i]) < b {
+        if knn_bin(v[i].dist_sq, scale) < b {
             v.swap(w, i);
             w += 1;
         }
     }
     let mut e = w;
     for i in w..v.len() {
-        if bin(&v[i]) == b {
+        if knn_bin(v[i].dist_sq, scale) == b {
             v.swap(e, i);
             e += 1;
         }
@@ -377,7 +399,7 @@ const KNN_BINS: usize = 32;
 
 /// Margin on the guessed k-th neighbour distance of [`NodeGrid::k_nearest`]: > 1 so that the
 /// first query usually holds k nodes despite obstacles and density fluctuations.
-pub const KNN_GUESS_MARGIN: f64 = 1.15;
+pub const KNN_GUESS_MARGIN: f64 = 1.0;
 
 /// Rate of the running mean of (k-th neighbour distance / uniform estimate) that scales the
 /// [`NodeGrid::k_nearest`] radius guess.

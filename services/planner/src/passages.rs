@@ -80,6 +80,8 @@ pub struct PassageIndex {
     segments: Vec<Segment>,
     boxes: Vec<Aabb>,
     widths: Vec<f64>,
+    /// The narrowest indexed passage, px (∞ when none).
+    min_width: f64,
 }
 
 impl PassageIndex {
@@ -95,7 +97,15 @@ impl PassageIndex {
         }
         let mut starts = Vec::with_capacity(grid.len() + 1);
         let mut items = Vec::new();
-        for v in &per_cell {
+        for v in per_cell.iter_mut() {
+            // narrowest first: a query for passages narrower than a limit stops at the first
+            // one that is not, and at the first crossing
+            v.sort_by(|&a, &b| {
+                passages[a as usize]
+                    .width
+                    .total_cmp(&passages[b as usize].width)
+                    .then(a.cmp(&b))
+            });
             starts.push(items.len() as u32);
             items.extend_from_slice(v);
         }
@@ -107,6 +117,10 @@ impl PassageIndex {
             segments: passages.iter().map(|p| p.segment).collect(),
             boxes: passages.iter().map(|p| p.segment.aabb()).collect(),
             widths: passages.iter().map(|p| p.width).collect(),
+            min_width: passages
+                .iter()
+                .map(|p| p.width)
+                .fold(f64::INFINITY, f64::min),
         }
     }
 
@@ -138,12 +152,20 @@ impl PassageIndex {
         }
         let edge = &canonical(edge);
         let eb = edge.aabb();
+        if limit <= self.min_width {
+            return f64::INFINITY; // no passage is narrower than the limit
+        }
         self.grid.walk(edge, |c| {
+            // a cell's passages are sorted narrowest first
             for &k in &self.items[self.starts[c] as usize..self.starts[c + 1] as usize] {
                 let k = k as usize;
                 let w = self.widths[k];
-                if w < best && self.boxes[k].overlaps(&eb) && crosses(edge, &self.segments[k]) {
+                if w >= best {
+                    break;
+                }
+                if self.boxes[k].overlaps(&eb) && crosses(edge, &self.segments[k]) {
                     best = w;
+                    break;
                 }
             }
             true

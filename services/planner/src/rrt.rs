@@ -548,6 +548,17 @@ impl<'s> RrtStar<'s> {
         }
     }
 
+    /// The full width [`RrtStar::edge_width`] of the edge a→b given `below`, its
+    /// [`RrtStar::edge_width_below`] for `limit`: the same value unless no passage narrower
+    /// than a finite limit was crossed (then the walk is redone without the limit).
+    fn full_width(&self, a: Point, b: Point, limit: f64, below: f64) -> f64 {
+        if below < limit || limit == NO_PASSAGE {
+            below
+        } else {
+            self.edge_width(a, b)
+        }
+    }
+
     fn near_radius(&self, n: usize) -> f64 {
         let p = &self.params;
         let nf = n.max(2) as f64;
@@ -687,9 +698,9 @@ impl<'s> RrtStar<'s> {
                     best = (i, d, w, c);
                 }
             }
-            let (parent, d, _, c) = best;
+            let (parent, d, w_below, c) = best;
             let hp = g.hot[parent];
-            let w = self.edge_width(g.pts[parent], new_p);
+            let w = self.full_width(g.pts[parent], new_p, hp.width, w_below);
             let new_i = g.push(
                 new_p,
                 parent,
@@ -718,8 +729,8 @@ impl<'s> RrtStar<'s> {
                 if !improves((hn.len + d) * hn.lbf, cost_x) {
                     continue;
                 }
-                let w = self.edge_width_below(new_p, g.pts[x], hn.width);
-                let c = model.cost(hn.len + d, hn.width.min(w));
+                let w_below = self.edge_width_below(new_p, g.pts[x], hn.width);
+                let c = model.cost(hn.len + d, hn.width.min(w_below));
                 if !improves(c, cost_x) {
                     continue;
                 }
@@ -734,7 +745,7 @@ impl<'s> RrtStar<'s> {
                 {
                     continue;
                 }
-                let w = self.edge_width(new_p, g.pts[x]);
+                let w = self.full_width(new_p, g.pts[x], hn.width, w_below);
                 g.reparent(x, new_i, d, w, &model, &mut stack);
             }
         }
