@@ -683,18 +683,20 @@ impl<'s> RrtStar<'s> {
                 if !improves(lb, best.3) {
                     break;
                 }
-                let h = g.hot[i];
-                let w = self.edge_width_below(g.pts[i], new_p, h.width);
-                let c = model.cost(h.len + d, h.width.min(w));
-                if !improves(c, best.3) {
-                    continue;
-                }
+                // ObstacleFree first: most candidates that pass the bound are blocked (behind
+                // an obstacle), and the answer is kept for Rewire
                 let req = new_req.min(g.req[i]);
                 let free = self
                     .map
                     .segment_free_with(&Segment::new(g.pts[i], new_p), req);
                 near_free[j] = if free { 1 } else { 2 };
-                if free {
+                if !free {
+                    continue;
+                }
+                let h = g.hot[i];
+                let w = self.edge_width_below(g.pts[i], new_p, h.width);
+                let c = model.cost(h.len + d, h.width.min(w));
+                if improves(c, best.3) {
                     best = (i, d, w, c);
                 }
             }
@@ -848,12 +850,19 @@ struct Growing {
     parent: Vec<u32>,
     /// (edge length, edge width) from the parent
     edge: Vec<(f64, f64)>,
-    children: Vec<Vec<u32>>,
+    /// Children as intrusive doubly linked lists (no allocation per node): the first child,
+    /// and each node's previous and next sibling ([`NO_NODE`] at the ends).
+    first_child: Vec<u32>,
+    prev_sibling: Vec<u32>,
+    next_sibling: Vec<u32>,
     req: Vec<f64>,
 }
 
 /// `parent` of the root.
 const NO_PARENT: u32 = u32::MAX;
+
+/// The end of a child list.
+const NO_NODE: u32 = u32::MAX;
 
 impl Growing {
     fn new(start: Point, start_req: f64, model: &CostModel, capacity: usize) -> Growing {
@@ -863,7 +872,9 @@ impl Growing {
             hot: Vec::with_capacity(cap),
             parent: Vec::with_capacity(cap),
             edge: Vec::with_capacity(cap),
-            children: Vec::with_capacity(cap),
+            first_child: Vec::with_capacity(cap),
+            prev_sibling: Vec::with_capacity(cap),
+            next_sibling: Vec::with_capacity(cap),
             req: Vec::with_capacity(cap),
         };
         g.pts.push(start);
@@ -875,7 +886,9 @@ impl Growing {
         ));
         g.parent.push(NO_PARENT);
         g.edge.push((0.0, NO_PASSAGE));
-        g.children.push(Vec::new());
+        g.first_child.push(NO_NODE);
+        g.prev_sibling.push(NO_NODE);
+        g.next_sibling.push(NO_NODE);
         g.req.push(start_req);
         g
     }
@@ -890,10 +903,50 @@ impl Growing {
         self.hot.push(hot);
         self.parent.push(parent as u32);
         self.edge.push((d, w));
-        self.children.push(Vec::new());
+        self.first_child.push(NO_NODE);
+        self.prev_sibling.push(NO_NODE);
+        self.next_sibling.push(NO_NODE);
         self.req.push(req);
-        self.children[parent].push(i as u32);
+        self.link_child(parent, i);
         i
+    }
+
+    /// Puts `x` at the head of `parent`'s child list.
+    fn link_child(&mut self, parent: usize, x: usize) {
+        let head = self.first_child[parent];
+        self.prev_sibling[x] = NO_NODE;
+        self.next_sibling[x] = head;
+        if head != NO_NODE {
+            self.prev_sibling[head as usize] = x as u32;
+        }
+        self.first_child[parent] = x as u32;
+    }
+
+    /// Takes `x` out of the child list of its parent `parent`.
+    fn unlink_child(&mut self, parent: usize, x: usize) {
+        let (prev, next) = (self.prev_sibling[x], self.next_sibling[x]);
+        if prev == NO_NODE {
+            self.first_child[parent] = next;
+        } else {
+            self.next_sibling[prev as usize] = next;
+        }
+        if next != NO_NODE {
+            self.prev_sibling[next as usize] = prev;
+        }
+        self.prev_sibling[x] = NO_NODE;
+        self.next_sibling[x] = NO_NODE;
+    }
+
+    /// The children of `k`, most recently linked first.
+    fn children(&self, k: usize) -> impl Iterator<Item = u32> + '_ {
+        let mut c = self.first_child[k];
+        std::iter::from_fn(move || {
+            (c != NO_NODE).then(|| {
+                let out = c;
+                c = self.next_sibling[c as usize];
+                out
+            })
+        })
     }
 
     /// Whether `a` is `b` or one of its ancestors.
@@ -926,14 +979,11 @@ impl Growing {
     ) {
         let old = self.parent[x];
         if old != NO_PARENT {
-            let ch = &mut self.children[old as usize];
-            if let Some(pos) = ch.iter().position(|&k| k as usize == x) {
-                ch.swap_remove(pos);
-            }
+            self.unlink_child(old as usize, x);
         }
         self.parent[x] = new_parent as u32;
         self.edge[x] = (d, w);
-        self.children[new_parent].push(x as u32);
+        self.link_child(new_parent, x);
         stack.clear();
         stack.push(x as u32);
         while let Some(k) = stack.pop() {
@@ -943,7 +993,11 @@ impl Growing {
             let len = hp.len + el;
             let width = hp.width.min(ew);
             self.hot[k] = Hot::new(model, len, width, model.cost(len, width));
-            stack.extend_from_slice(&self.children[k]);
+            let mut c = self.first_child[k];
+            while c != NO_NODE {
+                stack.push(c);
+                c = self.next_sibling[c as usize];
+            }
         }
     }
 
@@ -955,7 +1009,11 @@ impl Growing {
             .map(|(i, &point)| TreeNode {
                 point,
                 parent: (self.parent[i] != NO_PARENT).then_some(self.parent[i] as usize),
-                children: self.children[i].iter().map(|&c| c as usize).collect(),
+                children: {
+                    let mut ch: Vec<usize> = self.children(i).map(|c| c as usize).collect();
+                    ch.sort_unstable();
+                    ch
+                },
                 edge_len: self.edge[i].0,
                 edge_width: self.edge[i].1,
                 len: self.hot[i].len,
