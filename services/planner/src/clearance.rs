@@ -88,7 +88,8 @@ impl<'s> ClearanceMap<'s> {
                 // Candidates: every obstacle within reach + R of the centre. The others are
                 // farther than `far(f)` from a fine-cell centre f (1-Lipschitz distance).
                 for (i, o) in obstacles.iter().enumerate() {
-                    if o.polygon.aabb().dist_to_point(c) > reach + r_coarse {
+                    // squared: no hypot (the same test, reach + r > 0)
+                    if o.polygon.aabb().dist_to_point_sq(c) > (reach + r_coarse).powi(2) {
                         continue;
                     }
                     let d = o.polygon.distance(c);
@@ -126,7 +127,7 @@ impl<'s> ClearanceMap<'s> {
                         let mut d_f = f64::INFINITY;
                         for &(i, _) in coarse_cands.iter() {
                             let poly = &obstacles[i as usize].polygon;
-                            if poly.aabb().dist_to_point(f) > reach + r_fine {
+                            if poly.aabb().dist_to_point_sq(f) > (reach + r_fine).powi(2) {
                                 continue;
                             }
                             let d = poly.distance(f);
@@ -230,11 +231,15 @@ impl<'s> ClearanceMap<'s> {
         // Lipschitz fast path: every point is within half the length of the midpoint.
         let m = s.a.lerp(s.b, 0.5);
         let (mx, my) = self.grid.cell_of(m);
+        let mid = self.grid.index(mx, my);
         let half = 0.5 * s.a.dist_sq(s.b).sqrt();
-        if f64::from(self.lower[self.grid.index(mx, my)])
-            >= self.delta + half + LOWER_BOUND_SLACK_PX
-        {
+        if f64::from(self.lower[mid]) >= self.delta + half + LOWER_BOUND_SLACK_PX {
             return true;
+        }
+        // ... and the other way round: an edge through an obstacle usually has its midpoint in
+        // a blocked cell (every point of it closer than δ to an obstacle)
+        if self.cells[mid] == Cell::Blocked {
+            return false;
         }
         let obstacles = self.scene.obstacles();
         // Obstacles already tested for this segment: a segment crosses few mixed cells and

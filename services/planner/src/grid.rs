@@ -129,12 +129,15 @@ fn clamp_index(f: f64, n: usize) -> usize {
 }
 
 fn axis_setup(origin: f64, d: f64, i: usize, cell: f64) -> (isize, f64, f64) {
+    // one division per axis: divisions are the slow part of the setup
     if d > 0.0 {
+        let inv = 1.0 / d;
         let next = (i as f64 + 1.0) * cell;
-        (1, (next - origin) / d, cell / d)
+        (1, (next - origin) * inv, cell * inv)
     } else if d < 0.0 {
+        let inv = 1.0 / d;
         let next = i as f64 * cell;
-        (-1, (next - origin) / d, -cell / d)
+        (-1, (next - origin) * inv, -cell * inv)
     } else {
         (0, f64::INFINITY, f64::INFINITY)
     }
