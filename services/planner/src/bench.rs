@@ -3,7 +3,7 @@
 
 use crate::scenes::{random_scene, SceneGenConfig};
 use crate::{find_passages, plan_pivot, BARE_PIVOT_CLEARANCE_PX};
-use dom_proto::scenario::{CostKind, PlannerParams};
+use dom_proto::scenario::{CostKind, NearKind, PlannerParams};
 use std::time::Instant;
 
 /// Random scenes per benchmark (seeds 1..=BENCH_SCENES).
@@ -28,7 +28,9 @@ fn figure(name: &str, times: Vec<f64>) -> BenchFigure {
 /// * `rrt_composite_10k` — a whole [`plan_pivot`] (passages, clearance map, 10,000 RRT*
 ///   iterations with the composite cost, crossings) from (1, 1) to (499, 299) on such a scene,
 ///   δ = 2 px, time budget off;
-/// * `rrt_length_10k` — the same with the length cost.
+/// * `rrt_composite_radius_10k` — the same with the radius Near ([`NearKind::Radius`]) instead
+///   of the default k-nearest one;
+/// * `rrt_length_10k` — the composite benchmark with the length cost.
 ///
 /// Each RRT benchmark runs [`BENCH_SCENES`] scenes × [`BENCH_SEEDS`] seeds. A run that finds
 /// no path is still timed (the work was done).
@@ -51,9 +53,14 @@ pub fn bench_plan(filter: Option<&str>) -> Vec<BenchFigure> {
         }
         out.push(figure("passages_60", times));
     }
-    for (name, cost) in [
-        ("rrt_composite_10k", CostKind::Composite),
-        ("rrt_length_10k", CostKind::Length),
+    for (name, cost, near) in [
+        ("rrt_composite_10k", CostKind::Composite, NearKind::KNearest),
+        (
+            "rrt_composite_radius_10k",
+            CostKind::Composite,
+            NearKind::Radius,
+        ),
+        ("rrt_length_10k", CostKind::Length, NearKind::KNearest),
     ] {
         if !wanted(name) {
             continue;
@@ -66,6 +73,7 @@ pub fn bench_plan(filter: Option<&str>) -> Vec<BenchFigure> {
                     cost,
                     iterations: BENCH_ITERATIONS,
                     time_budget_ms: 1e9,
+                    near,
                     ..PlannerParams::default()
                 };
                 let t = Instant::now();

@@ -4,9 +4,16 @@
 //! The tree lives in a bounded image and its nodes fill it roughly uniformly, so a grid
 //! sized for a few nodes per cell ([`NODES_PER_CELL`]) answers a query by scanning a handful
 //! of cells around the query point, without the recursion and heap of a kd-tree, and with
-//! no allocation per query (results go into a caller-owned buffer). Cells are scanned in
-//! square rings around the query cell, clipped to the bounding box of the occupied cells, so
-//! a query far from a young, compact tree skips the empty image between them.
+//! no allocation per query (results go into a caller-owned buffer). Every query is clipped
+//! to the bounding box of the occupied cells:
+//!
+//! * **Nearest** scans square rings of cells around the query cell until the ring's distance
+//!   bound exceeds the best distance found, so a query far from a young, compact tree skips
+//!   the empty image between them;
+//! * **within** (radius Near) scans, row by row, the cells that meet the disc;
+//! * **k-nearest** is a disc scan with a radius guessed from the node density (grown when it
+//!   holds fewer than k nodes), then an exact selection of the k least: a radix step over
+//!   distance bins, then a select inside the one bin that holds the k-th.
 //!
 //! Ties are broken by node index: the nearest node, and the k nearest nodes, are the least in
 //! the order (squared distance, index), so answers do not depend on the scan order.
@@ -208,7 +215,8 @@ impl NodeGrid {
             && cy + r >= b.y1
     }
 
-    /// The nearest node to `q` (ties: the least index), or `None` when the grid is empty.
+    /// The nearest node to `q` (ties: the least index), or `None` when the grid is empty (or
+    /// `q` is not finite).
     pub fn nearest(&self, q: Point) -> Option<Neighbour> {
         let b = self.occupied?;
         let (cx, cy) = self.cell_of(q);
@@ -239,7 +247,8 @@ impl NodeGrid {
             }
             r += 1;
         }
-        Some(best)
+        // a query that is not a finite point compares no distance
+        (best.item != u32::MAX).then_some(best)
     }
 
     /// Every node within `radius` px of `q` (closed disc) into `out` (cleared first), in scan
@@ -397,8 +406,11 @@ fn select_k_least(v: &mut Vec<Neighbour>, k: usize, counts: &[u32; KNN_BINS], sc
 /// Bins of the radix step of the k-nearest selection.
 const KNN_BINS: usize = 32;
 
-/// Margin on the guessed k-th neighbour distance of [`NodeGrid::k_nearest`]: > 1 so that the
-/// first query usually holds k nodes despite obstacles and density fluctuations.
+/// Margin on the guessed k-th neighbour distance of [`NodeGrid::k_nearest`] (and on the
+/// regrown radius of a retry). The guess already tracks the mean k-th distance found, so
+/// about half the first scans hold k nodes; measured on the benchmark scenes, a second scan
+/// now and then costs less than scanning wider every time (1.15: +1 %, 1.3: +4 %
+/// instructions).
 pub const KNN_GUESS_MARGIN: f64 = 1.0;
 
 /// Rate of the running mean of (k-th neighbour distance / uniform estimate) that scales the
@@ -475,6 +487,7 @@ mod tests {
                 pts.push(p);
             }
             let mut out = Vec::new();
+            assert_eq!(g.nearest(Point::new(f64::NAN, 1.0)), None);
             for t in 0..300 {
                 let q = if t % 50 == 0 {
                     pts[0]

@@ -624,7 +624,7 @@ impl<'s> RrtStar<'s> {
                 }
             };
             let Some(nn) = kd.nearest(target) else {
-                break; // unreachable: the root is always stored
+                break; // unreachable: the root is stored and every target is finite
             };
             let nearest = nn.item as usize;
             let d_near = nn.dist_sq.sqrt();

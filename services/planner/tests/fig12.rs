@@ -7,7 +7,7 @@
 mod common;
 
 use common::{assert_path_respects_clearance, crosses, rect};
-use dom_planner::{plan_pivot, CostKind, PivotPlan, PlannerParams};
+use dom_planner::{plan_pivot, CostKind, NearKind, PivotPlan, PlannerParams};
 use dom_proto::{Point, Scene};
 
 const W: f64 = 640.0;
@@ -154,4 +154,34 @@ fn crossings_are_ordered_and_on_the_path() {
     let t = tau("E2", "E3");
     let x = p.path.point_at(t).x;
     assert!((200.0..=240.0).contains(&x), "crossing at x = {x}");
+}
+
+#[test]
+fn the_radius_near_makes_the_same_choices() {
+    // Fig. 12(b) with the radius variant of Near instead of the default k-nearest one
+    let s = scene_b();
+    for (cost, pair, width) in [
+        (CostKind::Composite, ("E2", "E3"), 80.0),
+        (CostKind::Length, ("E1", "E2"), 40.0),
+    ] {
+        let params = PlannerParams {
+            seed: 1,
+            iterations: 6000,
+            time_budget_ms: 1e9,
+            near: NearKind::Radius,
+            ..PlannerParams::default()
+        };
+        let p = plan_pivot(
+            &s,
+            Point::new(60.0, 240.0),
+            Point::new(580.0, 240.0),
+            &params,
+            cost,
+            DELTA,
+        )
+        .expect("a path exists");
+        assert_path_respects_clearance(&s, &p, DELTA);
+        assert!(crosses(&p, pair.0, pair.1), "{cost:?}: {:?}", p.crossings);
+        assert_eq!(p.min_passage_width, Some(width));
+    }
 }

@@ -7,7 +7,7 @@ mod common;
 
 use common::assert_path_respects_clearance;
 use dom_planner::{
-    plan_pivot, random_scene, CostKind, PlanError, PlannerParams, RrtStar, SceneGenConfig,
+    plan_pivot, random_scene, CostKind, NearKind, PlanError, PlannerParams, RrtStar, SceneGenConfig,
 };
 use dom_proto::Point;
 use proptest::prelude::*;
@@ -47,6 +47,7 @@ proptest! {
         min_passage in 0.0f64..25.0,
         eps_open in prop_oneof![Just(None), (5.0f64..60.0).prop_map(Some)],
         step in 8.0f64..30.0,
+        near in prop_oneof![Just(NearKind::KNearest), Just(NearKind::Radius)],
     ) {
         let cfg = small_scene_config();
         let scene = random_scene(scene_seed, &cfg).unwrap();
@@ -58,6 +59,7 @@ proptest! {
             near_radius_px: 40.0,
             min_passage_px: min_passage,
             eps_open_px: eps_open,
+            near,
             ..PlannerParams::default()
         };
         let planner = RrtStar::new(&scene, &params, cost, delta).unwrap();
