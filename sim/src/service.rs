@@ -164,6 +164,7 @@ pub async fn serve(
     loop {
         let lockstep_deadline = waiting.map(|(_, d)| tokio::time::Instant::from_std(d));
         tokio::select! {
+            biased;
             _ = shutdown.wait() => return Ok(counters),
             r = left.recv() => {
                 let Some(r) = r else { return Ok(counters) };

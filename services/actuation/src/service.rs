@@ -117,8 +117,22 @@ pub async fn serve(
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     node.announce().await?;
     loop {
+        // biased: the arm states of a frame are queued before its command (the plant
+        // publishes them first), so handling them first makes lockstep runs deterministic.
         tokio::select! {
+            biased;
             _ = shutdown.wait() => return Ok(()),
+            r = states.recv() => {
+                let Some(r) = r else { return Ok(()) };
+                plant_time.observe(r.msg.stamp_ns);
+                let s = &r.msg.body;
+                if arms.contains(&s.arm) {
+                    if let Err(e) = act.on_arm_state(plant_time.now_ns(), s.arm, &arm_state_of(s)) {
+                        node.stats().reject(&r.key, "arm_state");
+                        tracing::warn!(key = %r.key, error = %e, "arm state refused");
+                    }
+                }
+            }
             r = cmds.recv() => {
                 let Some(r) = r else { return Ok(()) };
                 let now = plant_time.now_ns();
@@ -132,17 +146,6 @@ pub async fn serve(
                     Err(e) => {
                         node.stats().reject(&r.key, "command");
                         tracing::warn!(key = %r.key, seq = r.msg.seq, error = %e, "command refused");
-                    }
-                }
-            }
-            r = states.recv() => {
-                let Some(r) = r else { return Ok(()) };
-                plant_time.observe(r.msg.stamp_ns);
-                let s = &r.msg.body;
-                if arms.contains(&s.arm) {
-                    if let Err(e) = act.on_arm_state(plant_time.now_ns(), s.arm, &arm_state_of(s)) {
-                        node.stats().reject(&r.key, "arm_state");
-                        tracing::warn!(key = %r.key, error = %e, "arm state refused");
                     }
                 }
             }

@@ -158,6 +158,11 @@ impl Recorder {
         })
     }
 
+    /// Stamp of the last truth sample taken, ns.
+    pub fn last_stamp_ns(&self) -> Option<u64> {
+        self.last_truth.as_ref().map(|t| t.stamp_ns)
+    }
+
     pub fn min_do_obstacle_px(&self) -> f64 {
         self.min_do
     }

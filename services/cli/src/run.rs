@@ -194,13 +194,22 @@ pub async fn run_embedded(cfg: &RunConfig) -> anyhow::Result<RunReport> {
     // a wall-clock guard so a wedged run cannot hang a test suite: generous for lockstep
     let wall_limit = Duration::from_secs_f64((s.run.duration_s * 20.0).max(120.0));
     let mut last_status: Option<RegulationStatus> = None;
+    let mut end_stamp: Option<u64> = None;
     let mut last_print = Instant::now();
     loop {
         tokio::select! {
             r = truth.recv() => {
                 let Some(r) = r else { break };
-                rec.on_truth(&r.msg.body);
-                if r.msg.body.stamp_ns as f64 * 1e-9 > end_s {
+                let stamp = r.msg.body.stamp_ns;
+                // the report ends at the frame regulation ended the task on: frames the
+                // plant steps after it (with hold commands) are not part of the run
+                if end_stamp.is_none_or(|e| stamp <= e) {
+                    rec.on_truth(&r.msg.body);
+                }
+                if end_stamp.is_some_and(|e| stamp >= e) {
+                    break;
+                }
+                if stamp as f64 * 1e-9 > end_s {
                     tracing::warn!("regulation did not end the run by its time limit; ending it");
                     break;
                 }
@@ -215,8 +224,11 @@ pub async fn run_embedded(cfg: &RunConfig) -> anyhow::Result<RunReport> {
                     progress_line(&st, r.msg.stamp_ns, rec.min_do_obstacle_px());
                 }
                 last_status = Some(st);
-                if done {
-                    break;
+                if done && end_stamp.is_none() {
+                    end_stamp = Some(r.msg.stamp_ns);
+                    if rec.last_stamp_ns().is_some_and(|l| l >= r.msg.stamp_ns) {
+                        break;
+                    }
                 }
             }
             r = plans.recv() => {
@@ -237,7 +249,9 @@ pub async fn run_embedded(cfg: &RunConfig) -> anyhow::Result<RunReport> {
     }
     // drain what is already queued so the report sees the last frames
     while let Some(r) = truth.try_recv() {
-        rec.on_truth(&r.msg.body);
+        if end_stamp.is_none_or(|e| r.msg.body.stamp_ns <= e) {
+            rec.on_truth(&r.msg.body);
+        }
     }
     if cfg.progress {
         eprintln!();

@@ -248,8 +248,50 @@ pub async fn serve(
     let mut estop_seen = false;
     let mut replan = false;
     loop {
+        // biased: faults, e-stops and requests are handled before the next state.
         tokio::select! {
+            biased;
             _ = shutdown.wait() => return Ok(()),
+            r = act.recv() => {
+                let Some(r) = r else { return Ok(()) };
+                let pause = r.msg.body.pause_requested;
+                if pause && !fault_pause {
+                    fault_pause = true;
+                    reg.pause("an arm is faulted or in e-stop");
+                } else if !pause && fault_pause {
+                    fault_pause = false;
+                    if !estop_seen {
+                        reg.resume();
+                    }
+                }
+            }
+            r = arms.recv() => {
+                let Some(r) = r else { return Ok(()) };
+                if r.msg.body.estop {
+                    estop_seen = true;
+                }
+            }
+            q = control.recv_async() => {
+                let Ok(query) = q else { return Ok(()) };
+                let result = request_of::<ControlRequest>(&query, node.stats()).map(|req| {
+                    match req.body.action {
+                        ControlAction::Pause => reg.pause("requested"),
+                        ControlAction::Resume => {
+                            estop_seen = false;
+                            if !fault_pause {
+                                reg.resume();
+                            }
+                        }
+                        ControlAction::Stop => reg.stop(),
+                        ControlAction::Replan => replan = true,
+                        ControlAction::Status => {}
+                    }
+                    ControlReply { status: reg.status().clone() }
+                });
+                if let Err(e) = respond(&query, 0, result).await {
+                    tracing::warn!(error = %e, "control reply not sent");
+                }
+            }
             r = states.recv() => {
                 let Some(mut r) = r else { return Ok(()) };
                 if opts.clock == ClockKind::Realtime {
@@ -297,46 +339,6 @@ pub async fn serve(
                 cmd.source_seq = state.frame;
                 cmd_out.put(stamp, &cmd).await?;
                 status_out.put(stamp, &status).await?;
-            }
-            r = act.recv() => {
-                let Some(r) = r else { return Ok(()) };
-                let pause = r.msg.body.pause_requested;
-                if pause && !fault_pause {
-                    fault_pause = true;
-                    reg.pause("an arm is faulted or in e-stop");
-                } else if !pause && fault_pause {
-                    fault_pause = false;
-                    if !estop_seen {
-                        reg.resume();
-                    }
-                }
-            }
-            r = arms.recv() => {
-                let Some(r) = r else { return Ok(()) };
-                if r.msg.body.estop {
-                    estop_seen = true;
-                }
-            }
-            q = control.recv_async() => {
-                let Ok(query) = q else { return Ok(()) };
-                let result = request_of::<ControlRequest>(&query, node.stats()).map(|req| {
-                    match req.body.action {
-                        ControlAction::Pause => reg.pause("requested"),
-                        ControlAction::Resume => {
-                            estop_seen = false;
-                            if !fault_pause {
-                                reg.resume();
-                            }
-                        }
-                        ControlAction::Stop => reg.stop(),
-                        ControlAction::Replan => replan = true,
-                        ControlAction::Status => {}
-                    }
-                    ControlReply { status: reg.status().clone() }
-                });
-                if let Err(e) = respond(&query, 0, result).await {
-                    tracing::warn!(error = %e, "control reply not sent");
-                }
             }
         }
     }
