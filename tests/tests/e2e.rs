@@ -71,8 +71,10 @@ async fn realtime_clock_runs_on_the_wall_clock() {
     // the camera runs at 30 Hz of wall time; the run ends on the time limit
     assert!(r.wall_s >= 2.0, "{}", r.wall_s);
     let rate = r.frames as f64 / r.duration_s;
+    // at most 30 frames per simulated second; under heavy load the plant may publish only
+    // the newest of several frames captured in one catch-up step
     assert!(
-        (20.0..=40.0).contains(&rate),
+        (10.0..=31.0).contains(&rate),
         "{} frames in {:.2} s",
         r.frames,
         r.duration_s
