@@ -161,6 +161,11 @@ impl Keys {
 
     // --- the pipeline's topics -------------------------------------------------------------
 
+    /// The scene the plant is set in (image size, obstacle polygons): `dom.SceneSpec`, sent
+    /// when the plant starts, for viewers only.
+    pub fn scene(&self) -> String {
+        self.topic(Service::Plant, "scene")
+    }
     /// Camera observation of the plant (tracked points, contour, EE pixels).
     pub fn observation(&self) -> String {
         self.topic(Service::Plant, "observation")

@@ -439,6 +439,16 @@ impl SceneSpec {
     }
 }
 
+/// The scene of a run on the wire (`plant/scene`): published once by whoever starts the plant
+/// (`dom run`, `dom serve plant`), so that viewers (dashboard, recorder, Foxglove) can draw the
+/// obstacles. Polygons are checked finite and non-degenerate when they decode.
+impl Message for SceneSpec {
+    const SCHEMA: &'static str = "dom.SceneSpec";
+    fn validate(&self) -> Result<(), Invalid> {
+        self.check()
+    }
+}
+
 /// A feedback point id and its position, px.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct NamedPoint {

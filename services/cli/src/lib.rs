@@ -4,11 +4,13 @@
 pub mod bench;
 pub mod gen;
 pub mod plan;
+pub mod replay;
 pub mod report;
 pub mod run;
 pub mod serve;
 pub mod simcmd;
 pub mod suite;
+pub mod watch;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -35,12 +37,16 @@ pub enum Command {
     /// Generate scenario files (random polygon scenes).
     Gen(gen::GenArgs),
     /// Run a scenario closed-loop: the plant and every service in this process on one
-    /// in-process Zenoh session; writes report.json and report.svg.
+    /// in-process Zenoh session; writes report.json, report.svg and recording.mcap.
     Run(run::RunArgs),
     /// Run one service on a Zenoh network (the distributed deployment).
     Serve(serve::ServeArgs),
     /// Every closed-loop scenario × seeds, path-set and baseline side by side.
     Suite(suite::SuiteArgs),
+    /// Publish a recording (MCAP) back onto Zenoh, optionally with a dashboard watching it.
+    Replay(replay::ReplayArgs),
+    /// A terminal view of a rig: the live services and one line per control update.
+    Watch(watch::WatchArgs),
 }
 
 /// Runs one command; the exit code is 0 on success, 1 when the command ran but its result is
@@ -54,6 +60,8 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Run(a) => run::run(&a),
         Command::Serve(a) => serve::run(&a),
         Command::Suite(a) => suite::run(&a),
+        Command::Replay(a) => replay::run(&a),
+        Command::Watch(a) => watch::run(&a),
     }
 }
 

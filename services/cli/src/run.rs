@@ -11,7 +11,7 @@ use crate::report::{Recorder, RunReport};
 use anyhow::Context;
 use clap::Args;
 use dom_proto::keys::{Keys, Service};
-use dom_proto::msg::{RegulationStatus, TaskPlan, Truth};
+use dom_proto::msg::{RegulationStatus, SceneSpec, TaskPlan, Truth};
 use dom_proto::scenario::{ClockKind, ControllerKind};
 use dom_proto::Scenario;
 use dom_runtime::{embedded_config, wait_alive, Node, ServeError, Shutdown};
@@ -45,6 +45,13 @@ pub struct RunArgs {
     /// Print report.json to stdout and nothing else there.
     #[arg(long)]
     pub json: bool,
+    /// Do not write recording.mcap (every message of the run) into the --out directory.
+    #[arg(long)]
+    pub no_record: bool,
+    /// Serve the live dashboard on this address (default 127.0.0.1:8090) during the run,
+    /// and keep it up after the run until Ctrl-C.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8090")]
+    pub dashboard: Option<std::net::SocketAddr>,
     /// No live progress line.
     #[arg(long)]
     pub quiet: bool,
@@ -94,6 +101,75 @@ fn fresh_rig() -> Keys {
 }
 
 type Task = tokio::task::JoinHandle<Result<(), ServeError>>;
+
+/// What an embedded run carries besides its services (all off by default).
+#[derive(Default)]
+pub struct RunAttach {
+    /// Run on this session instead of a fresh embedded one (e.g. to watch it from a test).
+    pub session: Option<zenoh::Session>,
+    /// Use this rig instead of a fresh `run<N>` one.
+    pub keys: Option<Keys>,
+    /// Record every message of the run into this MCAP file.
+    pub record: Option<PathBuf>,
+    /// Serve the dashboard of the run on this (bound) listener.
+    pub dashboard: Option<std::net::TcpListener>,
+    /// End the run early when this fires (e.g. on SIGINT / SIGTERM).
+    pub stop: Option<Shutdown>,
+    /// After the run, keep the dashboard up until this fires.
+    pub keep_dashboard: Option<Shutdown>,
+}
+
+/// An embedded run's report and, when recorded, what the recording holds.
+#[derive(Debug)]
+pub struct RunOutcome {
+    pub report: RunReport,
+    pub recording: Option<dom_recorder::RecordSummary>,
+}
+
+/// Starts the recorder and the dashboard of `attach` on the run's session, before any
+/// service, so that they see every message; they stop on `viewers`.
+async fn spawn_viewers(
+    session: &zenoh::Session,
+    keys: &Keys,
+    cfg: &RunConfig,
+    attach: &mut RunAttach,
+    viewers: &Shutdown,
+) -> anyhow::Result<(
+    Option<tokio::task::JoinHandle<Result<dom_recorder::RecordSummary, ServeError>>>,
+    Option<Task>,
+)> {
+    let startup = Duration::from_secs_f64(STARTUP_TIMEOUT_S);
+    let mut recorder = None;
+    if let Some(path) = attach.record.clone() {
+        let node = Node::on_session(session.clone(), keys.clone(), Service::Recorder).await?;
+        let stop = viewers.clone();
+        recorder = Some(tokio::spawn(async move {
+            dom_recorder::serve(&node, &dom_recorder::RecorderOptions { path }, stop).await
+        }));
+        anyhow::ensure!(
+            wait_alive(session, keys, Service::Recorder, startup).await,
+            "the recorder did not come up"
+        );
+    }
+    let mut dashboard = None;
+    if let Some(l) = attach.dashboard.take() {
+        l.set_nonblocking(true)?;
+        let listener = tokio::net::TcpListener::from_std(l)?;
+        let node = Node::on_session(session.clone(), keys.clone(), Service::Dashboard).await?;
+        let stop = viewers.clone();
+        let opts = dom_dashboard::DashboardOptions {
+            scene: Some(SceneSpec::of(&cfg.scenario)),
+        };
+        dashboard = Some(tokio::spawn(async move {
+            dom_dashboard::serve(&node, listener, opts, stop).await
+        }));
+        anyhow::ensure!(
+            wait_alive(session, keys, Service::Dashboard, startup).await,
+            "the dashboard did not come up"
+        );
+    }
+    Ok((recorder, dashboard))
+}
 
 async fn spawn_service(
     session: &zenoh::Session,
@@ -145,11 +221,25 @@ async fn spawn_service(
 
 /// Runs one scenario embedded and returns its report.
 pub async fn run_embedded(cfg: &RunConfig) -> anyhow::Result<RunReport> {
-    let session = zenoh::open(embedded_config()?)
-        .await
-        .map_err(|e| anyhow::anyhow!("zenoh: {e}"))?;
-    let keys = fresh_rig();
+    Ok(run_embedded_with(cfg, RunAttach::default()).await?.report)
+}
+
+/// Runs one scenario embedded with a recorder and/or dashboard attached.
+pub async fn run_embedded_with(
+    cfg: &RunConfig,
+    mut attach: RunAttach,
+) -> anyhow::Result<RunOutcome> {
+    let session = match attach.session.take() {
+        Some(s) => s,
+        None => zenoh::open(embedded_config()?)
+            .await
+            .map_err(|e| anyhow::anyhow!("zenoh: {e}"))?,
+    };
+    let keys = attach.keys.take().unwrap_or_else(fresh_rig);
     let shutdown = Shutdown::new();
+    let viewers = Shutdown::new();
+    let (recorder, dashboard) = spawn_viewers(&session, &keys, cfg, &mut attach, &viewers).await?;
+    let stop = attach.stop.clone().unwrap_or_default();
     let mut tasks = Vec::new();
     let startup = Duration::from_secs_f64(STARTUP_TIMEOUT_S);
     for service in [
@@ -182,6 +272,12 @@ pub async fn run_embedded(cfg: &RunConfig) -> anyhow::Result<RunReport> {
     } else {
         None
     };
+    // the scene, for the viewers (the plant service itself does not publish it)
+    monitor
+        .publisher::<SceneSpec>(keys.scene(), dom_runtime::Qos::Command)
+        .await?
+        .put(0, &SceneSpec::of(&cfg.scenario))
+        .await?;
     tasks.push((
         Service::Plant,
         spawn_service(&session, &keys, Service::Plant, cfg, &shutdown).await?,
@@ -235,6 +331,10 @@ pub async fn run_embedded(cfg: &RunConfig) -> anyhow::Result<RunReport> {
                 let Some(r) = r else { break };
                 rec.on_plan(r.msg.body);
             }
+            _ = stop.wait() => {
+                tracing::warn!("run stopped on request");
+                break;
+            }
             _ = tokio::time::sleep(Duration::from_millis(200)) => {
                 if wall.elapsed() > wall_limit {
                     tracing::error!("the run exceeded its wall-clock limit");
@@ -270,9 +370,35 @@ pub async fn run_embedded(cfg: &RunConfig) -> anyhow::Result<RunReport> {
     if let Some(p) = probe {
         report.loop_latency_ms = p.await.unwrap_or_default();
     }
-    report.service_errors = failures;
     report.wall_s = wall.elapsed().as_secs_f64();
-    Ok(report)
+    // the viewers stop last, so the recording holds everything the services published
+    if let (Some(_), Some(keep)) = (&dashboard, &attach.keep_dashboard) {
+        if !keep.is_triggered() {
+            eprintln!("{}", report.summary());
+            eprintln!("the run has ended; the dashboard stays up until Ctrl-C");
+        }
+        keep.wait().await;
+    }
+    viewers.trigger();
+    let mut recording = None;
+    if let Some(t) = recorder {
+        match tokio::time::timeout(Duration::from_secs(30), t).await {
+            Ok(Ok(Ok(s))) => recording = Some(s),
+            Ok(Ok(Err(e))) => failures.push(format!("recorder: {e}")),
+            Ok(Err(e)) => failures.push(format!("recorder panicked: {e}")),
+            Err(_) => failures.push("recorder did not finish its file".to_string()),
+        }
+    }
+    if let Some(t) = dashboard {
+        match tokio::time::timeout(Duration::from_secs(10), t).await {
+            Ok(Ok(Ok(()))) => {}
+            Ok(Ok(Err(e))) => failures.push(format!("dashboard: {e}")),
+            Ok(Err(e)) => failures.push(format!("dashboard panicked: {e}")),
+            Err(_) => failures.push("dashboard did not stop".to_string()),
+        }
+    }
+    report.service_errors = failures;
+    Ok(RunOutcome { report, recording })
 }
 
 /// Records, per observation frame, the wall time from the observation's arrival to the
@@ -352,13 +478,31 @@ pub fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
         .enable_all()
         .build()
         .context("starting the async runtime")?;
-    let report = rt.block_on(run_embedded(&cfg))?;
-    let json = serde_json::to_string_pretty(&report)?;
     let dir = a
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(format!("run-{}", cfg.scenario.name)));
     crate::ensure_dir(&dir)?;
+    let record = (!a.no_record).then(|| dir.join("recording.mcap"));
+    let outcome = rt.block_on(async {
+        let stop = Shutdown::new();
+        stop.on_signals();
+        let mut attach = RunAttach {
+            record: record.clone(),
+            stop: Some(stop.clone()),
+            ..RunAttach::default()
+        };
+        if let Some(addr) = a.dashboard {
+            let l = std::net::TcpListener::bind(addr)
+                .with_context(|| format!("cannot listen on {addr} for the dashboard"))?;
+            eprintln!("dashboard: http://{}/", l.local_addr()?);
+            attach.dashboard = Some(l);
+            attach.keep_dashboard = Some(stop);
+        }
+        run_embedded_with(&cfg, attach).await
+    })?;
+    let report = outcome.report;
+    let json = serde_json::to_string_pretty(&report)?;
     crate::write_file(&dir.join("report.json"), &json)?;
     crate::write_file(
         &dir.join("report.svg"),
@@ -368,6 +512,14 @@ pub fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
         println!("{json}");
     } else {
         println!("{}", report.summary());
+        if let (Some(p), Some(s)) = (&record, &outcome.recording) {
+            println!(
+                "recorded {} messages on {} keys into {}",
+                s.messages,
+                s.per_key.len(),
+                p.display()
+            );
+        }
         println!("wrote {}", dir.display());
     }
     Ok(if report.success {

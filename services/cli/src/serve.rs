@@ -3,19 +3,23 @@
 //! ```text
 //! dom serve planner --zenoh deploy/zenoh/client.json5
 //! dom serve plant --scenario sim/scenarios/narrow-passage.toml --connect tcp/127.0.0.1:7447
+//! dom serve recorder --out out/cell1.mcap --connect tcp/127.0.0.1:7447
+//! dom serve dashboard --http 127.0.0.1:8090 --connect tcp/127.0.0.1:7447
 //! ```
 
 use clap::Args;
 use dom_proto::keys::Service;
+use dom_proto::msg::SceneSpec;
 use dom_proto::scenario::{ClockKind, ControllerKind};
 use dom_proto::Scenario;
-use dom_runtime::{CommonArgs, Node, ServeError, Shutdown};
+use dom_runtime::{CommonArgs, Node, Qos, ServeError, Shutdown};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Args, Debug)]
 pub struct ServeArgs {
-    /// plant, perception, target, planner, transfer, regulation or actuation.
+    /// plant, perception, target, planner, transfer, regulation, actuation, recorder or
+    /// dashboard.
     pub service: Service,
     /// The scenario (needed by plant, perception, regulation and actuation).
     #[arg(long)]
@@ -29,6 +33,12 @@ pub struct ServeArgs {
     /// Plant seed; default from the scenario.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// The recorder's MCAP file (finished on SIGINT / SIGTERM).
+    #[arg(long, default_value = "recording.mcap")]
+    pub out: PathBuf,
+    /// The dashboard's HTTP address.
+    #[arg(long, default_value = "127.0.0.1:8090")]
+    pub http: std::net::SocketAddr,
     #[command(flatten)]
     pub common: CommonArgs,
 }
@@ -70,8 +80,30 @@ pub async fn serve(a: &ServeArgs) -> anyhow::Result<()> {
             };
             dom_regulation::service::serve(&node, s, opts, stop).await
         }
+        Service::Recorder => {
+            let opts = dom_recorder::RecorderOptions {
+                path: a.out.clone(),
+            };
+            dom_recorder::serve(&node, &opts, stop).await.map(|s| {
+                eprintln!(
+                    "recorded {} messages on {} keys into {}",
+                    s.messages,
+                    s.per_key.len(),
+                    a.out.display()
+                );
+            })
+        }
+        Service::Dashboard => {
+            let listener = dom_dashboard::bind(a.http).await?;
+            eprintln!("dashboard: http://{}/", listener.local_addr()?);
+            let opts = dom_dashboard::DashboardOptions {
+                scene: scenario.as_ref().map(SceneSpec::of),
+            };
+            dom_dashboard::serve(&node, listener, opts, stop).await
+        }
         Service::Plant => {
             let s = need()?;
+            spawn_scene_publisher(&node, s, shutdown.clone()).await?;
             let opts = dom_sim::service::PlantOptions::new(
                 a.clock.unwrap_or(s.run.clock),
                 a.seed.unwrap_or(s.run.seed),
@@ -90,6 +122,35 @@ pub async fn serve(a: &ServeArgs) -> anyhow::Result<()> {
         other => anyhow::bail!("`dom serve {other}` is not available in this build"),
     };
     r?;
+    Ok(())
+}
+
+/// How often `dom serve plant` repeats the scene for viewers that join late, s.
+pub const SCENE_REPEAT_S: f64 = 2.0;
+
+/// Publishes the scenario's scene on `plant/scene` now and every [`SCENE_REPEAT_S`] until
+/// `shutdown` (the plant service itself does not send it; viewers draw it).
+async fn spawn_scene_publisher(
+    node: &Node,
+    s: &Scenario,
+    shutdown: Shutdown,
+) -> anyhow::Result<()> {
+    let scene = SceneSpec::of(s);
+    let publisher = node
+        .publisher::<SceneSpec>(node.keys().scene(), Qos::Telemetry)
+        .await?;
+    publisher.put(0, &scene).await?;
+    tokio::spawn(async move {
+        loop {
+            tokio::select! {
+                _ = shutdown.wait() => break,
+                _ = tokio::time::sleep(std::time::Duration::from_secs_f64(SCENE_REPEAT_S)) => {}
+            }
+            if let Err(e) = publisher.put(0, &scene).await {
+                tracing::warn!("cannot publish the scene: {e}");
+            }
+        }
+    });
     Ok(())
 }
 

@@ -1,0 +1,313 @@
+//! The scene geometry as Foxglove's well-known `foxglove.SceneUpdate` (JSON), so a recording
+//! draws in Foxglove's 3D panel without any extension.
+//!
+//! The image plane lies in the 3D scene's x–y plane in frame [`FRAME_ID`] at [`M_PER_PX`]
+//! (1 mm per pixel), with y flipped so the view from above (+z) looks like the camera image
+//! (x right, y down in pixels). Each drawn dom message becomes one entity whose id is the
+//! message's key, replaced by the next message on that key:
+//!
+//! * `plant/scene` — obstacle polygons and the image border;
+//! * `regulation/plan` — valid passages, the path set, the pivot path, S₀ and S_d;
+//! * `plant/observation` — the object's contour, the tracked feedback points, the end-effectors;
+//! * `perception/state` — d(O, E) and each d(r, E) as segments to the obstacle.
+
+use crate::known::Drawable;
+use dom_proto::Point;
+use serde_json::{json, Value};
+
+/// Topic of the derived scene channel.
+pub const SCENE_TOPIC: &str = "/foxglove/scene";
+/// Schema name Foxglove recognises.
+pub const SCENE_SCHEMA: &str = "foxglove.SceneUpdate";
+/// Frame of every entity.
+pub const FRAME_ID: &str = "image";
+/// Scene units per image pixel (metres per pixel at 1 mm / px).
+pub const M_PER_PX: f64 = 0.001;
+
+type Rgba = [f64; 4];
+const OBSTACLE: Rgba = [0.35, 0.37, 0.42, 1.0];
+const BORDER: Rgba = [0.1, 0.1, 0.1, 1.0];
+const PASSAGE: Rgba = [0.6, 0.6, 0.6, 0.8];
+const PATH: Rgba = [0.2, 0.45, 0.9, 1.0];
+const PIVOT: Rgba = [0.1, 0.65, 0.25, 1.0];
+const START: Rgba = [0.8, 0.8, 0.8, 1.0];
+const TARGET: Rgba = [0.1, 0.65, 0.25, 1.0];
+const CONTOUR: Rgba = [0.95, 0.55, 0.1, 1.0];
+const FEEDBACK: Rgba = [0.85, 0.15, 0.15, 1.0];
+const EE: Rgba = [0.55, 0.2, 0.75, 1.0];
+const CLEARANCE: Rgba = [0.9, 0.1, 0.1, 0.9];
+
+fn p3(p: Point) -> Value {
+    json!({"x": p.x * M_PER_PX, "y": -p.y * M_PER_PX, "z": 0.0})
+}
+fn color(c: Rgba) -> Value {
+    json!({"r": c[0], "g": c[1], "b": c[2], "a": c[3]})
+}
+fn identity_pose() -> Value {
+    json!({"position": {"x": 0.0, "y": 0.0, "z": 0.0},
+           "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}})
+}
+
+/// Foxglove `LineType`: 0 strip, 1 loop, 2 list.
+#[derive(Clone, Copy)]
+enum Line {
+    Strip = 0,
+    Loop = 1,
+    List = 2,
+}
+
+fn line(kind: Line, pts: impl IntoIterator<Item = Point>, thickness_px: f64, c: Rgba) -> Value {
+    json!({
+        "type": kind as u8,
+        "pose": identity_pose(),
+        "thickness": thickness_px,
+        "scale_invariant": true,
+        "points": pts.into_iter().map(p3).collect::<Vec<_>>(),
+        "color": color(c),
+        "colors": [],
+        "indices": [],
+    })
+}
+
+fn sphere(at: Point, diameter_px: f64, c: Rgba) -> Value {
+    let d = diameter_px * M_PER_PX;
+    json!({
+        "pose": {"position": p3(at), "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
+        "size": {"x": d, "y": d, "z": d},
+        "color": color(c),
+    })
+}
+
+fn text(at: Point, s: &str) -> Value {
+    json!({
+        "pose": {"position": p3(at + Point::new(8.0, -8.0)),
+                 "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
+        "billboard": true,
+        "font_size": 12.0,
+        "scale_invariant": true,
+        "color": color([0.1, 0.1, 0.1, 1.0]),
+        "text": s,
+    })
+}
+
+#[derive(Default)]
+struct Entity {
+    lines: Vec<Value>,
+    spheres: Vec<Value>,
+    texts: Vec<Value>,
+}
+
+impl Entity {
+    fn into_update(self, id: &str, stamp_ns: u64) -> Value {
+        let t = json!({"sec": stamp_ns / 1_000_000_000, "nsec": stamp_ns % 1_000_000_000});
+        json!({
+            "deletions": [],
+            "entities": [{
+                "timestamp": t,
+                "frame_id": FRAME_ID,
+                "id": id,
+                "lifetime": {"sec": 0, "nsec": 0},
+                "frame_locked": false,
+                "metadata": [],
+                "arrows": [], "cubes": [], "cylinders": [], "triangles": [], "models": [],
+                "spheres": self.spheres,
+                "lines": self.lines,
+                "texts": self.texts,
+            }]
+        })
+    }
+}
+
+/// The `foxglove.SceneUpdate` that draws `d` (received on `key` with stamp `stamp_ns`), or
+/// `None` for a message type that is not drawn.
+pub fn scene_update(key: &str, stamp_ns: u64, d: &Drawable) -> Option<Value> {
+    let mut e = Entity::default();
+    match d {
+        Drawable::Nothing => return None,
+        Drawable::Scene(s) => {
+            let (w, h) = (s.width, s.height);
+            e.lines.push(line(
+                Line::Loop,
+                [
+                    Point::new(0.0, 0.0),
+                    Point::new(w, 0.0),
+                    Point::new(w, h),
+                    Point::new(0.0, h),
+                ],
+                1.0,
+                BORDER,
+            ));
+            for o in &s.obstacles {
+                let v = o.polygon.vertices();
+                e.lines
+                    .push(line(Line::Loop, v.iter().copied(), 3.0, OBSTACLE));
+                if let Some(c) = v.first() {
+                    e.texts.push(text(*c, &o.name));
+                }
+            }
+        }
+        Drawable::Plan(p) => {
+            e.lines.push(line(
+                Line::List,
+                p.passages.iter().flat_map(|q| [q.segment.a, q.segment.b]),
+                1.0,
+                PASSAGE,
+            ));
+            for pp in &p.path_set.paths {
+                let (c, t) = if pp.point == p.path_set.pivot {
+                    (PIVOT, 3.0)
+                } else {
+                    (PATH, 2.0)
+                };
+                e.lines
+                    .push(line(Line::Strip, pp.path.points().iter().copied(), t, c));
+            }
+            for (i, id) in p.ids.iter().enumerate() {
+                if let (Some(a), Some(b)) = (p.s0.get(i), p.sd.get(i)) {
+                    e.spheres.push(sphere(*a, 6.0, START));
+                    e.spheres.push(sphere(*b, 8.0, TARGET));
+                    e.texts.push(text(*b, &format!("{id}*")));
+                }
+            }
+        }
+        Drawable::Observation(o) => {
+            e.lines
+                .push(line(Line::Loop, o.contour.iter().copied(), 2.0, CONTOUR));
+            for f in &o.feedback {
+                if let Some(px) = f.px {
+                    e.spheres.push(sphere(px, 7.0, FEEDBACK));
+                    e.texts.push(text(px, &f.id));
+                }
+            }
+            for ee in &o.ee {
+                e.spheres.push(sphere(ee.px, 12.0, EE));
+                e.texts.push(text(ee.px, ee.arm.as_str()));
+            }
+        }
+        Drawable::Perception(p) => {
+            let mut segs = Vec::new();
+            if let Some(c) = &p.object_clearance {
+                segs.extend([c.on_object, c.on_obstacle]);
+            }
+            for ee in &p.ee {
+                segs.extend([ee.at, ee.on_obstacle]);
+            }
+            e.lines.push(line(Line::List, segs, 1.5, CLEARANCE));
+        }
+    }
+    Some(e.into_update(key, stamp_ns))
+}
+
+fn obj(props: Value) -> Value {
+    json!({"type": "object", "properties": props})
+}
+fn arr(items: Value) -> Value {
+    json!({"type": "array", "items": items})
+}
+
+/// The JSON Schema of the `foxglove.SceneUpdate` messages written here: the fields of
+/// Foxglove's schema that this module fills (field names and types as Foxglove defines them).
+pub fn scene_update_schema() -> Value {
+    let num = json!({"type": "number"});
+    let int = json!({"type": "integer"});
+    let time = obj(json!({"sec": int, "nsec": int}));
+    let vec3 = obj(json!({"x": num, "y": num, "z": num}));
+    let quat = obj(json!({"x": num, "y": num, "z": num, "w": num}));
+    let pose = obj(json!({"position": vec3, "orientation": quat}));
+    let rgba = obj(json!({"r": num, "g": num, "b": num, "a": num}));
+    let kv = obj(json!({"key": {"type": "string"}, "value": {"type": "string"}}));
+    let any_obj = json!({"type": "object"});
+    let line = obj(json!({
+        "type": int, "pose": pose, "thickness": num, "scale_invariant": {"type": "boolean"},
+        "points": arr(vec3.clone()), "color": rgba, "colors": arr(rgba.clone()), "indices": arr(int.clone()),
+    }));
+    let sphere = obj(json!({"pose": pose, "size": vec3, "color": rgba}));
+    let text = obj(json!({
+        "pose": pose, "billboard": {"type": "boolean"}, "font_size": num,
+        "scale_invariant": {"type": "boolean"}, "color": rgba, "text": {"type": "string"},
+    }));
+    let entity = obj(json!({
+        "timestamp": time, "frame_id": {"type": "string"}, "id": {"type": "string"},
+        "lifetime": time, "frame_locked": {"type": "boolean"}, "metadata": arr(kv),
+        "arrows": arr(any_obj.clone()), "cubes": arr(any_obj.clone()),
+        "cylinders": arr(any_obj.clone()), "triangles": arr(any_obj.clone()),
+        "models": arr(any_obj.clone()),
+        "spheres": arr(sphere), "lines": arr(line), "texts": arr(text),
+    }));
+    let deletion = obj(json!({"timestamp": time, "type": int, "id": {"type": "string"}}));
+    let mut s = obj(json!({"deletions": arr(deletion), "entities": arr(entity)}));
+    if let Some(o) = s.as_object_mut() {
+        o.insert("title".into(), json!(SCENE_SCHEMA));
+        o.insert(
+            "description".into(),
+            json!("An update to the entities displayed in a 3D scene (the fields dom writes)"),
+        );
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::schema::conforms;
+    use dom_proto::msg::plant::{EePixel, TrackedPoint};
+    use dom_proto::msg::{Observation, SceneSpec};
+    use dom_proto::scenario::{ArmName, ObstacleSpec};
+    use dom_proto::Polygon;
+
+    #[test]
+    fn scene_and_observation_draw_as_scene_updates() {
+        let scene = SceneSpec {
+            width: 640.0,
+            height: 480.0,
+            obstacles: vec![ObstacleSpec {
+                name: "E1".into(),
+                polygon: Polygon::rect(Point::new(100.0, 0.0), Point::new(40.0, 200.0)),
+            }],
+        };
+        let u = scene_update(
+            "dom/@v1/r/plant/scene",
+            1_500_000_000,
+            &Drawable::Scene(scene),
+        )
+        .unwrap();
+        conforms(&scene_update_schema(), &u).unwrap();
+        let ent = &u["entities"][0];
+        assert_eq!(ent["id"], "dom/@v1/r/plant/scene");
+        assert_eq!(ent["timestamp"], json!({"sec": 1, "nsec": 500_000_000}));
+        // border + one obstacle, the obstacle's corner (100, 0) px at (0.1, -0.0) m
+        assert_eq!(ent["lines"].as_array().unwrap().len(), 2);
+        assert_eq!(ent["lines"][1]["type"], 1);
+        assert!((ent["lines"][1]["points"][0]["x"].as_f64().unwrap() - 0.1).abs() < 1e-12);
+        let obs = Observation {
+            seq: 1,
+            stamp_ns: 0,
+            feedback: vec![
+                TrackedPoint {
+                    id: "s1".into(),
+                    px: Some(Point::new(10.0, 20.0)),
+                },
+                TrackedPoint {
+                    id: "s2".into(),
+                    px: None,
+                },
+            ],
+            contour: vec![
+                Point::new(0.0, 0.0),
+                Point::new(5.0, 0.0),
+                Point::new(5.0, 5.0),
+            ],
+            ee: vec![EePixel {
+                arm: ArmName::Left,
+                px: Point::new(3.0, 4.0),
+            }],
+        };
+        let u = scene_update("k", 0, &Drawable::Observation(obs)).unwrap();
+        conforms(&scene_update_schema(), &u).unwrap();
+        let ent = &u["entities"][0];
+        // a lost point is not drawn; the end-effector is
+        assert_eq!(ent["spheres"].as_array().unwrap().len(), 2);
+        assert_eq!(ent["lines"][0]["points"].as_array().unwrap().len(), 3);
+        assert!(scene_update("k", 0, &Drawable::Nothing).is_none());
+    }
+}
