@@ -68,12 +68,14 @@ struct Outputs {
 impl Outputs {
     async fn send(&self, act: &mut Actuator, now_ns: u64) -> Result<(), ServeError> {
         let out = act.tick(now_ns);
+        // the status first: in lockstep the commands let the plant step and the next
+        // state reach regulation, which must have this tick's pause request queued by then
+        self.status.put(now_ns, &report_of(&out.status)).await?;
         for c in &out.commands {
             if let Some((_, p)) = self.arms.iter().find(|(a, _)| *a == c.arm) {
                 p.put(now_ns, c).await?;
             }
         }
-        self.status.put(now_ns, &report_of(&out.status)).await?;
         Ok(())
     }
 }

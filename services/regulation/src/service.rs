@@ -38,6 +38,13 @@ pub const PLANNING_QUERY_TIMEOUT_S: f64 = 30.0;
 /// them despite camera noise and tracking lag.
 pub const SUCCESS_MARGIN: f64 = 0.8;
 
+/// The pivot planner's wall-clock budget in lockstep runs, ms. A lockstep run must be the
+/// same for a seed on any machine and under any load, and a wall-clock budget that ends a
+/// plan early on a busy machine breaks that; so in lockstep only `planner.iterations` ends
+/// a plan (this budget is a backstop far above any plan's time, still a finite number for
+/// the wire's JSON).
+pub const LOCKSTEP_PLAN_BUDGET_MS: f64 = 1e9;
+
 /// Options of one regulation service.
 #[derive(Clone, Debug)]
 pub struct RegulationOptions {
@@ -222,6 +229,14 @@ pub async fn serve(
     opts: RegulationOptions,
     shutdown: Shutdown,
 ) -> Result<(), ServeError> {
+    let mut lockstep_scenario;
+    let scenario = if opts.clock == ClockKind::Lockstep {
+        lockstep_scenario = scenario.clone();
+        lockstep_scenario.planner.time_budget_ms = LOCKSTEP_PLAN_BUDGET_MS;
+        &lockstep_scenario
+    } else {
+        scenario
+    };
     let cfg = regulator_config(scenario, opts.controller)?;
     let mut reg = Regulator::new(cfg).map_err(|e| ServeError::setup(Service::Regulation, e))?;
     let keys = node.keys().clone();
