@@ -22,7 +22,7 @@
 //! The watchdog is armed by an accepted command with a non-zero velocity; a zero-velocity
 //! command ends a stream cleanly (no timeout fault when nothing follows).
 
-use dom_proto::geom::{Point, Polygon};
+use dom_proto::geom::{Aabb, Point, Polygon};
 use dom_proto::scenario::{ArmName, ArmSpec, Workspace};
 use serde::{Deserialize, Serialize};
 
@@ -32,6 +32,14 @@ pub const SANITY_SPEED_FACTOR: f64 = 10.0;
 pub const WORKSPACE_TOLERANCE_M: f64 = 1e-9;
 
 pub use dom_proto::msg::plant::{ArmMode, ArmState, FaultCode, RejectCounters, RejectReason};
+
+/// Squared distance from `p` to the box (0 inside), px²: the broad phase of
+/// [`Arm::collides`] without a square root.
+fn aabb_dist_sq(b: &Aabb, p: Point) -> f64 {
+    let dx = (b.min.x - p.x).max(0.0).max(p.x - b.max.x);
+    let dy = (b.min.y - p.y).max(0.0).max(p.y - b.max.y);
+    dx * dx + dy * dy
+}
 
 /// One velocity command for an arm.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -109,7 +117,7 @@ impl Arm {
         let r = self.spec.ee_radius_px;
         obstacles
             .iter()
-            .any(|o| o.aabb().dist_to_point(p) <= r && o.distance(p) <= r)
+            .any(|o| aabb_dist_sq(o.aabb(), p) <= r * r && o.distance(p) <= r)
     }
 
     fn reject(&mut self, r: RejectReason) -> Result<(), RejectReason> {

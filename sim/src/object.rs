@@ -17,6 +17,10 @@ use dom_proto::scenario::{MaterialSpec, ObjectKind, ObjectSpec};
 pub const DEFAULT_NODE_SPACING_PX: f64 = 10.0;
 /// Largest number of nodes along one side of the grid the default resolution produces.
 pub const MAX_DEFAULT_NODES: usize = 60;
+/// How many constraints just before one the solve order keeps free of its particles where it
+/// can (see [`interleave`]): a Gauss–Seidel sweep whose neighbouring constraints share no
+/// particle lets the CPU overlap them instead of waiting for each position update.
+pub const SOLVE_INDEPENDENCE_WINDOW: usize = 4;
 
 /// A distance constraint between two particles.
 #[derive(Clone, Debug)]
@@ -49,6 +53,19 @@ pub(crate) struct DistHot {
     wj: f64,
     k_stretch: f64,
     k_compress: f64,
+}
+
+/// The part of an area constraint the solver reads every sweep (active triangles only).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct AreaHot {
+    t: [u32; 3],
+    /// Half the sign of the rest area: the area is `s · (pⱼ − pᵢ) × (pₖ − pᵢ)`.
+    s: f64,
+    /// |rest area| and the rigid floor, px².
+    a0: f64,
+    floor: f64,
+    /// Inverse masses of the nodes.
+    w: [f64; 3],
 }
 
 /// A triangle-area constraint.
@@ -114,6 +131,8 @@ pub struct Mesh {
     /// [`Mesh::prepare`].
     hot: Vec<DistHot>,
     pub(crate) areas: Vec<AreaC>,
+    /// Solver copy of the area constraints with a free node, set by [`Mesh::prepare`].
+    area_hot: Vec<AreaHot>,
     pub(crate) bends: Vec<BendC>,
     pub(crate) alpha_bend: f64,
     pub(crate) alpha_area: f64,
@@ -182,6 +201,7 @@ impl Mesh {
             dist: Vec::new(),
             hot: Vec::new(),
             areas: Vec::new(),
+            area_hot: Vec::new(),
             bends: Vec::new(),
             alpha_bend: c.bend,
             alpha_area: c.area,
@@ -391,8 +411,16 @@ impl Mesh {
         }
         // Solve order: outward from the held and anchored particles, so one Gauss–Seidel
         // sweep carries a pull across the whole mesh. `elements` follow the renumbering.
+        // Within one distance from the held particles, constraints are interleaved so that
+        // neighbours in the sweep share no particle (see [`SOLVE_INDEPENDENCE_WINDOW`]).
+        let level = |c: &DistanceC| hops[c.i].min(hops[c.j]);
         let mut order: Vec<usize> = (0..self.dist.len()).collect();
-        order.sort_by_key(|&e| hops[self.dist[e].i].min(hops[self.dist[e].j]));
+        order.sort_by_key(|&e| level(&self.dist[e]));
+        let order = interleave(
+            &order,
+            |e| [self.dist[e].i, self.dist[e].j, self.dist[e].j],
+            |e| level(&self.dist[e]),
+        );
         let mut new_index = vec![0; order.len()];
         for (k, &e) in order.iter().enumerate() {
             new_index[e] = k;
@@ -406,6 +434,22 @@ impl Mesh {
         for a in &mut self.areas {
             a.w = a.t.map(|i| self.w[i]);
         }
+        let active: Vec<usize> = (0..self.areas.len())
+            .filter(|&k| self.areas[k].w.iter().sum::<f64>() != 0.0)
+            .collect();
+        self.area_hot = interleave(&active, |k| self.areas[k].t, |_| 0)
+            .into_iter()
+            .map(|k| {
+                let a = &self.areas[k];
+                AreaHot {
+                    t: a.t.map(|i| i as u32),
+                    s: 0.5 * a.sign,
+                    a0: a.a0,
+                    floor: a.floor,
+                    w: a.w,
+                }
+            })
+            .collect();
         let inv_h2 = 1.0 / (h * h);
         for c in &mut self.dist {
             c.wi = self.w[c.i];
@@ -459,16 +503,14 @@ impl Mesh {
             x[j] -= n * c.wj;
         }
         let alpha_area = self.alpha_area * inv_h2;
-        for a in &self.areas {
+        for a in &self.area_hot {
             let [wi, wj, wk] = a.w;
-            if wi + wj + wk == 0.0 {
-                continue;
-            }
-            let [i, j, k] = a.t;
+            let [i, j, k] = a.t.map(|i| i as usize);
             let (pi, pj, pk) = (x[i], x[j], x[k]);
             let u = pj - pi;
             let v = pk - pi;
-            let area = 0.5 * a.sign * u.cross(v);
+            let s = a.s;
+            let area = s * u.cross(v);
             if area >= a.a0 {
                 continue;
             }
@@ -478,7 +520,6 @@ impl Mesh {
                 (area - a.a0, alpha_area)
             };
             // Gradients of the (sign-corrected) area.
-            let s = 0.5 * a.sign;
             let gj = Point::new(v.y * s, -v.x * s);
             let gk = Point::new(-u.y * s, u.x * s);
             let gi = -(gj + gk);
@@ -557,6 +598,38 @@ impl Mesh {
         left.extend(right);
         left
     }
+}
+
+/// A solve order of `items` (already in the order wanted) in which no item shares a node
+/// with the [`SOLVE_INDEPENDENCE_WINDOW`] items before it, where that is possible without
+/// taking an item ahead of one with a lower `level`. Greedy and deterministic: at each place
+/// it takes the first remaining item of the lowest remaining level that is independent of
+/// the window, else the first remaining one.
+fn interleave(
+    items: &[usize],
+    nodes: impl Fn(usize) -> [usize; 3],
+    level: impl Fn(usize) -> usize,
+) -> Vec<usize> {
+    let mut left: Vec<usize> = items.to_vec();
+    let mut out: Vec<usize> = Vec::with_capacity(items.len());
+    while !left.is_empty() {
+        let lowest = level(left[0]);
+        let window = &out[out.len().saturating_sub(SOLVE_INDEPENDENCE_WINDOW)..];
+        let free = |k: usize| {
+            let n = nodes(k);
+            window.iter().all(|&o| {
+                let m = nodes(o);
+                n.iter().all(|a| !m.contains(a))
+            })
+        };
+        let pick = left
+            .iter()
+            .take_while(|&&k| level(k) == lowest)
+            .position(|&k| free(k))
+            .unwrap_or(0);
+        out.push(left.remove(pick));
+    }
+    out
 }
 
 /// Signed area of a triangle, px² (sign depends on orientation).
