@@ -15,9 +15,19 @@
 //! the candidate obstacles, fine cells use only those), so construction costs a few thousand
 //! polygon distances instead of one per fine cell and obstacle. Answers are exact: a query
 //! only skips the polygon test where the classification proves the outcome.
+//!
+//! The distance used for "blocked" is the signed one (negative inside an obstacle, by the depth
+//! to its boundary), which is 1-Lipschitz too: a cell whose centre lies deeper than `r − δ`
+//! inside an obstacle is blocked even when δ is smaller than the half diagonal.
+//!
+//! A segment query that the classification of its midpoint cell does not settle tests the
+//! obstacles listed in the [`LIST_CELL_PX`] cells it passes through (every obstacle within δ
+//! of the cell). A convex obstacle is tested with separating axes first (its edge normals and
+//! the segment's normal): a gap of at least the clearance proves the segment clear, no gap at
+//! all proves it blocked, and only the near misses in between take the exact edge distances.
 
 use crate::grid::{Grid, CELL_MARGIN_PX};
-use dom_proto::{Point, Polygon, Scene, Segment};
+use dom_proto::{Aabb, Point, Polygon, Scene, Segment};
 
 /// Side of the classified cells, px. Smaller cells leave fewer "mixed" cells near obstacles
 /// (fewer exact tests per query) but take longer to build; 4 px measured best on the
@@ -32,6 +42,25 @@ pub const COARSE_CELL_PX: f64 = 32.0;
 /// walking it (the distance is 1-Lipschitz); this covers edges up to 2 × this long. Larger
 /// values cover longer edges in open space but cost more polygon distances to build.
 pub const LIPSCHITZ_REACH_PX: f64 = 16.0;
+
+/// Side of the cells that list, for segment queries, the obstacles within δ of them, px. A
+/// steer step (25 px by default) passes through 2–4 of them.
+pub const LIST_CELL_PX: f64 = 16.0;
+
+/// Margin of the separating-axis decisions, px: a gap must beat the clearance by this much to
+/// prove a segment clear, and be below −this to prove it blocked; everything closer takes the
+/// exact test, so float round-off of the projections never changes an answer.
+const SAT_MARGIN_PX: f64 = 1e-7;
+
+/// Relative tolerance of the convexity check: a vertex may lie this far (relative to the
+/// edge line's offset) beyond an edge line of a convex polygon, from the round-off of its
+/// coordinates. The halfspaces then differ from the polygon by far less than
+/// [`MIN_CLEARANCE_PX`].
+const CONVEX_TOL_REL: f64 = 1e-12;
+
+/// Obstacles with more vertices than this are always tested exactly (the convexity check at
+/// build time is quadratic in the vertex count).
+const SAT_MAX_VERTICES: usize = 64;
 
 /// Smallest clearance a "free" point must have, px. A clearance requirement of δ = 0 means
 /// "outside every obstacle, not touching it"; this turns it into `clearance ≥ MIN_CLEARANCE_PX`
@@ -60,6 +89,19 @@ pub struct ClearanceMap<'s> {
     /// Per cell, a lower bound of the clearance of every point of the cell, px (capped a
     /// little above δ + [`LIPSCHITZ_REACH_PX`]).
     lower: Vec<f32>,
+    /// The estimate [`ClearanceMap::free_fraction`] returns.
+    free_fraction: f64,
+    /// The grid of [`LIST_CELL_PX`] cells; cell `c` lists the obstacles
+    /// `list_items[list_starts[c]..list_starts[c + 1]]`.
+    list_grid: Grid,
+    list_starts: Vec<u32>,
+    list_items: Vec<u32>,
+    /// Per obstacle, its separating-axis data: `planes[p0..p1]` (empty for a non-convex
+    /// obstacle, which is always tested exactly).
+    shapes: Vec<(u32, u32)>,
+    /// Outward unit edge normals and offsets `(nx, ny, o)` of the convex obstacles: the
+    /// obstacle is `{x : nx·x.x + ny·x.y ≤ o}` for all its planes.
+    planes: Vec<[f64; 3]>,
 }
 
 impl<'s> ClearanceMap<'s> {
@@ -80,6 +122,9 @@ impl<'s> ClearanceMap<'s> {
         let mut cands: Vec<u32> = Vec::new();
         let mut coarse_cands: Vec<(u32, f64)> = Vec::new();
         let mut fine_cands: Vec<u32> = Vec::new();
+        // free_fraction: 2 per cell at least δ + r from every obstacle, 0 per cell whose centre
+        // is closer than δ − r (unsigned distance), 1 otherwise
+        let mut score = 0usize;
         for cy in 0..coarse.ny {
             for cx in 0..coarse.nx {
                 let c = coarse.cell_center(cx, cy);
@@ -108,6 +153,7 @@ impl<'s> ClearanceMap<'s> {
                         for ix in fine_range_x.clone() {
                             let f = grid.cell_center(ix, iy);
                             lower[grid.index(ix, iy)] = (far(f) - r_fine).max(0.0) as f32;
+                            score += 2;
                         }
                     }
                     continue;
@@ -124,26 +170,36 @@ impl<'s> ClearanceMap<'s> {
                     for ix in fine_range_x.clone() {
                         let f = grid.cell_center(ix, iy);
                         fine_cands.clear();
-                        let mut d_f = f64::INFINITY;
+                        // the least signed distance (negative inside an obstacle)
+                        let mut s_f = f64::INFINITY;
                         for &(i, _) in coarse_cands.iter() {
                             let poly = &obstacles[i as usize].polygon;
                             if poly.aabb().dist_to_point_sq(f) > (reach + r_fine).powi(2) {
                                 continue;
                             }
-                            let d = poly.distance(f);
-                            d_f = d_f.min(d);
+                            let d = poly.signed_distance(f);
+                            s_f = s_f.min(d);
                             if d <= delta + r_fine {
                                 fine_cands.push(i);
                             }
                         }
+                        let d_f = s_f.max(0.0);
                         let idx = grid.index(ix, iy);
                         // Skipped candidates are farther than reach + r_fine, and so are the
                         // non-candidates: far(f) ≥ reach + r_fine since |f − c| ≤ R − r_fine.
                         let lb_center = d_f.min(reach + r_fine);
                         lower[idx] = (lb_center - r_fine).max(0.0) as f32;
-                        cells[idx] = if d_f - r_fine >= delta || fine_cands.is_empty() {
-                            Cell::Free
+                        let free = d_f - r_fine >= delta || fine_cands.is_empty();
+                        score += if free {
+                            2
                         } else if d_f + r_fine < delta {
+                            0
+                        } else {
+                            1
+                        };
+                        cells[idx] = if free {
+                            Cell::Free
+                        } else if s_f + r_fine < delta {
                             Cell::Blocked
                         } else {
                             let start = cands.len() as u32;
@@ -157,29 +213,30 @@ impl<'s> ClearanceMap<'s> {
                 }
             }
         }
+        let (list_grid, list_starts, list_items) = obstacle_lists(scene, delta);
+        let (shapes, planes) = separating_axes(scene);
         ClearanceMap {
             scene,
             delta,
+            free_fraction: score as f64 / (2 * cells.len().max(1)) as f64,
             grid,
             cells,
             cands,
             lower,
+            list_grid,
+            list_starts,
+            list_items,
+            shapes,
+            planes,
         }
     }
 
-    /// An estimate of the fraction of the image in the δ-interior: free cells count fully,
-    /// mixed cells half.
+    /// An estimate of the fraction of the image in the δ-interior, over the [`FINE_CELL_PX`]
+    /// cells: with `d` the distance from a cell's centre to the nearest obstacle (0 inside one)
+    /// and `r` the cell's half diagonal, a cell counts fully when `d ≥ δ + r`, not at all when
+    /// `d + r < δ`, and half otherwise.
     pub fn free_fraction(&self) -> f64 {
-        let score: usize = self
-            .cells
-            .iter()
-            .map(|c| match c {
-                Cell::Free => 2,
-                Cell::Mixed { .. } => 1,
-                Cell::Blocked => 0,
-            })
-            .sum();
-        score as f64 / (2 * self.cells.len().max(1)) as f64
+        self.free_fraction
     }
 
     /// The δ this map answers for, px (after raising to [`MIN_CLEARANCE_PX`]).
@@ -241,31 +298,151 @@ impl<'s> ClearanceMap<'s> {
         if self.cells[mid] == Cell::Blocked {
             return false;
         }
-        let obstacles = self.scene.obstacles();
-        // Obstacles already tested for this segment: a segment crosses few mixed cells and
-        // they mostly share their candidates. Past the buffer, obstacles are simply re-tested.
+        // Obstacles already tested for this segment: neighbouring list cells mostly share
+        // their obstacles. Past the buffer, obstacles are simply re-tested.
         let mut tested = [u32::MAX; TESTED_BUFFER];
         let mut n_tested = 0usize;
-        self.grid.walk(s, |c| match self.cells[c] {
-            Cell::Free => true,
-            Cell::Blocked => false,
-            Cell::Mixed { start, end } => {
-                for &i in &self.cands[start as usize..end as usize] {
-                    if tested[..n_tested].contains(&i) {
-                        continue;
-                    }
-                    if n_tested < TESTED_BUFFER {
-                        tested[n_tested] = i;
-                        n_tested += 1;
-                    }
-                    if !segment_clear(&obstacles[i as usize].polygon, s, clearance) {
-                        return false;
-                    }
+        let sb = s.aabb();
+        self.list_grid.walk(s, |c| {
+            let list =
+                &self.list_items[self.list_starts[c] as usize..self.list_starts[c + 1] as usize];
+            for &i in list {
+                if tested[..n_tested].contains(&i) {
+                    continue;
                 }
-                true
+                if n_tested < TESTED_BUFFER {
+                    tested[n_tested] = i;
+                    n_tested += 1;
+                }
+                if !self.obstacle_clear(i as usize, s, &sb, clearance) {
+                    return false;
+                }
             }
+            true
         })
     }
+
+    /// Whether the segment (with box `sb`) keeps at least `c` px from obstacle `i`: the same
+    /// answer as [`segment_clear`], with separating axes first for a convex obstacle.
+    #[inline]
+    fn obstacle_clear(&self, i: usize, s: &Segment, sb: &Aabb, c: f64) -> bool {
+        let poly = &self.scene.obstacles()[i].polygon;
+        if !poly.aabb().inflated(c).overlaps(sb) {
+            return true;
+        }
+        let (p0, p1) = self.shapes[i];
+        if p0 == p1 {
+            return segment_clear(poly, s, c);
+        }
+        let hi = c + SAT_MARGIN_PX;
+        let mut g_max = f64::NEG_INFINITY;
+        for &[nx, ny, o] in &self.planes[p0 as usize..p1 as usize] {
+            let g = (nx * s.a.x + ny * s.a.y - o).min(nx * s.b.x + ny * s.b.y - o);
+            if g >= hi {
+                return true;
+            }
+            g_max = g_max.max(g);
+        }
+        // the segment's own axis, unnormalised: m = (−d.y, d.x), |m|² = |d|²
+        let d = s.b - s.a;
+        let l2 = d.norm_sq();
+        let (mut lo, mut up) = (f64::INFINITY, f64::NEG_INFINITY);
+        for v in poly.vertices() {
+            let p = d.x * (v.y - s.a.y) - d.y * (v.x - s.a.x);
+            lo = lo.min(p);
+            up = up.max(p);
+        }
+        let g_seg = lo.max(-up);
+        if g_seg > 0.0 && g_seg * g_seg >= hi * hi * l2 {
+            return true;
+        }
+        if g_max < -SAT_MARGIN_PX
+            && g_seg < 0.0
+            && g_seg * g_seg > SAT_MARGIN_PX * SAT_MARGIN_PX * l2
+        {
+            return false; // no separating axis: the segment meets the obstacle
+        }
+        segment_clear(poly, s, c)
+    }
+}
+
+/// The [`LIST_CELL_PX`] grid and, per cell, the obstacles that may come within `delta` of it
+/// (their box grown by δ meets the cell and their distance from the cell's centre is at most
+/// δ plus the half diagonal), as `(grid, starts, items)`.
+fn obstacle_lists(scene: &Scene, delta: f64) -> (Grid, Vec<u32>, Vec<u32>) {
+    let grid = Grid::new(scene.width, scene.height, LIST_CELL_PX);
+    let r = LIST_CELL_PX * std::f64::consts::FRAC_1_SQRT_2 + CELL_MARGIN_PX;
+    let mut per_cell: Vec<Vec<u32>> = vec![Vec::new(); grid.len()];
+    for (i, o) in scene.obstacles().iter().enumerate() {
+        let bb = o.polygon.aabb().inflated(delta + CELL_MARGIN_PX);
+        let (x0, y0) = grid.cell_of(bb.min);
+        let (x1, y1) = grid.cell_of(bb.max);
+        for iy in y0..=y1 {
+            for ix in x0..=x1 {
+                if !grid.cell_box(ix, iy).overlaps(&bb) {
+                    continue;
+                }
+                if o.polygon.distance(grid.cell_center(ix, iy)) <= delta + r {
+                    per_cell[grid.index(ix, iy)].push(i as u32);
+                }
+            }
+        }
+    }
+    let mut starts = Vec::with_capacity(grid.len() + 1);
+    let mut items = Vec::new();
+    for v in &per_cell {
+        starts.push(items.len() as u32);
+        items.extend_from_slice(v);
+    }
+    starts.push(items.len() as u32);
+    (grid, starts, items)
+}
+
+/// Per obstacle, the range of its planes (outward unit edge normals with offsets) when it is
+/// convex — every vertex on the inner side of every edge line — and an empty range otherwise.
+fn separating_axes(scene: &Scene) -> (Vec<(u32, u32)>, Vec<[f64; 3]>) {
+    let mut shapes = Vec::with_capacity(scene.obstacles().len());
+    let mut planes = Vec::new();
+    for o in scene.obstacles() {
+        let v = o.polygon.vertices();
+        let n = v.len();
+        let start = planes.len();
+        let inv_n = 1.0 / n as f64;
+        let centre = v
+            .iter()
+            .fold(Point::new(0.0, 0.0), |acc, &p| acc + p * inv_n);
+        let mut convex = n <= SAT_MAX_VERTICES;
+        for i in 0..n {
+            if !convex {
+                break;
+            }
+            let (a, b) = (v[i], v[(i + 1) % n]);
+            let e = b - a;
+            let len = e.norm();
+            if !(len > 0.0 && len.is_finite()) {
+                convex = false;
+                break;
+            }
+            let mut nrm = Point::new(e.y / len, -e.x / len);
+            if nrm.dot(centre - a) > 0.0 {
+                nrm = -nrm;
+            }
+            // the offset is the largest projection, so that the plane holds every vertex
+            // exactly; convex: no vertex beyond the edge's own line (round-off aside)
+            let on_edge = nrm.dot(a);
+            let off = v.iter().map(|&w| nrm.dot(w)).fold(on_edge, f64::max);
+            if off - on_edge > CONVEX_TOL_REL * (1.0 + on_edge.abs()) {
+                convex = false;
+                break;
+            }
+            planes.push([nrm.x, nrm.y, off]);
+        }
+        if !convex {
+            planes.truncate(start);
+        }
+        shapes.push((start as u32, planes.len() as u32));
+    }
+    (shapes, planes)
 }
 
 /// Margin taken off the stored (f32) clearance lower bounds before trusting them, px: covers
@@ -422,6 +599,84 @@ mod tests {
                 }
             }
             assert!(seen[0] > 0 && seen[1] > 0, "both outcomes exercised");
+        }
+    }
+
+    #[test]
+    fn segment_queries_match_exact_distances_near_convex_and_concave_obstacles() {
+        // squares, rotated rectangles and an L (not convex: always tested exactly), with
+        // segments aimed at their corners so that many come within a hair of δ
+        let mut obs = Vec::new();
+        let mut rng = Rng::new(17);
+        for k in 0..12 {
+            let c = Point::new(rng.range(30.0, 270.0), rng.range(30.0, 170.0));
+            let a = rng.range(0.0, 3.2);
+            let (w, h) = if k % 2 == 0 {
+                (10.0, 10.0)
+            } else {
+                (16.0, 8.0)
+            };
+            let v: Vec<Point> = [(-w, -h), (w, -h), (w, h), (-w, h)]
+                .iter()
+                .map(|&(x, y)| c + Point::new(x, y).rotated(a))
+                .collect();
+            obs.push(Obstacle {
+                name: format!("R{k}"),
+                polygon: Polygon::new(v).unwrap(),
+            });
+        }
+        let l = [
+            (0.0, 0.0),
+            (30.0, 0.0),
+            (30.0, 10.0),
+            (10.0, 10.0),
+            (10.0, 30.0),
+            (0.0, 30.0),
+        ];
+        obs.push(Obstacle {
+            name: "L".into(),
+            polygon: Polygon::new(
+                l.iter()
+                    .map(|&(x, y)| Point::new(140.0 + x, 80.0 + y))
+                    .collect(),
+            )
+            .unwrap(),
+        });
+        let s = Scene::new(300.0, 200.0, obs);
+        let corners: Vec<Point> = s
+            .obstacles()
+            .iter()
+            .flat_map(|o| o.polygon.vertices().to_vec())
+            .filter(|&p| s.in_image(p))
+            .collect();
+        for delta in [0.0, 2.0, 6.0] {
+            let m = ClearanceMap::new(&s, delta);
+            let mut seen = [0usize; 2];
+            for t in 0..6000 {
+                let a = Point::new(rng.range(0.0, 300.0), rng.range(0.0, 200.0));
+                let b = if t % 2 == 0 {
+                    // towards a corner, stopping short of it or passing it by about δ
+                    let c = corners[t % corners.len()];
+                    let off =
+                        Point::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)) * (delta + 0.5);
+                    a.lerp(c + off, rng.range(0.5, 1.5))
+                } else {
+                    a + Point::new(rng.range(0.0, 60.0), 0.0).rotated(rng.range(0.0, 6.3))
+                };
+                let seg = Segment::new(a, b);
+                let inside = s.in_image(a) && s.in_image(b);
+                let c_eff = delta.max(MIN_CLEARANCE_PX);
+                let exact = inside
+                    && s.obstacles()
+                        .iter()
+                        .all(|o| o.polygon.dist_to_segment(&seg) >= c_eff);
+                assert_eq!(m.segment_free(&seg), exact, "delta {delta} segment {seg:?}");
+                seen[exact as usize] += 1;
+            }
+            assert!(
+                seen[0] > 500 && seen[1] > 500,
+                "both outcomes exercised: {seen:?}"
+            );
         }
     }
 
