@@ -13,12 +13,14 @@ use dom_proto::bench::{BenchFigure, BenchReport};
 use dom_proto::keys::{Keys, Service};
 use dom_proto::msg::{ArmCommand, Observation, Phase, RegulationStatus};
 use dom_proto::scenario::{ClockKind, ControllerKind};
+use dom_proto::wire::decode;
 use dom_proto::Scenario;
-use dom_runtime::{wait_alive, CommonArgs, Mode, Node};
+use dom_runtime::{embedded_config, wait_alive, CommonArgs, Mode, Node, ServeError, Shutdown};
 use std::collections::HashMap;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
+use zenoh::sample::Sample;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Suite {
@@ -118,27 +120,103 @@ fn latency_figure(name: &str, samples_ms: &[f64]) -> anyhow::Result<BenchFigure>
     Ok(f)
 }
 
-/// Every service on one in-process session (`dom run`), lockstep.
+/// Every service as a task of this process on one in-process session, as `dom run` starts
+/// them, lockstep; measured by the same probe as `loop_processes` (a monitor node on that
+/// session).
 fn loop_embedded() -> anyhow::Result<BenchFigure> {
     let s = Scenario::load(LOOP_SCENARIO)?;
-    let cfg = crate::run::RunConfig {
-        seed: s.run.seed,
-        scenario: s,
-        controller: ControllerKind::Pathset,
-        clock: ClockKind::Lockstep,
-        progress: false,
-        probe_latency: true,
-    };
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()?;
-    let r = rt.block_on(crate::run::run_embedded(&cfg))?;
-    anyhow::ensure!(
-        r.service_errors.is_empty(),
-        "the run had service errors: {:?}",
-        r.service_errors
-    );
-    latency_figure("loop_embedded", &r.loop_latency_ms)
+    let (final_phase, measured) = rt.block_on(async {
+        let session = zenoh::open(embedded_config()?)
+            .await
+            .map_err(|e| anyhow::anyhow!("zenoh: {e}"))?;
+        let keys = Keys::new(&fresh_rig("benchemb"))?;
+        let monitor = Node::on_session(session.clone(), keys.clone(), Service::Cli).await?;
+        let shutdown = Shutdown::new();
+        let startup = Duration::from_secs_f64(CHILD_STARTUP_S);
+        let mut tasks = Vec::new();
+        let mut probe = None;
+        for service in LOOP_PROCESSES {
+            if service == Service::Plant {
+                probe = Some(LatencyProbe::start(&monitor, &keys, &s).await?);
+            }
+            let node = Node::on_session(session.clone(), keys.clone(), service).await?;
+            let (s, stop) = (s.clone(), shutdown.clone());
+            tasks.push((
+                service,
+                tokio::spawn(async move { serve_lockstep(&node, &s, stop).await }),
+            ));
+            anyhow::ensure!(
+                wait_alive(&session, &keys, service, startup).await,
+                "{service} did not come up"
+            );
+        }
+        let Some(mut probe) = probe else {
+            anyhow::bail!("the plant is not among the services");
+        };
+        let wall_limit = Duration::from_secs_f64((s.run.duration_s * 20.0).max(120.0));
+        let outcome = probe
+            .until_final(wall_limit, || {
+                tasks
+                    .iter()
+                    .find(|(_, t)| t.is_finished())
+                    .map(|(service, _)| anyhow::anyhow!("{service} stopped during the run"))
+            })
+            .await;
+        let measured = probe.finish();
+        shutdown.trigger();
+        for (service, t) in tasks {
+            match tokio::time::timeout(Duration::from_secs(10), t).await {
+                Ok(Ok(Ok(()))) => {}
+                Ok(Ok(Err(e))) => anyhow::bail!("{service}: {e}"),
+                Ok(Err(e)) => anyhow::bail!("{service} panicked: {e}"),
+                Err(_) => anyhow::bail!("{service} did not stop"),
+            }
+        }
+        outcome.map(|phase| (phase, measured))
+    })?;
+    measured.figure("loop_embedded", final_phase)
+}
+
+/// A rig name no other run uses: `prefix`, this process and a timestamp.
+fn fresh_rig(prefix: &str) -> String {
+    let nonce = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_micros())
+        .unwrap_or(0);
+    format!("{prefix}{}x{nonce}", std::process::id())
+}
+
+/// One service of the loop, lockstep, the path-set controller, the scenario's seed (what
+/// `dom serve <service> --clock lockstep --controller pathset` runs).
+async fn serve_lockstep(node: &Node, s: &Scenario, stop: Shutdown) -> Result<(), ServeError> {
+    let clock = ClockKind::Lockstep;
+    match node.service() {
+        Service::Perception => dom_perception::service::serve(node, s, stop).await,
+        Service::Target => Ok(dom_target::service::serve(node, stop).await?),
+        Service::Planner => Ok(dom_planner::service::serve(node, stop).await?),
+        Service::Transfer => Ok(dom_transfer::service::serve(node, stop).await?),
+        Service::Regulation => {
+            let opts = dom_regulation::service::RegulationOptions {
+                controller: Some(ControllerKind::Pathset),
+                clock,
+            };
+            dom_regulation::service::serve(node, s, opts, stop).await
+        }
+        Service::Actuation => dom_actuation::service::serve(node, s, clock, stop).await,
+        Service::Plant => {
+            let opts = dom_sim::service::PlantOptions::new(clock, s.run.seed);
+            dom_sim::service::serve(node, s, opts, stop)
+                .await
+                .map(|_| ())
+        }
+        other => {
+            tracing::warn!(service = other.as_str(), "not part of the loop");
+            Ok(())
+        }
+    }
 }
 
 /// Child processes, killed (and reaped) when dropped: on success, on error and on panic.
@@ -211,11 +289,7 @@ fn loop_processes() -> anyhow::Result<BenchFigure> {
         .with_context(|| format!("{LOOP_SCENARIO} (run the bench from the workspace root)"))?;
     let s = Scenario::load(&scenario_path)?;
     let exe = std::env::current_exe().context("locating the dom binary")?;
-    let nonce = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_micros())
-        .unwrap_or(0);
-    let rig = format!("bench{}x{nonce}", std::process::id());
+    let rig = fresh_rig("bench");
     let log_dir = std::env::temp_dir().join(format!("dom-{rig}"));
     crate::ensure_dir(&log_dir)?;
     let ports = free_ports(LOOP_PROCESSES.len() + 1)?;
@@ -275,31 +349,19 @@ fn loop_processes() -> anyhow::Result<BenchFigure> {
             anyhow::bail!("the plant is not among the services");
         };
         // run the task to its end: regulation reports a final phase
-        let wall = Instant::now();
         let wall_limit = Duration::from_secs_f64((s.run.duration_s * 20.0).max(120.0));
-        let mut tick = tokio::time::interval(Duration::from_millis(200));
-        let outcome = loop {
-            tokio::select! {
-                phase = probe.next() => match phase {
-                    Some(Some(p)) if p.is_final() => break Ok(p),
-                    Some(_) => {}
-                    None => break Err(anyhow::anyhow!("the probe's subscribers closed")),
-                },
-                _ = tick.tick() => {
-                    if let Some((service, st)) = children.exited() {
-                        break Err(anyhow::anyhow!(
-                            "{service} exited ({st}) during the run: {}",
-                            children.tail(service)
-                        ));
-                    }
-                    if wall.elapsed() > wall_limit {
-                        break Err(anyhow::anyhow!("the run did not end within {wall_limit:?}"));
-                    }
-                }
-            }
-        };
-        let samples = probe.finish();
-        outcome.map(|phase| (phase, samples))
+        let outcome = probe
+            .until_final(wall_limit, || {
+                children.exited().map(|(service, st)| {
+                    anyhow::anyhow!(
+                        "{service} exited ({st}) during the run: {}",
+                        children.tail(service)
+                    )
+                })
+            })
+            .await;
+        let measured = probe.finish();
+        outcome.map(|phase| (phase, measured))
     });
     children.kill_all();
     let misses = std::fs::read_to_string(children.log(Service::Plant))
@@ -312,9 +374,8 @@ fn loop_processes() -> anyhow::Result<BenchFigure> {
             children.log(Service::Plant).display()
         );
     }
-    let (final_phase, samples) = result?;
-    tracing::info!(?final_phase, frames = samples.len(), "loop_processes done");
-    latency_figure("loop_processes", &samples)
+    let (final_phase, measured) = result?;
+    measured.figure("loop_processes", final_phase)
 }
 
 /// What the latency probe hears, stamped on arrival.
@@ -325,111 +386,185 @@ enum Heard {
 }
 
 /// Per observation frame, the wall time from the observation's arrival to the arrival of the
-/// last grasping arm's command for that frame (as `dom run`'s probe measures it embedded).
-/// One task per subscriber stamps each sample as it arrives and forwards it.
+/// last grasping arm's command for that frame (what `dom run`'s probe measures embedded).
+///
+/// Each sample is stamped in a Zenoh callback subscriber, i.e. in Zenoh's receiving task the
+/// moment the sample reaches this session, before it is decoded: a stamp taken where an
+/// async task later gets to it would include that task's scheduling delay (a late
+/// observation stamp makes the loop look faster than it is).
 struct LatencyProbe {
     rx: tokio::sync::mpsc::UnboundedReceiver<Heard>,
-    tasks: Vec<tokio::task::JoinHandle<()>>,
+    /// Declared callback subscribers; dropping them undeclares them.
+    _subs: Vec<zenoh::pubsub::Subscriber<()>>,
     arms: usize,
-    seen: HashMap<u64, (Instant, usize)>,
+    /// Per frame: when its observation arrived, and when its commands arrived.
+    seen: HashMap<u64, (Option<Instant>, Vec<Instant>)>,
     samples: Vec<f64>,
+    /// Observations heard.
+    frames: usize,
+    /// Frames whose last command reached this process before their observation did (the
+    /// plant → here hop was slower than the whole loop): no latency can be measured for them.
+    overtaken: usize,
 }
 
 impl LatencyProbe {
     async fn start(monitor: &Node, keys: &Keys, s: &Scenario) -> anyhow::Result<LatencyProbe> {
         let (tx, rx) = tokio::sync::mpsc::unbounded_channel();
-        let mut tasks = Vec::new();
-        let mut obs = monitor
-            .subscriber::<Observation>(keys.observation())
-            .await?;
+        let session = monitor.session();
+        let mut subs = Vec::new();
         let t = tx.clone();
-        tasks.push(tokio::spawn(async move {
-            while let Some(r) = obs.recv().await {
-                if t.send(Heard::Observation(r.msg.body.seq, Instant::now()))
-                    .is_err()
-                {
-                    return;
-                }
-            }
-        }));
+        subs.push(
+            session
+                .declare_subscriber(keys.observation())
+                .callback(move |sample: Sample| {
+                    let at = Instant::now();
+                    if let Ok(o) = decode::<Observation>(&sample.payload().to_bytes()) {
+                        let _ = t.send(Heard::Observation(o.body.seq, at));
+                    }
+                })
+                .await
+                .map_err(|e| anyhow::anyhow!("zenoh: {e}"))?,
+        );
         let arms = s.object.as_ref().map(|o| o.arms()).unwrap_or_default();
         anyhow::ensure!(!arms.is_empty(), "the loop scenario has no grasping arm");
         for &a in &arms {
-            let mut cmds = monitor
-                .subscriber::<ArmCommand>(keys.arm_command(a))
-                .await?;
             let t = tx.clone();
-            tasks.push(tokio::spawn(async move {
-                while let Some(r) = cmds.recv().await {
-                    if t.send(Heard::Command(r.msg.body.frame, Instant::now()))
-                        .is_err()
-                    {
-                        return;
-                    }
-                }
-            }));
+            subs.push(
+                session
+                    .declare_subscriber(keys.arm_command(a))
+                    .callback(move |sample: Sample| {
+                        let at = Instant::now();
+                        if let Ok(c) = decode::<ArmCommand>(&sample.payload().to_bytes()) {
+                            let _ = t.send(Heard::Command(c.body.frame, at));
+                        }
+                    })
+                    .await
+                    .map_err(|e| anyhow::anyhow!("zenoh: {e}"))?,
+            );
         }
-        let mut status = monitor
-            .subscriber::<RegulationStatus>(keys.regulation_status())
-            .await?;
-        tasks.push(tokio::spawn(async move {
-            while let Some(r) = status.recv().await {
-                if tx.send(Heard::Status(r.msg.body.phase)).is_err() {
-                    return;
-                }
-            }
-        }));
+        subs.push(
+            session
+                .declare_subscriber(keys.regulation_status())
+                .callback(move |sample: Sample| {
+                    if let Ok(st) = decode::<RegulationStatus>(&sample.payload().to_bytes()) {
+                        let _ = tx.send(Heard::Status(st.body.phase));
+                    }
+                })
+                .await
+                .map_err(|e| anyhow::anyhow!("zenoh: {e}"))?,
+        );
         Ok(LatencyProbe {
             rx,
-            tasks,
+            _subs: subs,
             arms: arms.len(),
             seen: HashMap::new(),
             samples: Vec::new(),
+            frames: 0,
+            overtaken: 0,
         })
     }
 
-    /// Takes the next thing heard; `Some(Some(phase))` for a regulation status, `None` once
-    /// every subscriber closed.
-    async fn next(&mut self) -> Option<Option<Phase>> {
-        match self.rx.recv().await? {
+    /// Records one arrival. The callbacks of different links run concurrently, so the
+    /// samples of a frame may be forwarded in any order: a frame is complete once its
+    /// observation and one command per arm are in, whichever came first.
+    fn take(&mut self, h: Heard) -> Option<Phase> {
+        let frame = match h {
             Heard::Observation(frame, at) => {
-                self.seen.insert(frame, (at, 0));
+                self.frames += 1;
+                self.seen.entry(frame).or_default().0 = Some(at);
+                frame
             }
             Heard::Command(frame, at) => {
-                if let Some((t, n)) = self.seen.get_mut(&frame) {
-                    *n += 1;
-                    if *n == self.arms {
-                        self.samples
-                            .push(at.saturating_duration_since(*t).as_secs_f64() * 1e3);
-                        self.seen.remove(&frame);
-                    }
-                }
+                self.seen.entry(frame).or_default().1.push(at);
+                frame
             }
-            Heard::Status(p) => return Some(Some(p)),
+            Heard::Status(p) => return Some(p),
+        };
+        if let Some((Some(obs), cmds)) = self.seen.get(&frame) {
+            if cmds.len() >= self.arms {
+                let last = cmds.iter().copied().max().unwrap_or(*obs);
+                if last >= *obs {
+                    self.samples.push((last - *obs).as_secs_f64() * 1e3);
+                } else {
+                    self.overtaken += 1;
+                }
+                self.seen.remove(&frame);
+            }
         }
-        Some(None)
+        None
     }
 
-    /// The latencies measured so far, ms; stops the subscribers.
-    fn finish(mut self) -> Vec<f64> {
-        for t in &self.tasks {
-            t.abort();
-        }
-        // what already arrived still counts
-        while let Ok(h) = self.rx.try_recv() {
-            if let Heard::Command(frame, at) = h {
-                if let Some((t, n)) = self.seen.get_mut(&frame) {
-                    *n += 1;
-                    if *n == self.arms {
-                        self.samples
-                            .push(at.saturating_duration_since(*t).as_secs_f64() * 1e3);
+    /// Takes the next thing heard; `Some(Some(phase))` for a regulation status, `None` once
+    /// every subscriber is gone.
+    async fn next(&mut self) -> Option<Option<Phase>> {
+        let h = self.rx.recv().await?;
+        Some(self.take(h))
+    }
+
+    /// Runs until regulation reports a final phase; fails when `failed` reports a failure
+    /// (checked every 200 ms) or after `wall_limit`.
+    async fn until_final(
+        &mut self,
+        wall_limit: Duration,
+        mut failed: impl FnMut() -> Option<anyhow::Error>,
+    ) -> anyhow::Result<Phase> {
+        let wall = Instant::now();
+        let mut tick = tokio::time::interval(Duration::from_millis(200));
+        loop {
+            tokio::select! {
+                phase = self.next() => match phase {
+                    Some(Some(p)) if p.is_final() => return Ok(p),
+                    Some(_) => {}
+                    None => anyhow::bail!("the probe's subscribers closed"),
+                },
+                _ = tick.tick() => {
+                    if let Some(e) = failed() {
+                        return Err(e);
                     }
+                    anyhow::ensure!(
+                        wall.elapsed() <= wall_limit,
+                        "the run did not end within {wall_limit:?}"
+                    );
                 }
             }
         }
-        self.samples
+    }
+
+    /// What was measured (what already arrived still counts).
+    fn finish(mut self) -> Measured {
+        while let Ok(h) = self.rx.try_recv() {
+            self.take(h);
+        }
+        Measured {
+            samples: self.samples,
+            frames: self.frames,
+            overtaken: self.overtaken,
+        }
     }
 }
+
+/// The outcome of a [`LatencyProbe`].
+struct Measured {
+    /// Per-frame latencies, ms.
+    samples: Vec<f64>,
+    frames: usize,
+    overtaken: usize,
+}
+
+impl Measured {
+    /// The figure, after a line on stderr saying how much of the run it covers.
+    fn figure(&self, name: &str, final_phase: Phase) -> anyhow::Result<BenchFigure> {
+        eprintln!(
+            "dom bench loop: {name}: {} frames, {} measured ({} with the commands here before \
+             the observation), the task ended {final_phase:?}",
+            self.frames,
+            self.samples.len(),
+            self.overtaken,
+        );
+        latency_figure(name, &self.samples)
+    }
+}
+
 pub fn run(a: &BenchArgs) -> anyhow::Result<ExitCode> {
     if cfg!(debug_assertions) {
         eprintln!("dom bench: this is a debug build; figures are only meaningful with --release");
