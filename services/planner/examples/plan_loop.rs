@@ -41,12 +41,33 @@ fn main() {
             }
         }
     }
+    let cpu_ms = process_cpu_ms();
     times.sort_by(f64::total_cmp);
     println!(
-        "median {:.2} ms  min {:.2} ms  runs {}  cost checksum {:.6}",
+        "median {:.2} ms  min {:.2} ms  runs {}  cpu/run {:.2} ms  cost checksum {:.6}",
         times[times.len() / 2],
         times[0],
         times.len(),
+        cpu_ms / times.len() as f64,
         check / reps as f64
     );
+}
+
+/// User + system CPU time of this process so far, ms (Linux `/proc/self/stat`, 100 ticks/s
+/// assumed; NaN elsewhere).
+fn process_cpu_ms() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
+        return f64::NAN;
+    };
+    // fields after the parenthesised command name: state is field 3, utime 14, stime 15
+    let Some(rest) = stat.rsplit(')').next() else {
+        return f64::NAN;
+    };
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = |i: usize| {
+        f.get(i)
+            .and_then(|v| v.parse::<f64>().ok())
+            .unwrap_or(f64::NAN)
+    };
+    (ticks(11) + ticks(12)) * 10.0
 }

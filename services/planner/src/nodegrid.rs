@@ -17,6 +17,12 @@
 //!
 //! Ties are broken by node index: the nearest node, and the k nearest nodes, are the least in
 //! the order (squared distance, index), so answers do not depend on the scan order.
+//!
+//! Storage: each row of cells keeps its nodes in flat coordinate and index arrays, sorted by
+//! cell (and by insertion within a cell), with the start of every cell's run. The cells of a
+//! row that a query scans are then one contiguous run of nodes, read without a per-cell loop
+//! and accepted without a branch per node. An insertion shifts the rest of its row (a few
+//! kilobytes at most on the benchmark scenes).
 
 use dom_proto::Point;
 
@@ -60,6 +66,22 @@ impl Neighbour {
     }
 }
 
+/// The filler of result slots not yet written.
+const NO_NEIGHBOUR: Neighbour = Neighbour {
+    item: u32::MAX,
+    dist_sq: f64::NAN,
+};
+
+/// One row of cells: its nodes sorted by cell, insertion order within a cell; cell `ix` holds
+/// `starts[ix]..starts[ix + 1]`.
+#[derive(Clone, Debug)]
+struct Row {
+    xs: Vec<f64>,
+    ys: Vec<f64>,
+    items: Vec<u32>,
+    starts: Vec<u32>,
+}
+
 /// Inclusive cell-index box of the occupied cells.
 #[derive(Clone, Copy, Debug)]
 struct CellBox {
@@ -78,7 +100,7 @@ pub struct NodeGrid {
     inv_cell: f64,
     nx: usize,
     ny: usize,
-    cells: Vec<Vec<Entry>>,
+    rows: Vec<Row>,
     occupied: Option<CellBox>,
     len: usize,
     free_area: f64,
@@ -111,7 +133,14 @@ impl NodeGrid {
             inv_cell: 1.0 / cell,
             nx,
             ny,
-            cells: vec![Vec::new(); nx * ny],
+            rows: (0..ny)
+                .map(|_| Row {
+                    xs: Vec::new(),
+                    ys: Vec::new(),
+                    items: Vec::new(),
+                    starts: vec![0; nx + 1],
+                })
+                .collect(),
             occupied: None,
             len: 0,
             free_area: if free_area > 0.0 { free_area } else { area },
@@ -144,11 +173,15 @@ impl NodeGrid {
     /// Stores node `item` at `p`.
     pub fn add(&mut self, p: Point, item: u32) {
         let (ix, iy) = self.cell_of(p);
-        self.cells[iy * self.nx + ix].push(Entry {
-            x: p.x,
-            y: p.y,
-            item,
-        });
+        let row = &mut self.rows[iy];
+        // at the end of the cell's run: runs keep insertion order
+        let at = row.starts[ix + 1] as usize;
+        row.xs.insert(at, p.x);
+        row.ys.insert(at, p.y);
+        row.items.insert(at, item);
+        for s in &mut row.starts[ix + 1..] {
+            *s += 1;
+        }
         self.len += 1;
         self.occupied = Some(match self.occupied {
             None => CellBox {
@@ -166,35 +199,45 @@ impl NodeGrid {
         });
     }
 
+    /// Calls `f` on every entry of cells `xa..=xb` of row `iy`, in scan order.
+    #[inline]
+    fn for_run<F: FnMut(&Entry)>(&self, iy: usize, xa: usize, xb: usize, f: &mut F) {
+        let row = &self.rows[iy];
+        let (lo, hi) = (row.starts[xa] as usize, row.starts[xb + 1] as usize);
+        for ((&x, &y), &item) in row.xs[lo..hi]
+            .iter()
+            .zip(&row.ys[lo..hi])
+            .zip(&row.items[lo..hi])
+        {
+            f(&Entry { x, y, item });
+        }
+    }
+
     /// Calls `f` on every entry of the cells of ring `r` around cell `(cx, cy)` (the cells at
     /// Chebyshev cell distance exactly `r`) that lie in the occupied box `b`.
     fn for_ring<F: FnMut(&Entry)>(&self, cx: usize, cy: usize, r: usize, b: CellBox, mut f: F) {
         let (cx, cy, ri) = (cx as isize, cy as isize, r as isize);
         let (bx0, bx1, by0, by1) = (b.x0 as isize, b.x1 as isize, b.y0 as isize, b.y1 as isize);
-        let mut row = |iy: isize, xa: isize, xb: isize| {
+        let row = |iy: isize, xa: isize, xb: isize, f: &mut F| {
             if iy < by0 || iy > by1 {
                 return;
             }
-            let base = iy as usize * self.nx;
-            for ix in xa.max(bx0)..=xb.min(bx1) {
-                for e in &self.cells[base + ix as usize] {
-                    f(e);
-                }
+            let (xa, xb) = (xa.max(bx0), xb.min(bx1));
+            if xa <= xb {
+                self.for_run(iy as usize, xa as usize, xb as usize, f);
             }
         };
-        row(cy - ri, cx - ri, cx + ri);
+        row(cy - ri, cx - ri, cx + ri, &mut f);
         if r == 0 {
             return;
         }
-        row(cy + ri, cx - ri, cx + ri);
+        row(cy + ri, cx - ri, cx + ri, &mut f);
         for ix in [cx - ri, cx + ri] {
             if ix < bx0 || ix > bx1 {
                 continue;
             }
             for iy in (cy - ri + 1).max(by0)..=(cy + ri - 1).min(by1) {
-                for e in &self.cells[iy as usize * self.nx + ix as usize] {
-                    f(e);
-                }
+                self.for_run(iy as usize, ix as usize, ix as usize, &mut f);
             }
         }
     }
@@ -255,18 +298,28 @@ impl NodeGrid {
     /// order.
     pub fn within(&self, q: Point, radius: f64, out: &mut Vec<Neighbour>) {
         out.clear();
-        self.scan_disc(q, radius, |n| out.push(n));
+        self.scan_disc::<false>(q, radius, out, &mut [0; KNN_BINS], 0.0);
     }
 
-    /// Calls `f` on every node within `radius` px of `q` (closed disc), in scan order.
+    /// Appends every node within `radius` px of `q` (closed disc) to `out`, in scan order
+    /// (rows up, cells left to right, each cell's nodes in insertion order). With `BIN`, also
+    /// counts the squared distances into `bins` ([`knn_bin`] with `scale`).
     #[inline]
-    fn scan_disc<F: FnMut(Neighbour)>(&self, q: Point, radius: f64, mut f: F) {
+    fn scan_disc<const BIN: bool>(
+        &self,
+        q: Point,
+        radius: f64,
+        out: &mut Vec<Neighbour>,
+        bins: &mut [u32; KNN_BINS],
+        scale: f64,
+    ) {
         let Some(b) = self.occupied else {
             return;
         };
         let r2 = radius * radius;
         let (_, y0) = self.cell_of(Point::new(q.x, q.y - radius));
         let (_, y1) = self.cell_of(Point::new(q.x, q.y + radius));
+        let mut n = out.len();
         for iy in y0.max(b.y0)..=y1.min(b.y1) {
             // the row's cells that meet the disc: |dx| ≤ (r² − dy²)^{1/2} with dy the
             // distance from q to the row's band
@@ -283,18 +336,32 @@ impl NodeGrid {
             if xa > xb {
                 continue;
             }
-            let base = iy * self.nx;
-            for cell in &self.cells[base + xa..=base + xb] {
-                for e in cell {
-                    let d2 = dist_sq(q, e);
-                    if d2 <= r2 {
-                        f(Neighbour {
-                            item: e.item,
-                            dist_sq: d2,
-                        });
-                    }
-                }
+            let row = &self.rows[iy];
+            let (lo, hi) = (row.starts[xa] as usize, row.starts[xb + 1] as usize);
+            if lo == hi {
+                continue;
             }
+            // accept without a branch: every candidate is written, and the next one
+            // overwrites it unless it was inside the disc
+            out.resize(n + (hi - lo), NO_NEIGHBOUR);
+            let dst = &mut out[n..];
+            let mut m = 0usize;
+            for ((&x, &y), &item) in row.xs[lo..hi]
+                .iter()
+                .zip(&row.ys[lo..hi])
+                .zip(&row.items[lo..hi])
+            {
+                let (dx, dy) = (x - q.x, y - q.y);
+                let d2 = dx * dx + dy * dy;
+                let ok = d2 <= r2;
+                dst[m] = Neighbour { item, dist_sq: d2 };
+                if BIN {
+                    bins[knn_bin(d2, scale)] += ok as u32;
+                }
+                m += ok as usize;
+            }
+            n += m;
+            out.truncate(n);
         }
     }
 
@@ -326,10 +393,7 @@ impl NodeGrid {
             out.clear();
             counts.fill(0);
             let scale = knn_bin_scale(radius);
-            self.scan_disc(q, radius, |n| {
-                counts[knn_bin(n.dist_sq, scale)] += 1;
-                out.push(n);
-            });
+            self.scan_disc::<true>(q, radius, out, &mut counts, scale);
             if out.len() >= k || out.len() == self.len || radius >= max_radius {
                 break;
             }
