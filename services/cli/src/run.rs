@@ -291,25 +291,17 @@ pub async fn run_embedded_with(
     let wall_limit = Duration::from_secs_f64((s.run.duration_s * 20.0).max(120.0));
     let mut last_status: Option<RegulationStatus> = None;
     let mut end_stamp: Option<u64> = None;
+    // The truth of a frame is stamped with the plant's clock when it is published, the
+    // status with the camera frame's stamp; they can differ by a substep. Stamps within half
+    // a control period are the same frame.
+    let same_frame_ns = (0.5e9 / s.control.rate_hz) as u64;
     let mut last_print = Instant::now();
     loop {
+        // biased, status first: regulation publishes a frame's status before the command
+        // that lets the plant step to the next frame, so when a newer truth is queued the
+        // status that ended the run (if any) is queued too
         tokio::select! {
-            r = truth.recv() => {
-                let Some(r) = r else { break };
-                let stamp = r.msg.body.stamp_ns;
-                // the report ends at the frame regulation ended the task on: frames the
-                // plant steps after it (with hold commands) are not part of the run
-                if end_stamp.is_none_or(|e| stamp <= e) {
-                    rec.on_truth(&r.msg.body);
-                }
-                if end_stamp.is_some_and(|e| stamp >= e) {
-                    break;
-                }
-                if stamp as f64 * 1e-9 > end_s {
-                    tracing::warn!("regulation did not end the run by its time limit; ending it");
-                    break;
-                }
-            }
+            biased;
             r = status.recv() => {
                 let Some(r) = r else { break };
                 let st = r.msg.body;
@@ -322,9 +314,25 @@ pub async fn run_embedded_with(
                 last_status = Some(st);
                 if done && end_stamp.is_none() {
                     end_stamp = Some(r.msg.stamp_ns);
-                    if rec.last_stamp_ns().is_some_and(|l| l >= r.msg.stamp_ns) {
+                    if rec.last_stamp_ns().is_some_and(|l| l + same_frame_ns >= r.msg.stamp_ns) {
                         break;
                     }
+                }
+            }
+            r = truth.recv() => {
+                let Some(r) = r else { break };
+                let stamp = r.msg.body.stamp_ns;
+                // the report ends at the frame regulation ended the task on: frames the
+                // plant steps after it (with hold commands) are not part of the run
+                if end_stamp.is_none_or(|e| stamp <= e + same_frame_ns) {
+                    rec.on_truth(&r.msg.body);
+                }
+                if end_stamp.is_some_and(|e| stamp + same_frame_ns >= e) {
+                    break;
+                }
+                if stamp as f64 * 1e-9 > end_s {
+                    tracing::warn!("regulation did not end the run by its time limit; ending it");
+                    break;
                 }
             }
             r = plans.recv() => {
@@ -349,7 +357,7 @@ pub async fn run_embedded_with(
     }
     // drain what is already queued so the report sees the last frames
     while let Some(r) = truth.try_recv() {
-        if end_stamp.is_none_or(|e| r.msg.body.stamp_ns <= e) {
+        if end_stamp.is_none_or(|e| r.msg.body.stamp_ns <= e + same_frame_ns) {
             rec.on_truth(&r.msg.body);
         }
     }
@@ -473,6 +481,7 @@ fn progress_line(st: &RegulationStatus, stamp_ns: u64, min_do: f64) {
 
 /// The `dom run` command.
 pub fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
+    crate::init_logging();
     let cfg = RunConfig::from_args(a)?;
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()

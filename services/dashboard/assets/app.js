@@ -282,7 +282,7 @@ function drawPlots() {
   n.tracking = plot("p-tracking", (s) => s.tracking_px, "#3a73e6");
   n.target = plot("p-target", (s) => s.target_err, "#1a9c41");
   n.doObstacle = plot("p-do", (s) => s.do_obstacle_px, "#f28c1a", (s) => s.activation[0]);
-  n.eeObstacle = plot("p-ee", (s) => s.ee_obstacle_px, "#8c33bf", (s) => s.activation[1]);
+  n.eeObstacle = plot("p-ee", (s) => s.ee_obstacle_px, "#8c33bf");
   n.width = plot("p-width", (s) => s.width_px, "#5a6070", (s) => s.activation[0]);
 }
 

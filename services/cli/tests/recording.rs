@@ -1,0 +1,391 @@
+//! MCAP recordings: a lockstep run's file holds exactly what was published (per key), every
+//! channel has a schema and every message conforms to it, the file of a run cut by SIGTERM
+//! is finished and valid, `dom serve recorder` finishes its file on SIGTERM, and a replay
+//! publishes the recording back (and a dashboard watching it sees the run).
+
+mod common;
+
+use common::{config, http, root, tmp_dir, wait_for};
+use dom_cli::run::{run_embedded_with, RunAttach};
+use dom_proto::keys::{Keys, Service};
+use dom_proto::msg::ArmCommand;
+use dom_proto::scenario::{ArmName, ClockKind};
+use dom_recorder::schema::conforms;
+use dom_runtime::{embedded_config, wait_alive, Node, Qos, Shutdown};
+use std::collections::{BTreeMap, HashMap};
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+/// The runs of this file use the whole machine: one at a time.
+static SERIAL: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
+
+/// Per topic: (message count, channel metadata kind, schema name, schema encoding).
+type Channels = BTreeMap<String, (u64, String, String, String)>;
+
+fn channels(buf: &[u8]) -> Channels {
+    let summary = mcap::Summary::read(buf)
+        .expect("the summary reads")
+        .expect("the file has a summary section");
+    let stats = summary.stats.as_ref().expect("statistics");
+    let mut out = BTreeMap::new();
+    for (id, ch) in &summary.channels {
+        let schema = ch
+            .schema
+            .as_ref()
+            .unwrap_or_else(|| panic!("channel {} has no schema", ch.topic));
+        assert!(!schema.data.is_empty(), "{}: empty schema", ch.topic);
+        let n = stats.channel_message_counts.get(id).copied().unwrap_or(0);
+        out.insert(
+            ch.topic.clone(),
+            (
+                n,
+                ch.metadata.get("dom.channel").cloned().unwrap_or_default(),
+                schema.name.clone(),
+                schema.encoding.clone(),
+            ),
+        );
+    }
+    out
+}
+
+/// Checks every message of the file against its channel's JSON schema; returns the count.
+fn check_all_messages(buf: &[u8]) -> u64 {
+    let mut schemas: HashMap<u16, serde_json::Value> = HashMap::new();
+    let mut n = 0;
+    for m in mcap::MessageStream::new(buf).expect("messages stream") {
+        let m = m.expect("every message reads");
+        let sc = m.channel.schema.as_ref().expect("schema");
+        let schema = schemas
+            .entry(sc.id)
+            .or_insert_with(|| serde_json::from_slice(&sc.data).expect("the schema is JSON"));
+        let v: serde_json::Value = serde_json::from_slice(&m.data).expect("the message is JSON");
+        conforms(schema, &v).unwrap_or_else(|e| panic!("{}: {e}", m.channel.topic));
+        n += 1;
+    }
+    n
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_lockstep_recording_holds_every_published_message() {
+    let _g = SERIAL.lock().await;
+    let dir = tmp_dir("rec-lockstep");
+    let path = dir.join("recording.mcap");
+    // a counter on the run's own session sees every sample published in the process
+    let session = zenoh::open(embedded_config().unwrap()).await.unwrap();
+    let counts: Arc<Mutex<BTreeMap<String, u64>>> = Arc::default();
+    let c = counts.clone();
+    let _counter = session
+        .declare_subscriber(Keys::all_rigs())
+        .callback(move |s| {
+            *c.lock()
+                .unwrap()
+                .entry(s.key_expr().as_str().to_string())
+                .or_insert(0) += 1;
+        })
+        .await
+        .unwrap();
+    let attach = RunAttach {
+        session: Some(session.clone()),
+        record: Some(path.clone()),
+        ..RunAttach::default()
+    };
+    let out = run_embedded_with(&config("single-point", ClockKind::Lockstep), attach)
+        .await
+        .unwrap();
+    assert!(
+        out.report.service_errors.is_empty(),
+        "{:?}",
+        out.report.service_errors
+    );
+    let rec = out.recording.expect("a recording summary");
+    let published = counts.lock().unwrap().clone();
+
+    let buf = std::fs::read(&path).unwrap();
+    mcap::read::footer(&buf).expect("the file has a footer");
+    let chans = channels(&buf);
+    let mut recorded = BTreeMap::new();
+    for (topic, (n, kind, schema, enc)) in &chans {
+        assert_eq!(enc, "jsonschema", "{topic}");
+        match kind.as_str() {
+            "wire" => {
+                assert!(schema.starts_with("dom."), "{topic}: {schema}");
+                recorded.insert(topic.clone(), *n);
+            }
+            "foxglove" => assert_eq!(schema, "foxglove.SceneUpdate"),
+            "liveliness" => assert_eq!(schema, "dom.recorder.Liveliness"),
+            other => panic!("{topic}: unknown channel kind {other:?}"),
+        }
+    }
+    assert_eq!(
+        recorded, published,
+        "recorded vs published messages per key"
+    );
+    assert_eq!(rec.per_key, published);
+    assert!(rec.refused.is_empty(), "{:?}", rec.refused);
+    // the topics of the pipeline are there, the scene among them
+    for suffix in [
+        "/plant/scene",
+        "/plant/observation",
+        "/plant/truth",
+        "/perception/state",
+        "/regulation/status",
+        "/regulation/plan",
+        "/regulation/command",
+        "/actuation/status",
+    ] {
+        assert!(
+            recorded.keys().any(|k| k.ends_with(suffix)),
+            "no channel for {suffix}: {:?}",
+            recorded.keys()
+        );
+    }
+    assert!(chans["/foxglove/scene"].0 > 0);
+    assert!(
+        chans["/dom/liveliness"].0 >= 8,
+        "{:?}",
+        chans["/dom/liveliness"]
+    );
+    // zstd chunks
+    let summary = mcap::Summary::read(&buf).unwrap().unwrap();
+    assert!(!summary.chunk_indexes.is_empty());
+    assert!(summary
+        .chunk_indexes
+        .iter()
+        .all(|c| c.compression == "zstd"));
+    let total = check_all_messages(&buf);
+    assert_eq!(total, summary.stats.unwrap().message_count);
+    let frames = recorded
+        .iter()
+        .find(|(k, _)| k.ends_with("/plant/observation"))
+        .map(|(_, n)| *n)
+        .unwrap();
+    eprintln!(
+        "single-point lockstep: {} bytes, {} messages ({} wire on {} keys, {} observation frames)",
+        buf.len(),
+        total,
+        rec.messages,
+        recorded.len(),
+        frames
+    );
+
+    // the replay publishes exactly the recorded messages back, and a dashboard watching the
+    // replay sees the run
+    let session = zenoh::open(embedded_config().unwrap()).await.unwrap();
+    let replayed: Arc<Mutex<BTreeMap<String, u64>>> = Arc::default();
+    let c = replayed.clone();
+    let _counter = session
+        .declare_subscriber(Keys::all_rigs())
+        .callback(move |s| {
+            *c.lock()
+                .unwrap()
+                .entry(s.key_expr().as_str().to_string())
+                .or_insert(0) += 1;
+        })
+        .await
+        .unwrap();
+    let rig = dom_recorder::replay::recorded_rig(&path)
+        .unwrap()
+        .expect("the rig is recorded");
+    let keys = Keys::new(&rig).unwrap();
+    let node = Node::on_session(session.clone(), keys.clone(), Service::Dashboard)
+        .await
+        .unwrap();
+    let listener = dom_dashboard::bind("127.0.0.1:0".parse().unwrap())
+        .await
+        .unwrap();
+    let addr = listener.local_addr().unwrap();
+    let stop = Shutdown::new();
+    let dash = tokio::spawn({
+        let stop = stop.clone();
+        async move { dom_dashboard::serve(&node, listener, Default::default(), stop).await }
+    });
+    assert!(wait_alive(&session, &keys, Service::Dashboard, Duration::from_secs(10)).await);
+    let r = dom_recorder::replay(
+        &session,
+        &path,
+        dom_recorder::ReplayOptions { speed: 0.0 },
+        &Shutdown::new(),
+    )
+    .await
+    .unwrap();
+    assert_eq!(r.per_key, published);
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    assert_eq!(*replayed.lock().unwrap(), published);
+    let state = tokio::task::spawn_blocking(move || http("GET", addr, "/state").unwrap())
+        .await
+        .unwrap();
+    assert_eq!(state.0, 200);
+    let v: serde_json::Value = serde_json::from_str(&state.1).unwrap();
+    let statuses = published
+        .iter()
+        .find(|(k, _)| k.ends_with("/regulation/status"))
+        .map(|(_, n)| *n)
+        .unwrap();
+    assert_eq!(v["series"].as_array().unwrap().len() as u64, statuses);
+    assert!(v["scene"]["obstacles"]
+        .as_array()
+        .is_some_and(|o| !o.is_empty()));
+    assert!(v["plan"]["path_set"].is_object());
+    assert!(v["observation"]["contour"]
+        .as_array()
+        .is_some_and(|c| c.len() >= 3));
+    assert_eq!(v["status"]["phase"], "succeeded");
+    stop.trigger();
+    dash.await.unwrap().unwrap();
+}
+
+fn dom_bin() -> &'static str {
+    env!("CARGO_BIN_EXE_dom")
+}
+
+fn sigterm(child: &std::process::Child) {
+    let ok = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .expect("kill runs")
+        .success();
+    assert!(ok, "kill -TERM failed");
+}
+
+fn assert_valid_mcap(path: &Path) -> (u64, Channels) {
+    let buf = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    mcap::read::footer(&buf).expect("a footer");
+    let chans = channels(&buf);
+    let n = check_all_messages(&buf);
+    let stats = mcap::Summary::read(&buf).unwrap().unwrap().stats.unwrap();
+    assert_eq!(n, stats.message_count, "streamed vs summary message count");
+    (n, chans)
+}
+
+#[test]
+fn a_run_cut_by_sigterm_leaves_a_finished_recording() {
+    let _g = SERIAL.blocking_lock();
+    let dir = tmp_dir("rec-sigterm-run");
+    let mut child = Command::new(dom_bin())
+        .current_dir(root())
+        .args([
+            "run",
+            "sim/scenarios/single-point.toml",
+            "--clock",
+            "realtime",
+            "--quiet",
+        ])
+        .arg("--out")
+        .arg(&dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap();
+    // mid-run: a few seconds of the realtime run are in
+    std::thread::sleep(Duration::from_secs(6));
+    assert!(
+        child.try_wait().unwrap().is_none(),
+        "the run ended before the signal"
+    );
+    sigterm(&child);
+    let status = wait_for("dom run to exit", Duration::from_secs(60), || {
+        child.try_wait().unwrap()
+    });
+    eprintln!("dom run exited with {status}");
+    let (n, chans) = assert_valid_mcap(&dir.join("recording.mcap"));
+    let obs = chans
+        .iter()
+        .find(|(k, _)| k.ends_with("/plant/observation"))
+        .map(|(_, v)| v.0)
+        .expect("observations recorded");
+    assert!(obs > 30, "{obs} frames in 6 s of a 30 Hz camera");
+    assert!(n > obs);
+    assert!(dir.join("report.json").exists());
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn serve_recorder_finishes_its_file_on_sigterm() {
+    let _g = SERIAL.lock().await;
+    let dir = tmp_dir("rec-sigterm-serve");
+    let file = dir.join("cell.mcap");
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    // this test's session listens; the recorder process connects to it
+    let mut cfg = embedded_config().unwrap();
+    cfg.insert_json5("listen/endpoints", &format!("[\"{endpoint}\"]"))
+        .unwrap();
+    let session = zenoh::open(cfg).await.unwrap();
+    let keys = Keys::new("sigterm").unwrap();
+    let mut child = Command::new(dom_bin())
+        .args([
+            "serve",
+            "recorder",
+            "--rig",
+            "sigterm",
+            "--no-multicast-scouting",
+        ])
+        .args(["--connect", &endpoint, "--mode", "peer"])
+        .arg("--out")
+        .arg(&file)
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap();
+    assert!(
+        wait_alive(&session, &keys, Service::Recorder, Duration::from_secs(30)).await,
+        "the recorder did not come up"
+    );
+    let node = Node::on_session(session.clone(), keys.clone(), Service::Actuation)
+        .await
+        .unwrap();
+    let p = node
+        .publisher::<ArmCommand>(keys.arm_command(ArmName::Left), Qos::Command)
+        .await
+        .unwrap();
+    let mut first = None;
+    for f in 0..200u64 {
+        let cmd = ArmCommand {
+            arm: ArmName::Left,
+            vel_m_s: [0.001 * f as f64, 0.0],
+            frame: f,
+        };
+        let seq = p.put(f * 40_000_000, &cmd).await.unwrap();
+        first.get_or_insert(seq);
+        tokio::time::sleep(Duration::from_millis(2)).await;
+    }
+    // a payload that is not a dom message: refused and counted, not written
+    session
+        .put(keys.topic(Service::Actuation, "junk"), "not json")
+        .encoding(zenoh::bytes::Encoding::from(
+            "application/json;dom.ArmCommand",
+        ))
+        .await
+        .unwrap();
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    sigterm(&child);
+    let status = wait_for("the recorder to exit", Duration::from_secs(30), || {
+        child.try_wait().unwrap()
+    });
+    assert!(status.success(), "{status}");
+    let (_, chans) = assert_valid_mcap(&file);
+    assert_eq!(chans[&keys.arm_command(ArmName::Left)].0, 200);
+    assert!(!chans.contains_key(&keys.topic(Service::Actuation, "junk")));
+    // the seqs are the 200 consecutive ones the publisher sent
+    let msgs = dom_recorder::replay::read_wire_messages(&file).unwrap();
+    let seqs: Vec<u64> = msgs
+        .iter()
+        .map(|(_, _, _, d)| {
+            serde_json::from_slice::<serde_json::Value>(d).unwrap()["seq"]
+                .as_u64()
+                .unwrap()
+        })
+        .collect();
+    let first = first.unwrap();
+    assert_eq!(seqs, (first..first + 200).collect::<Vec<_>>());
+    assert_eq!(
+        dom_recorder::replay::recorded_rig(&file)
+            .unwrap()
+            .as_deref(),
+        Some("sigterm")
+    );
+}
