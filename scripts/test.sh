@@ -5,6 +5,15 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
+# the dashboard test drives Debian's headless Chromium; install it when it is missing
+if ! command -v chromium >/dev/null 2>&1; then
+    echo "== installing chromium (for the dashboard test)"
+    SUDO=""
+    if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+    $SUDO apt-get update -qq
+    $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium
+fi
+
 echo "== cargo fmt --check"
 cargo fmt --all -- --check
 

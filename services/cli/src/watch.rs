@@ -5,7 +5,7 @@
 //!
 //! ```text
 //! $ dom watch --rig cell1 --connect tcp/10.0.0.2:7447
-//! services: actuation perception plant planner regulation target transfer
+//! services: plant perception target planner transfer regulation actuation
 //! t=  12.40s tracking   a=[110] e_y   35.2 pivot  33.1px e_S   4.2px τ 0.412 μ  62.0px stuck 0  frame 372
 //! ```
 
