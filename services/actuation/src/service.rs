@@ -110,7 +110,7 @@ pub async fn serve(
     let outputs = Outputs {
         arms: pubs,
         status: node
-            .publisher::<ActuationReport>(keys.actuation_status(), Qos::Telemetry)
+            .publisher::<ActuationReport>(keys.actuation_status(), Qos::Command)
             .await?,
     };
     let mut plant_time = PlantClock::new(clock);

@@ -33,7 +33,9 @@ mod tests {
         let jd = DMatrix::<f64>::identity(2, 2);
         let ey = DVector::from_row_slice(&[10.0, -4.0]);
         let v = baseline_velocity(&jy, &jd, &ey, 1.0).unwrap();
-        assert!((v[0] + 10.0).abs() < 1e-2 && (v[1] - 4.0).abs() < 1e-2);
+        // J⁺ of the identity with damping λ is I / (1 + λ²)
+        let g = 1.0 / (1.0 + PINV_DAMPING * PINV_DAMPING);
+        assert!((v[0] + 10.0 * g).abs() < 1e-12 && (v[1] - 4.0 * g).abs() < 1e-12);
         assert!(baseline_velocity(&jy, &DMatrix::identity(4, 2), &ey, 1.0).is_none());
     }
 }

@@ -4,6 +4,7 @@ use crate::error::RegulationError;
 use dom_proto::features::FeatureMap;
 use dom_proto::scenario::{ArmName, Constraints, ControlParams, FeatureSpec, RunParams};
 use dom_proto::Scene;
+use nalgebra::DMatrix;
 
 /// Everything a [`Regulator`](crate::Regulator) needs besides the plan and the inputs.
 #[derive(Clone, Debug, PartialEq)]
@@ -22,6 +23,12 @@ pub struct RegulatorConfig {
     pub ids: Vec<String>,
     /// The task's feature terms (y = F(S)); they tell which components of y are angles.
     pub features: Vec<FeatureSpec>,
+    /// The prior J₀ of J_d (2K × 2A, see [`crate::jacobian::rigid_carry_prior`]) the
+    /// exploration fit is regularised towards and Broyden leaks towards; `None`: none.
+    pub jd_prior: Option<DMatrix<f64>>,
+    /// Rest distance between the two arms' grasps, px, for the stretch guard
+    /// ([`crate::constraints::stretch_guard`]); `None` with one arm.
+    pub grasp_rest_px: Option<f64>,
 }
 
 fn positive(name: &str, v: f64) -> Result<(), RegulationError> {

@@ -181,6 +181,46 @@ pub fn combine(
 
 /// Scales ṙ uniformly so that no arm's speed exceeds `max_speed` px/s (keeps the direction,
 /// hence every guard's sign). Non-finite entries give a zero velocity.
+/// Grasp separation beyond the rest separation that the stretch guard tolerates, as a fraction
+/// of the rest separation (camera noise and the object's small elastic stretch).
+pub const STRETCH_SLACK: f64 = 0.05;
+
+/// Gain pulling two end-effectors back together once they are farther apart than the
+/// guard's limit, 1/s.
+pub const K_STRETCH: f64 = 2.0;
+
+/// The stretch guard of a two-arm grasp: the object is (nearly) inextensible, so the arms
+/// must never pull it apart. With `r` the end-effector positions (2A, px) and `rest_px` the
+/// rest-shape distance between the two grasps, once ‖r₁ − r₂‖ exceeds
+/// `rest_px`·(1 + [`STRETCH_SLACK`]) the separating component of the relative velocity is
+/// removed (split equally between the arms) and replaced by a pull-back at [`K_STRETCH`]
+/// times the excess. Compression is left alone (a sheet is squeezed through gaps). Not two
+/// arms, or non-finite input: `v` unchanged.
+pub fn stretch_guard(v: &DVector<f64>, r: &DVector<f64>, rest_px: f64) -> DVector<f64> {
+    if v.len() != 4 || r.len() != 4 || !rest_px.is_finite() || rest_px <= 0.0 {
+        return v.clone();
+    }
+    let d = Point::new(r[2] - r[0], r[3] - r[1]);
+    let len = d.norm();
+    let limit = rest_px * (1.0 + STRETCH_SLACK);
+    if !len.is_finite() || len <= limit {
+        return v.clone();
+    }
+    let u = d * (1.0 / len);
+    let rel = Point::new(v[2] - v[0], v[3] - v[1]).dot(u);
+    let wanted = -K_STRETCH * (len - limit);
+    if rel <= wanted {
+        return v.clone();
+    }
+    let fix = (wanted - rel) * 0.5;
+    let mut out = v.clone();
+    out[0] -= u.x * fix;
+    out[1] -= u.y * fix;
+    out[2] += u.x * fix;
+    out[3] += u.y * fix;
+    out
+}
+
 pub fn saturate(v: &DVector<f64>, max_speed: f64) -> DVector<f64> {
     if v.iter().any(|x| !x.is_finite()) {
         return DVector::zeros(v.len());
@@ -192,6 +232,30 @@ pub fn saturate(v: &DVector<f64>, max_speed: f64) -> DVector<f64> {
         v * (max_speed / fastest)
     } else {
         v.clone()
+    }
+}
+
+#[cfg(test)]
+mod stretch_tests {
+    use super::*;
+
+    #[test]
+    fn the_stretch_guard_stops_separation_and_pulls_back() {
+        let r = DVector::from_row_slice(&[0.0, 0.0, 0.0, 150.0]); // 150 px apart, rest 100
+        let v = DVector::from_row_slice(&[0.0, 0.0, 10.0, 40.0]); // arm 2 runs away
+        let g = stretch_guard(&v, &r, 100.0);
+        let rel_y = g[3] - g[1];
+        assert!((rel_y - (-K_STRETCH * 45.0)).abs() < 1e-9, "{g}");
+        // the sideways part is kept
+        assert!((g[2] - g[0] - 10.0).abs() < 1e-9);
+        // within the slack, or compressing: untouched
+        let near = DVector::from_row_slice(&[0.0, 0.0, 0.0, 104.0]);
+        assert_eq!(stretch_guard(&v, &near, 100.0), v);
+        let closing = DVector::from_row_slice(&[0.0, 0.0, 0.0, -200.0]);
+        assert_eq!(stretch_guard(&closing, &r, 100.0), closing);
+        // one arm: untouched
+        let v1 = DVector::from_row_slice(&[1.0, 2.0]);
+        assert_eq!(stretch_guard(&v1, &DVector::zeros(2), 100.0), v1);
     }
 }
 

@@ -16,10 +16,14 @@
 
 use crate::baseline::baseline_velocity;
 use crate::config::RegulatorConfig;
-use crate::constraints::{c1_term, c2_term, c3_term, combine, saturate, ConstraintTerm};
+use crate::constraints::{
+    c1_term, c2_term, c3_term, combine, saturate, stretch_guard, ConstraintTerm,
+};
 use crate::ee_path::{plan_ee_path, EePathTracker};
 use crate::error::RegulationError;
-use crate::jacobian::{damped_pinv, Exploration, JacobianEstimate, PINV_DAMPING};
+use crate::jacobian::{
+    damped_pinv, Exploration, JacobianEstimate, BROYDEN_MIN_STEP_PX, PINV_DAMPING,
+};
 use crate::risk::{local_path_width, risky_at, risky_segments, RiskySegment};
 use crate::stuck::StuckDetector;
 use crate::tracking::{PathSetTracker, TrackingOutput, TAU_WINDOW_AHEAD_PX};
@@ -158,6 +162,10 @@ pub struct Regulator {
     exploration: Option<Exploration>,
     explore_attempts: u32,
     last: Option<(Vec<Point>, DVector<f64>)>,
+    /// (S, r) at the last Broyden update: updates use the motion accumulated since then.
+    broyden_anchor: Option<(Vec<Point>, DVector<f64>)>,
+    /// End-effector positions of the current step (for the stretch guard).
+    r_now: Option<DVector<f64>>,
     t_start: Option<f64>,
     t_last: Option<f64>,
     stuck: StuckDetector,
@@ -203,6 +211,8 @@ impl Regulator {
             exploration: None,
             explore_attempts: 0,
             last: None,
+            broyden_anchor: None,
+            r_now: None,
             t_start: None,
             t_last: None,
             stuck: StuckDetector::new(),
@@ -320,6 +330,7 @@ impl Regulator {
         self.phase = self.paused_from.take().unwrap_or(Phase::Idle);
         self.stuck.reset();
         self.last = None;
+        self.broyden_anchor = None;
         self.pending.push(Event::Resumed);
     }
 
@@ -364,7 +375,11 @@ impl Regulator {
     }
 
     fn moving(&mut self, frame: u64, v: &DVector<f64>, events: Vec<Event>) -> StepOutput {
-        let v = saturate(v, self.cfg.control.max_ee_speed_px_s);
+        let v = match (&self.r_now, self.cfg.grasp_rest_px) {
+            (Some(r), Some(rest)) => stretch_guard(v, r, rest),
+            _ => v.clone(),
+        };
+        let v = saturate(&v, self.cfg.control.max_ee_speed_px_s);
         let command = VelocityCommand {
             arms: self
                 .cfg
@@ -547,6 +562,7 @@ impl Regulator {
             .filter(|d| *d > 0.0)
             .unwrap_or_else(|| self.cfg.nominal_dt());
         self.t_last = Some(t_s);
+        self.r_now = Some(input.r.clone());
         let t0 = *self.t_start.get_or_insert(t_s);
         self.status.frame = frame;
         let prev = if input.fresh {
@@ -589,7 +605,13 @@ impl Regulator {
                 .unwrap_or_default();
             let k2 = 2 * self.cfg.ids.len();
             let a2 = 2 * self.cfg.arms.len();
-            match JacobianEstimate::from_samples(&samples, k2, a2, self.cfg.control.broyden_rate) {
+            match JacobianEstimate::from_samples(
+                &samples,
+                k2,
+                a2,
+                self.cfg.control.broyden_rate,
+                self.cfg.jd_prior.as_ref(),
+            ) {
                 Ok(j) => {
                     self.jd = Some(j);
                     events.push(Event::ExplorationDone {
@@ -628,8 +650,21 @@ impl Regulator {
                     return self.hold(frame, events, None);
                 }
             }
-        } else if let (Some(j), Some((dr, ds))) = (self.jd.as_mut(), delta) {
-            j.broyden_update(&dr, &ds);
+        } else if let Some(j) = self.jd.as_mut() {
+            // Broyden on the motion accumulated since the last update (a dropped frame
+            // restarts the accumulation: its S is a held, stale value)
+            match (&self.broyden_anchor, input.fresh) {
+                (_, false) => self.broyden_anchor = None,
+                (None, true) => self.broyden_anchor = Some((input.s.clone(), input.r.clone())),
+                (Some((s_a, r_a)), true) => {
+                    let dr = &input.r - r_a;
+                    if dr.norm() >= BROYDEN_MIN_STEP_PX {
+                        let ds = Self::stack(&input.s) - Self::stack(s_a);
+                        j.broyden_update(&dr, &ds);
+                        self.broyden_anchor = Some((input.s.clone(), input.r.clone()));
+                    }
+                }
+            }
         }
         if self.phase == Phase::Planning {
             self.status.message = "waiting for the plan".into();
@@ -772,6 +807,16 @@ impl Regulator {
             off.clone()
         };
         let v = combine(&c2, &c1, &c3, &v_s);
+        tracing::debug!(
+            frame,
+            error = ?o.error.as_slice(),
+            jd = ?jd.as_slice(),
+            v_s = ?v_s.as_slice(),
+            v = ?v.as_slice(),
+            c1_active,
+            c2_active = ?c2_active,
+            "path-set control"
+        );
         let violation = c1_active || c2_active.iter().any(|&a| a);
         let remaining = if fine {
             o.pivot_error_px

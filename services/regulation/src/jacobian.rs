@@ -8,11 +8,64 @@ use nalgebra::{DMatrix, DVector};
 /// Damping λ of the pseudo-inverse J⁺ = (JᵀJ + λ²I)⁻¹Jᵀ, in the units of J_d (px/px).
 /// Small against the entries of a sane J_d (order 1), large enough to keep J⁺ bounded near a
 /// singular J_d.
-pub const PINV_DAMPING: f64 = 1e-2;
+///
+/// 0.1 bounds the gain of J⁺ at 5 (reached at a singular value of 0.1) while leaving directions
+/// with singular values near 1 (a point carried by its grasp) nearly undamped: an estimate
+/// that is briefly wrong must not turn into a command at full speed in a random direction.
+pub const PINV_DAMPING: f64 = 0.1;
 
-/// A Broyden update is made only when the end-effectors moved at least this much between two
-/// perception states, px (‖Δr‖): smaller motions are dominated by tracking noise.
-pub const BROYDEN_MIN_STEP_PX: f64 = 0.05;
+/// A Broyden update is made only once the end-effectors moved at least this much since the
+/// last update, px (‖Δr‖, accumulated over frames): with the camera's tracking noise of a few
+/// tenths of a pixel, single-frame steps of about a pixel would make J_d a random walk.
+pub const BROYDEN_MIN_STEP_PX: f64 = 3.0;
+
+/// Weight of the prior J₀ in the exploration fit, px²: the fit is
+/// J = (Σ ΔS Δrᵀ + μ J₀)(Σ Δr Δrᵀ + μ I)⁻¹ (ridge regression towards J₀), i.e. the prior
+/// counts like an excursion of √μ px along every end-effector axis. A held sheet is soft under
+/// compression, so small exploratory pushes move its points much less than the same pulls;
+/// the prior keeps that slack from making J_d nearly singular.
+pub const EXPLORE_PRIOR_WEIGHT_PX2: f64 = 50.0;
+
+/// Leakage towards the prior per Broyden update (σ-modification of adaptive control):
+/// J ← J + ρ(J₀ − J) after each update, so the estimate cannot drift without bound when
+/// the motion excites only some directions.
+pub const BROYDEN_LEAKAGE: f64 = 0.02;
+
+/// Exponent of the inverse-distance weights of [`rigid_carry_prior`].
+pub const PRIOR_DISTANCE_EXPONENT: i32 = 2;
+
+/// Smallest grasp distance used in [`rigid_carry_prior`], px (a point at a grasp).
+pub const PRIOR_MIN_DISTANCE_PX: f64 = 1.0;
+
+/// The prior J₀ (2K × 2A) of a held object: every feedback point moves with a weighted mean of
+/// the end-effectors, the weight of arm a at point i being d(i, a)^-2 normalised over the arms,
+/// with d(i, a) the rest-shape distance from the point to arm a's nearest grasp, px. One arm:
+/// every point translates with it (J₀ = [I; I; …]); two arms: a point near one grasp follows
+/// that arm. `grasp_distances[i][a]` is d(i, a). Returns `None` when a row is empty or a
+/// distance is not finite.
+pub fn rigid_carry_prior(grasp_distances: &[Vec<f64>]) -> Option<DMatrix<f64>> {
+    let k = grasp_distances.len();
+    let a = grasp_distances.first()?.len();
+    if a == 0 {
+        return None;
+    }
+    let mut j = DMatrix::zeros(2 * k, 2 * a);
+    for (i, row) in grasp_distances.iter().enumerate() {
+        if row.len() != a || row.iter().any(|d| !d.is_finite() || *d < 0.0) {
+            return None;
+        }
+        let w: Vec<f64> = row
+            .iter()
+            .map(|d| d.max(PRIOR_MIN_DISTANCE_PX).powi(-PRIOR_DISTANCE_EXPONENT))
+            .collect();
+        let total: f64 = w.iter().sum();
+        for (b, wb) in w.iter().enumerate() {
+            j[(2 * i, 2 * b)] = wb / total;
+            j[(2 * i + 1, 2 * b + 1)] = wb / total;
+        }
+    }
+    Some(j)
+}
 
 /// Exploration succeeds only when the smallest eigenvalue of Σ Δr Δrᵀ reaches this, px²:
 /// every direction of ṙ must have been excited by about a pixel.
@@ -40,6 +93,7 @@ pub struct JacobianEstimate {
     j: DMatrix<f64>,
     rate: f64,
     updates: u64,
+    prior: Option<DMatrix<f64>>,
 }
 
 impl JacobianEstimate {
@@ -49,10 +103,20 @@ impl JacobianEstimate {
             j,
             rate,
             updates: 0,
+            prior: None,
         }
     }
 
-    /// Least-squares fit J = (Σ ΔS Δrᵀ)(Σ Δr Δrᵀ)⁻¹ over exploration samples (ΔS: 2K, Δr: 2A).
+    /// With a prior J₀ (same size as J_d) that every Broyden update leaks towards
+    /// ([`BROYDEN_LEAKAGE`]). A prior of the wrong size is ignored.
+    pub fn with_prior(mut self, prior: Option<DMatrix<f64>>) -> JacobianEstimate {
+        self.prior = prior.filter(|p| p.shape() == self.j.shape());
+        self
+    }
+
+    /// Least-squares fit J = (Σ ΔS Δrᵀ)(Σ Δr Δrᵀ)⁻¹ over exploration samples (ΔS: 2K, Δr: 2A);
+    /// with a `prior` J₀ (2K × 2A) the ridge fit J = (Σ ΔS Δrᵀ + μ J₀)(Σ Δr Δrᵀ + μ I)⁻¹,
+    /// μ = [`EXPLORE_PRIOR_WEIGHT_PX2`], and J₀ is kept for the Broyden leakage.
     ///
     /// Fails with [`RegulationError::Exploration`] when there are no samples, the sizes differ,
     /// or some direction of Δr was not excited (smallest eigenvalue of Σ Δr Δrᵀ below
@@ -62,7 +126,9 @@ impl JacobianEstimate {
         rows: usize,
         cols: usize,
         rate: f64,
+        prior: Option<&DMatrix<f64>>,
     ) -> Result<JacobianEstimate, RegulationError> {
+        let prior = prior.filter(|p| p.shape() == (rows, cols));
         if samples.is_empty() {
             return Err(RegulationError::Exploration("no samples".into()));
         }
@@ -89,6 +155,10 @@ impl JacobianEstimate {
                 "end-effector motion too small in some direction (λ_min(ΣΔrΔrᵀ) = {min_eig:.3} px²)"
             )));
         }
+        if let Some(p) = prior {
+            gram += DMatrix::<f64>::identity(cols, cols) * EXPLORE_PRIOR_WEIGHT_PX2;
+            cross += p * EXPLORE_PRIOR_WEIGHT_PX2;
+        }
         let inv = gram
             .try_inverse()
             .ok_or_else(|| RegulationError::Exploration("singular excitation".into()))?;
@@ -96,7 +166,7 @@ impl JacobianEstimate {
         if j.iter().any(|v| !v.is_finite()) {
             return Err(RegulationError::Exploration("non-finite estimate".into()));
         }
-        Ok(JacobianEstimate::new(j, rate))
+        Ok(JacobianEstimate::new(j, rate).with_prior(prior.cloned()))
     }
 
     /// The current J_d, 2K × 2A.
@@ -127,6 +197,9 @@ impl JacobianEstimate {
             return false;
         }
         self.j += upd;
+        if let Some(p) = &self.prior {
+            self.j += (p - &self.j) * BROYDEN_LEAKAGE;
+        }
         self.updates += 1;
         true
     }
@@ -204,8 +277,11 @@ mod tests {
         let p = damped_pinv(&j, 0.0).unwrap();
         let id = &p * &j;
         assert!((id - DMatrix::<f64>::identity(2, 2)).norm() < 1e-12);
+        // damping shrinks each singular direction by σ² / (σ² + λ²)
         let pd = damped_pinv(&j, PINV_DAMPING).unwrap();
-        assert!((pd * &j - DMatrix::<f64>::identity(2, 2)).norm() < 1e-3);
+        let sigma_min = j.clone().svd(false, false).singular_values.min();
+        let bound = 2.0 * PINV_DAMPING.powi(2) / (sigma_min.powi(2) + PINV_DAMPING.powi(2));
+        assert!((pd * &j - DMatrix::<f64>::identity(2, 2)).norm() < bound);
     }
 
     #[test]
@@ -242,20 +318,62 @@ mod tests {
                 (dr.clone(), &a * dr)
             })
             .collect();
-        let est = JacobianEstimate::from_samples(&samples, 4, 2, 0.5).unwrap();
+        let est = JacobianEstimate::from_samples(&samples, 4, 2, 0.5, None).unwrap();
         assert!((est.matrix() - &a).norm() < 1e-9);
         let only_x = vec![samples[0].clone()];
         assert!(matches!(
-            JacobianEstimate::from_samples(&only_x, 4, 2, 0.5),
+            JacobianEstimate::from_samples(&only_x, 4, 2, 0.5, None),
             Err(RegulationError::Exploration(_))
         ));
         let mut b = JacobianEstimate::new(DMatrix::identity(4, 2), 1.0);
         for k in 0..200 {
             let ang = k as f64 * 0.7;
-            let dr = DVector::from_row_slice(&[ang.cos(), ang.sin()]);
+            let dr = DVector::from_row_slice(&[ang.cos(), ang.sin()]) * (2.0 * BROYDEN_MIN_STEP_PX);
             assert!(b.broyden_update(&dr, &(&a * &dr)));
         }
         assert!((b.matrix() - &a).norm() < 1e-6);
         assert!(!b.broyden_update(&DVector::zeros(2), &DVector::zeros(4)));
+    }
+
+    #[test]
+    fn rigid_carry_prior_follows_the_nearest_grasp() {
+        // one arm: every point translates with it
+        let one = rigid_carry_prior(&[vec![40.0], vec![130.0]]).unwrap();
+        assert_eq!(
+            one,
+            DMatrix::from_row_slice(4, 2, &[1., 0., 0., 1., 1., 0., 0., 1.])
+        );
+        // two arms: s1 40 px from the left grasp and 130 px from the right one
+        let two = rigid_carry_prior(&[vec![40.0, 130.0], vec![130.0, 40.0]]).unwrap();
+        let w = 40f64.powi(-2) / (40f64.powi(-2) + 130f64.powi(-2));
+        assert!((two[(0, 0)] - w).abs() < 1e-12 && (two[(1, 1)] - w).abs() < 1e-12);
+        assert!((two[(0, 2)] - (1.0 - w)).abs() < 1e-12 && two[(0, 1)] == 0.0);
+        assert!((two[(2, 2)] - w).abs() < 1e-12);
+        assert!(rigid_carry_prior(&[vec![1.0, f64::NAN]]).is_none());
+        assert!(rigid_carry_prior(&[vec![1.0], vec![1.0, 2.0]]).is_none());
+    }
+
+    #[test]
+    fn the_prior_regularises_a_slack_exploration() {
+        // a slack object: pushes move the point by a tenth of the end-effector motion
+        let prior = DMatrix::<f64>::identity(2, 2);
+        let samples: Vec<_> = [[4.0, 0.0], [-4.0, 0.0], [0.0, 4.0], [0.0, -4.0]]
+            .iter()
+            .map(|d| {
+                let dr = DVector::from_row_slice(d);
+                (dr.clone(), &dr * 0.1)
+            })
+            .collect();
+        let bare = JacobianEstimate::from_samples(&samples, 2, 2, 0.3, None).unwrap();
+        let ridge = JacobianEstimate::from_samples(&samples, 2, 2, 0.3, Some(&prior)).unwrap();
+        assert!((bare.matrix()[(0, 0)] - 0.1).abs() < 1e-12);
+        // Σ Δr Δrᵀ = 32 I: J = (3.2 + 50)/(32 + 50)
+        let expect = (3.2 + EXPLORE_PRIOR_WEIGHT_PX2) / (32.0 + EXPLORE_PRIOR_WEIGHT_PX2);
+        assert!((ridge.matrix()[(0, 0)] - expect).abs() < 1e-12);
+        // Broyden updates leak towards the prior
+        let mut b = JacobianEstimate::new(DMatrix::zeros(2, 2), 0.5).with_prior(Some(prior));
+        let dr = DVector::from_row_slice(&[BROYDEN_MIN_STEP_PX, 0.0]);
+        assert!(b.broyden_update(&dr, &DVector::zeros(2)));
+        assert!((b.matrix()[(1, 1)] - BROYDEN_LEAKAGE).abs() < 1e-12);
     }
 }

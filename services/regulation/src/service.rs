@@ -38,6 +38,11 @@ pub const PLANNING_QUERY_TIMEOUT_S: f64 = 30.0;
 /// them despite camera noise and tracking lag.
 pub const SUCCESS_MARGIN: f64 = 0.8;
 
+/// Margin over the c₂ threshold that transferred feedback points keep from obstacles in a
+/// passage, px (see [`transfer_params`]): about the distance of a feedback point from its
+/// grasp across the passage, so the end-effector itself keeps c₂.
+pub const REPOSITION_EE_MARGIN_PX: f64 = 10.0;
+
 /// The pivot planner's wall-clock budget in lockstep runs, ms. A lockstep run must be the
 /// same for a seed on any machine and under any load, and a wall-clock budget that ends a
 /// plan early on a busy machine breaks that; so in lockstep only `planner.iterations` ends
@@ -168,7 +173,7 @@ pub async fn plan_task(
             pivot_path: pivot.path,
             crossings: pivot.crossings,
             pivot_path_delta_p: delta_plan,
-            params: scenario.planner.clone(),
+            params: transfer_params(scenario),
         },
         t,
     )
@@ -181,6 +186,19 @@ pub async fn plan_task(
         });
     }
     Ok(plan)
+}
+
+/// The planner parameters the path set is transferred with: δ̲ (the clearance a repositioned
+/// or pushed-out feedback point keeps in a passage) is at least the c₂ threshold plus
+/// [`REPOSITION_EE_MARGIN_PX`], because the feedback points next to the grasps go through a
+/// passage together with their end-effectors, which must keep c₂'s distance; a path set that
+/// hugs an obstacle leaves the end-effector no room and tracking stalls against c₂.
+pub fn transfer_params(scenario: &Scenario) -> dom_proto::scenario::PlannerParams {
+    let mut p = scenario.planner.clone();
+    p.reposition_clearance_px = p
+        .reposition_clearance_px
+        .max(scenario.constraints.ee_obstacle_px + REPOSITION_EE_MARGIN_PX);
+    p
 }
 
 fn current_s(state: &PerceptionState) -> Vec<NamedPoint> {
@@ -218,7 +236,45 @@ pub fn regulator_config(
         scene: s.scene(),
         ids: object.feedback.iter().map(|f| f.id.clone()).collect(),
         features: task.features.clone(),
+        jd_prior: jd_prior(object),
+        grasp_rest_px: grasp_rest_px(object),
     })
+}
+
+/// The rest distance between the left and the right arm's grasps (the closest pair), px;
+/// `None` unless two arms grasp.
+fn grasp_rest_px(object: &dom_proto::scenario::ObjectSpec) -> Option<f64> {
+    let arms = object.arms();
+    let [a, b] = arms.as_slice() else {
+        return None;
+    };
+    let of = |arm| object.grasps.iter().filter(move |g| g.arm == arm);
+    of(*a)
+        .flat_map(|ga| of(*b).map(move |gb| ga.at.dist(gb.at)))
+        .reduce(f64::min)
+}
+
+/// The rigid-carry prior of J_d from the object's rest geometry: the rest distance of every
+/// feedback point to each arm's nearest grasp.
+fn jd_prior(object: &dom_proto::scenario::ObjectSpec) -> Option<nalgebra::DMatrix<f64>> {
+    let arms = object.arms();
+    let d: Vec<Vec<f64>> = object
+        .feedback
+        .iter()
+        .map(|f| {
+            arms.iter()
+                .map(|&a| {
+                    object
+                        .grasps
+                        .iter()
+                        .filter(|g| g.arm == a)
+                        .map(|g| g.at.dist(f.at))
+                        .fold(f64::INFINITY, f64::min)
+                })
+                .collect()
+        })
+        .collect();
+    crate::jacobian::rigid_carry_prior(&d)
 }
 
 /// Serves until `shutdown` fires (the task ending does not stop the service: it keeps
@@ -352,8 +408,10 @@ pub async fn serve(
                 }
                 let mut cmd = out.command;
                 cmd.source_seq = state.frame;
-                cmd_out.put(stamp, &cmd).await?;
+                // the status first: the command lets the plant step, and whoever follows the
+                // run must have this frame's status before the next frame exists
                 status_out.put(stamp, &status).await?;
+                cmd_out.put(stamp, &cmd).await?;
             }
         }
     }

@@ -55,9 +55,18 @@ pub fn task_plan(input: &TransferInput, out: &crate::TransferOutput) -> TaskPlan
     let pivot_path = set.pivot_path().unwrap_or(&out.pivot_path_repositioned);
     let crossings = path_crossings(pivot_path, &input.passages);
     let paths: Vec<&dom_proto::Path> = set.paths.iter().map(|p| &p.path).collect();
+    // The chord of eq. (19) is that of the translated shape Σ_t (the object as it arrives),
+    // not only that of the finished set: a general transfer compresses the set to fit the
+    // passage, and a passage the set had to be squeezed into is narrow all the same.
+    let pivot_at = input.ids.iter().position(|id| *id == input.pivot);
     let chords_px = crossings
         .iter()
-        .map(|c| chord_at(&paths, &input.passages[c.passage], c.point))
+        .map(|c| {
+            let passage = &input.passages[c.passage];
+            let set = chord_at(&paths, passage, c.point);
+            let rigid = pivot_at.map_or(0.0, |p| formation_chord(&input.s0, p, passage));
+            set.max(rigid)
+        })
         .collect();
     TaskPlan {
         ids: input.ids.clone(),
@@ -76,9 +85,58 @@ pub fn task_plan(input: &TransferInput, out: &crate::TransferOutput) -> TaskPlan
     }
 }
 
+/// The extent along the passage line of the formation `s0` translated rigidly (eq. 17), px:
+/// the spread of the offsets s₀,ᵢ − s₀,ₚ projected on the passage direction (0 for a
+/// degenerate passage).
+pub fn formation_chord(
+    s0: &[dom_proto::Point],
+    pivot: usize,
+    passage: &dom_proto::passage::Passage,
+) -> f64 {
+    let line = passage.segment;
+    let (Some(dir), Some(&sp)) = ((line.b - line.a).normalized(), s0.get(pivot)) else {
+        return 0.0;
+    };
+    let proj = s0.iter().map(|&p| (p - sp).dot(dir));
+    let lo = proj.clone().fold(f64::INFINITY, f64::min);
+    let hi = proj.fold(f64::NEG_INFINITY, f64::max);
+    if hi >= lo {
+        hi - lo
+    } else {
+        0.0
+    }
+}
+
 fn failure(e: TransferError) -> RpcFailure {
     RpcFailure {
         kind: "bad_request".into(),
         message: e.to_string(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::formation_chord;
+    use dom_proto::geom::Segment;
+    use dom_proto::passage::Passage;
+    use dom_proto::Point;
+
+    #[test]
+    fn the_formation_chord_is_the_spread_of_offsets_along_the_passage() {
+        // a vertical passage line (obstacles above and below), 110 px wide
+        let passage = Passage {
+            a: "E2".into(),
+            b: "E3".into(),
+            a_index: 0,
+            b_index: 1,
+            segment: Segment::new(Point::new(330.0, 290.0), Point::new(330.0, 400.0)),
+            width: 110.0,
+        };
+        let s0 = [Point::new(190.0, 175.0), Point::new(190.0, 305.0)];
+        assert!((formation_chord(&s0, 0, &passage) - 130.0).abs() < 1e-12);
+        // a formation across the flow direction only: no extent along the passage line
+        let along = [Point::new(190.0, 175.0), Point::new(260.0, 175.0)];
+        assert!(formation_chord(&along, 1, &passage).abs() < 1e-12);
+        assert_eq!(formation_chord(&s0, 5, &passage), 0.0);
     }
 }

@@ -179,6 +179,8 @@ pub fn config(
         scene: plant.scene.clone(),
         ids: plant.ids.clone(),
         features: features.to_vec(),
+        jd_prior: None,
+        grasp_rest_px: None,
     }
 }
 
