@@ -436,38 +436,79 @@ async fn actuation_service_contract_lockstep() {
 }
 
 /// A command stamped in the future (beyond the 1 ms skew the actuator tolerates) is refused
-/// as `FromFuture`, in lockstep as in realtime: accepting it would move actuation's clock
-/// (lockstep) or keep the watchdog from ever expiring it (realtime).
+/// as `FromFuture` (counted under `command`), in lockstep as in realtime. Accepting it moves
+/// actuation's clock in lockstep (every good command after it is then "too old"), and in
+/// realtime the watchdog measures its age from the future stamp, so it never expires it.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn actuation_refuses_commands_from_the_future() {
+    const HOUR_NS: u64 = 3_600_000 * MS;
     let session = session().await;
-    let keys = fresh_keys("actuation-future");
     let s = scenario_toml(SCENE);
+    let l = ArmName::Left;
+    let go = [(l, Point::new(50.0, 0.0))];
+    let mut failures = Vec::new();
+
+    // lockstep
+    let keys = fresh_keys("actuation-future");
     let mut w = Wire::new(&session, &keys).await;
     let served = serve(&session, &keys, &s, ClockKind::Lockstep).await;
-    let l = ArmName::Left;
-    w.frame(0, LEFT_FREE, RIGHT_FREE, &[(l, Point::new(50.0, 0.0))])
-        .await;
+    w.frame(0, LEFT_FREE, RIGHT_FREE, &go).await;
     w.states(PERIOD, LEFT_FREE, RIGHT_FREE).await;
-    // one hour ahead of the plant's time
-    w.command(
-        3_600_000 * MS,
-        &command(1, &[(l, Point::new(50.0, 0.0))], false),
-    )
-    .await;
-    let refused = w.status.next_within(Duration::from_millis(300)).await;
-    assert!(
-        refused.is_none(),
-        "a command from the future was acted upon: {refused:?}"
-    );
-    // and the stream of good commands goes on
-    let (_, cl, _) = w
-        .frame(1, LEFT_FREE, RIGHT_FREE, &[(l, Point::new(50.0, 0.0))])
-        .await;
-    assert!(close(cl.vel_m_s, [0.1, 0.0]));
-    assert_eq!(rejects(&served.stats), kinds(&[("command", 1)]));
+    w.command(HOUR_NS, &command(1, &go, false)).await;
+    if let Some(st) = w.status.next_within(Duration::from_millis(300)).await {
+        failures.push(format!(
+            "lockstep: a command stamped 1 h ahead was accepted and ticked at {} ns",
+            st.stamp_ns
+        ));
+        let _ = (w.left.drain(), w.right.drain());
+    }
+    w.states(PERIOD, LEFT_FREE, RIGHT_FREE).await;
+    w.command(PERIOD, &command(1, &go, false)).await;
+    match w.status.next_within(Duration::from_millis(300)).await {
+        Some(_) => {
+            let cl = w.left.next(T).await.body;
+            if !close(cl.vel_m_s, [0.1, 0.0]) {
+                failures.push(format!("lockstep: the next good command gave {cl:?}"));
+            }
+        }
+        None => failures.push("lockstep: the next good command was refused".into()),
+    }
+    if rejects(&served.stats) != kinds(&[("command", 1)]) {
+        failures.push(format!("lockstep: rejects {:?}", rejects(&served.stats)));
+    }
     served.shutdown.trigger();
     served.task.await.unwrap().unwrap();
+
+    // realtime
+    let keys = fresh_keys("actuation-future-rt");
+    let mut w = Wire::new(&session, &keys).await;
+    let served = serve(&session, &keys, &s, ClockKind::Realtime).await;
+    let t0 = Instant::now();
+    let now_ns = move || t0.elapsed().as_nanos() as u64;
+    let stop_states = Shutdown::new();
+    let plant = realtime_plant(&session, &keys, now_ns, &stop_states);
+    let _ = w.left.next(T).await;
+    let sent = Instant::now();
+    w.command(now_ns() + HOUR_NS, &command(0, &go, false)).await;
+    let mut last_moving = None;
+    while sent.elapsed() < Duration::from_millis(600) {
+        let c = w.left.next(T).await.body;
+        if c.vel_m_s != [0.0; 2] {
+            last_moving = Some(sent.elapsed());
+        }
+    }
+    if let Some(at) = last_moving {
+        failures.push(format!(
+            "realtime: a command stamped 1 h ahead moved the arm, still {at:?} after it was \
+             sent (the watchdog allows 80 ms)"
+        ));
+    }
+    stop_states.trigger();
+    plant.await.unwrap();
+    served.shutdown.trigger();
+    served.task.await.unwrap().unwrap();
+
+    assert!(failures.is_empty(), "{failures:#?}");
 }
 
 /// Realtime: actuation ticks on the wall clock at the control rate; a command runs until
@@ -486,23 +527,7 @@ async fn actuation_watchdog_realtime() {
     let t0 = Instant::now();
     let now_ns = move || t0.elapsed().as_nanos() as u64;
     let stop_states = Shutdown::new();
-    let plant = {
-        let (session, keys, stop) = (session.clone(), keys.clone(), stop_states.clone());
-        tokio::spawn(async move {
-            let mut seq = 1u64;
-            loop {
-                for (arm, ee) in [(ArmName::Left, LEFT_FREE), (ArmName::Right, RIGHT_FREE)] {
-                    let st = arm_state(arm, ee, ArmMode::Operational, false);
-                    put_msg(&session, &keys.arm_state(arm), seq, now_ns(), &st).await;
-                }
-                seq += 1;
-                tokio::select! {
-                    _ = stop.wait() => return,
-                    _ = tokio::time::sleep(Duration::from_millis(10)) => {}
-                }
-            }
-        })
-    };
+    let plant = realtime_plant(&session, &keys, now_ns, &stop_states);
 
     // ticks come on the wall clock, commanding zero while nothing was commanded
     for _ in 0..3 {
@@ -578,4 +603,29 @@ async fn actuation_watchdog_realtime() {
     plant.await.unwrap();
     served.shutdown.trigger();
     served.task.await.unwrap().unwrap();
+}
+
+/// The plant of a realtime test: both arms' states every 10 ms, operational, far from the
+/// obstacles, stamped with `now_ns()` (time since the run started).
+fn realtime_plant(
+    session: &zenoh::Session,
+    keys: &Keys,
+    now_ns: impl Fn() -> u64 + Send + 'static,
+    stop: &Shutdown,
+) -> tokio::task::JoinHandle<()> {
+    let (session, keys, stop) = (session.clone(), keys.clone(), stop.clone());
+    tokio::spawn(async move {
+        let mut seq = 1u64;
+        loop {
+            for (arm, ee) in [(ArmName::Left, LEFT_FREE), (ArmName::Right, RIGHT_FREE)] {
+                let st = arm_state(arm, ee, ArmMode::Operational, false);
+                put_msg(&session, &keys.arm_state(arm), seq, now_ns(), &st).await;
+            }
+            seq += 1;
+            tokio::select! {
+                _ = stop.wait() => return,
+                _ = tokio::time::sleep(Duration::from_millis(10)) => {}
+            }
+        }
+    })
 }
