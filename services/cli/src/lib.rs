@@ -3,8 +3,11 @@
 
 pub mod bench;
 pub mod gen;
+pub mod health;
+pub mod monitor;
 pub mod plan;
 pub mod replay;
+pub mod router;
 pub mod report;
 pub mod run;
 pub mod serve;
@@ -47,6 +50,10 @@ pub enum Command {
     Replay(replay::ReplayArgs),
     /// A terminal view of a rig: the live services and one line per control update.
     Watch(watch::WatchArgs),
+    /// Probes of a deployed stack: liveliness (container health checks), raw put / listen.
+    Health(health::HealthArgs),
+    /// The report of a distributed run, measured from the plant's truth over the network.
+    Monitor(monitor::MonitorArgs),
 }
 
 /// Runs one command; the exit code is 0 on success, 1 when the command ran but its result is
@@ -62,6 +69,8 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Suite(a) => suite::run(&a),
         Command::Replay(a) => replay::run(&a),
         Command::Watch(a) => watch::run(&a),
+        Command::Health(a) => health::run(&a),
+        Command::Monitor(a) => monitor::run(&a),
     }
 }
 

@@ -5,6 +5,7 @@
 //! dom serve plant --scenario sim/scenarios/narrow-passage.toml --connect tcp/127.0.0.1:7447
 //! dom serve recorder --out out/cell1.mcap --connect tcp/127.0.0.1:7447
 //! dom serve dashboard --http 127.0.0.1:8090 --connect tcp/127.0.0.1:7447
+//! dom serve router --zenoh deploy/zenoh/router.json5
 //! ```
 
 use clap::Args;
@@ -16,11 +17,29 @@ use dom_runtime::{CommonArgs, Node, Qos, ServeError, Shutdown};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+/// What `dom serve` runs: one service of the stack, or the Zenoh router of a deployment.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Served {
+    Service(Service),
+    /// A router-mode Zenoh session (see [`crate::router`]).
+    Router,
+}
+
+impl std::str::FromStr for Served {
+    type Err = dom_proto::keys::KeyError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        if s == crate::router::ROUTER_TOKEN {
+            return Ok(Served::Router);
+        }
+        s.parse().map(Served::Service)
+    }
+}
+
 #[derive(Args, Debug)]
 pub struct ServeArgs {
-    /// plant, perception, target, planner, transfer, regulation, actuation, recorder or
-    /// dashboard.
-    pub service: Service,
+    /// plant, perception, target, planner, transfer, regulation, actuation, recorder,
+    /// dashboard, or router (a router-mode Zenoh session for the distributed deployment).
+    pub service: Served,
     /// The scenario (needed by plant, perception, regulation and actuation).
     #[arg(long)]
     pub scenario: Option<PathBuf>,
@@ -45,6 +64,10 @@ pub struct ServeArgs {
 
 /// Runs the service until SIGINT/SIGTERM.
 pub async fn serve(a: &ServeArgs) -> anyhow::Result<()> {
+    let service = match a.service {
+        Served::Router => return crate::router::serve_router(&a.common).await,
+        Served::Service(s) => s,
+    };
     let scenario = match &a.scenario {
         Some(p) => Some(Scenario::load(p)?),
         None => None,
@@ -52,18 +75,18 @@ pub async fn serve(a: &ServeArgs) -> anyhow::Result<()> {
     let need = || -> anyhow::Result<&Scenario> {
         scenario
             .as_ref()
-            .ok_or_else(|| anyhow::anyhow!("`dom serve {}` needs --scenario FILE", a.service))
+            .ok_or_else(|| anyhow::anyhow!("`dom serve {}` needs --scenario FILE", service))
     };
-    let node = Node::open(a.common.config()?, a.common.keys()?, a.service).await?;
+    let node = Node::open(a.common.config()?, a.common.keys()?, service).await?;
     let shutdown = Shutdown::new();
     shutdown.on_signals();
     let stop = shutdown.clone();
     tracing::info!(
-        service = a.service.as_str(),
+        service = service.as_str(),
         rig = node.keys().rig(),
         "serving"
     );
-    let r: Result<(), ServeError> = match a.service {
+    let r: Result<(), ServeError> = match service {
         Service::Target => Ok(dom_target::service::serve(&node, stop).await?),
         Service::Planner => Ok(dom_planner::service::serve(&node, stop).await?),
         Service::Transfer => Ok(dom_transfer::service::serve(&node, stop).await?),
