@@ -1,0 +1,218 @@
+#!/usr/bin/env bash
+# The cross-container test of the distributed deployment (by hand; not wired into CI yet).
+#
+#   deploy/test.sh            # uses target/release/dom (cargo build --release -p dom-cli)
+#   deploy/test.sh --cargo    # builds it first
+#
+# 1. lockstep: the whole stack in containers runs sim/scenarios/narrow-passage.toml; the
+#    monitor's report must exist and be honest (a final phase, a message, frames, no service
+#    errors, success consistent with the final phase); the recording must be non-empty.
+# 2. access control and authentication, with the stack up: puts on an arm command key by
+#    intruder, dashboard, plant and regulation never reach a subscriber holding the plant's
+#    credentials, while actuation's do; a wrong password and no credentials cannot connect.
+# 3. realtime: mid-run, regulation is killed (SIGKILL, a crash); from the plant's arm states
+#    both arms must be at rest within 100 ms of regulation's last output; regulation is
+#    started again and the run must end with a clear final phase (recovered or not).
+# 4. the router is restarted; every service's liveliness token must be back within 10 s of
+#    the router being up, without the service containers restarting.
+# Everything is torn down at the end, also on failure. Env: DOM_TEST_REQUIRE_SUCCESS=1 also
+# requires the narrow-passage task to succeed (it does not yet: the controller is being fixed).
+set -euo pipefail
+here="$(cd "$(dirname "$0")" && pwd)"
+cd "$here"
+t_start=$(date +%s)
+[[ "${1:-}" == "--cargo" ]] && (cd .. && cargo build --release -p dom-cli)
+
+export DOM_SCENARIO=narrow-passage
+export DOM_OUT="$here/out/test"
+export DOM_ROUTER_PORT="${DOM_ROUTER_PORT:-17447}"
+export DOM_DASHBOARD_PORT="${DOM_DASHBOARD_PORT:-18090}"
+project=domtest
+compose() { docker-compose -p "$project" -f "$here/docker-compose.yml" "$@"; }
+fail() { echo "FAIL: $*" >&2; exit 1; }
+step() { echo "=== [$(( $(date +%s) - t_start ))s] $*"; }
+now_ns() { date +%s%N; }
+
+cleanup() {
+  rc=$?
+  if [[ $rc != 0 ]]; then
+    echo "--- last logs (rc=$rc)"; compose logs --tail 15 2>/dev/null | tail -120 || true
+  fi
+  compose down -v --remove-orphans -t 5 >/dev/null 2>&1 || true
+  echo "=== deploy/test.sh: $([[ $rc == 0 ]] && echo PASSED || echo FAILED) in $(( $(date +%s) - t_start )) s"
+}
+trap cleanup EXIT
+
+step "image"
+"$here/image/build.sh"
+dom="$here/.build/rootfs/usr/local/bin/dom"   # the image's binary, for host-side probes
+host_probe=(--zenoh "$here/zenoh/client-monitor.json5" --connect "tcp/127.0.0.1:$DOM_ROUTER_PORT")
+# a container on the stack's network, with one user's credentials
+probe() { local user=$1; shift
+  docker run --rm --network "${project}_default" -e RUST_LOG=error -v "$here/zenoh:/etc/dom/zenoh:ro" \
+    dom:latest health "$@" --zenoh "/etc/dom/zenoh/client-$user.json5"; }
+
+wait_monitor() { # wait_monitor TIMEOUT_S: the monitor container's exit code
+  local id; id=$(compose ps -q monitor)
+  timeout "$1" docker wait "$id" || fail "the monitor did not end within $1 s"
+}
+
+check_report() { # check_report DIR
+  python3 - "$1" "${DOM_TEST_REQUIRE_SUCCESS:-0}" <<'PY'
+import json, sys
+d, require = sys.argv[1], sys.argv[2] == "1"
+r = json.load(open(f"{d}/report.json"))
+final = {"succeeded", "failed", "timed_out", "stopped"}
+print(f"report: success={r['success']} final_phase={r['final_phase']} message={r['message']!r} "
+      f"frames={r['frames']} duration_s={r['duration_s']:.2f} final_error={r['final_feature_error']:.1f} "
+      f"plan={r['plan_method']} service_errors={r['service_errors']}")
+assert r["frames"] > 0, "no frames in the report"
+assert r["final_phase"] is not None, "no final phase: the run did not end with a status"
+assert r["message"], "no message"
+assert not r["service_errors"], r["service_errors"]
+assert r["success"] == (r["final_phase"] == "succeeded"), "success disagrees with the final phase"
+if require:
+    assert r["success"], "the task did not succeed (DOM_TEST_REQUIRE_SUCCESS=1)"
+PY
+}
+
+# ---------------------------------------------------------------------------------------
+step "1. lockstep run of $DOM_SCENARIO across containers"
+export DOM_CLOCK=lockstep DOM_RUN=lockstep
+rm -rf "$DOM_OUT"; mkdir -p "$DOM_OUT/$DOM_RUN"
+compose down -v --remove-orphans >/dev/null 2>&1 || true
+t0=$(date +%s)
+compose up -d >/dev/null 2>&1 || { compose ps; fail "compose up"; }
+step "stack up in $(( $(date +%s) - t0 )) s"
+rc=$(wait_monitor 600)
+step "monitor exited $rc"
+check_report "$DOM_OUT/$DOM_RUN" || fail "lockstep report"
+compose logs --no-log-prefix monitor | grep "phase\|\[pathset\]\|\[baseline\]" || true
+
+# ---------------------------------------------------------------------------------------
+step "2. access control and authentication"
+key="dom/@v1/sim/actuation/arm/left/command"
+listen_out="$DOM_OUT/acl-listen.txt"
+probe plant listen "dom/@v1/*/actuation/arm/*/command" --for-s 12 --contains ACLMARK > "$listen_out" &
+listener=$!
+sleep 3
+for u in intruder dashboard plant regulation recorder; do
+  probe "$u" put "$key" --payload "{\"ACLMARK\":\"$u\"}" --count 3 >/dev/null || fail "put as $u"
+done
+# positive control: actuation may put arm commands (on a rig nobody drives, so no arm moves)
+probe actuation put "dom/@v1/acltest/actuation/arm/left/command" --payload '{"ACLMARK":"actuation"}' --count 3 >/dev/null
+wait $listener
+cat "$listen_out"
+grep -q '"ACLMARK":"actuation"' "$listen_out" || fail "actuation's put did not arrive (the test proves nothing)"
+for u in intruder dashboard plant regulation recorder; do
+  grep -q "\"ACLMARK\":\"$u\"" "$listen_out" && fail "$u's put on an arm command key reached the plant's subscriber"
+done
+echo "ACL: only actuation's puts on arm command keys were delivered"
+set +e
+probe wrong-password alive router >/dev/null 2>&1; rc_wrong=$?
+probe anonymous alive router >/dev/null 2>&1; rc_anon=$?
+probe monitor alive router >/dev/null 2>&1; rc_ok=$?
+set -e
+echo "auth: right password rc=$rc_ok, wrong password rc=$rc_wrong, no credentials rc=$rc_anon (2 = cannot connect)"
+[[ $rc_ok == 0 && $rc_wrong == 2 && $rc_anon == 2 ]] || fail "authentication"
+
+# ---------------------------------------------------------------------------------------
+step "3. realtime run: kill regulation mid-run, start it again"
+compose stop -t 10 recorder >/dev/null 2>&1 || true
+[[ -s "$DOM_OUT/lockstep/recording.mcap" ]] || fail "no recording of the lockstep run"
+ls -la "$DOM_OUT/lockstep"
+compose down -v --remove-orphans -t 5 >/dev/null 2>&1
+export DOM_CLOCK=realtime DOM_RUN=realtime
+mkdir -p "$DOM_OUT/$DOM_RUN"
+compose up -d >/dev/null 2>&1 || { compose ps; fail "compose up (realtime)"; }
+events="$DOM_OUT/$DOM_RUN/events.jsonl"
+# wait until regulation tracks and the arms move, a few seconds into the run
+for _ in $(seq 1 300); do
+  if [[ -f $events ]] && python3 - "$events" <<'PY'
+import json, sys
+ok = False
+for line in open(sys.argv[1]):
+    e = json.loads(line)
+    if e["kind"] == "status" and e["phase"] in ("tracking", "ee_path") and e["stamp_ns"] > 6e9:
+        ok = True
+sys.exit(0 if ok else 1)
+PY
+  then break; fi
+  sleep 0.2
+done
+t_kill=$(now_ns)
+compose kill -s SIGKILL regulation >/dev/null 2>&1
+step "regulation killed"
+sleep 3
+python3 - "$events" "$t_kill" <<'PY' || fail "arms not at rest within 100 ms"
+import json, sys, math
+ev = [json.loads(l) for l in open(sys.argv[1]) if l.strip()]
+t_kill = int(sys.argv[2])
+st = [e for e in ev if e["kind"] == "status" and e["wall_ns"] <= t_kill + 2_000_000_000]
+last = max(e["wall_ns"] for e in st)
+last_stamp = max(e["stamp_ns"] for e in st)
+arms = [e for e in ev if e["kind"] == "arm" and e["wall_ns"] > last - 200_000_000]
+speed = lambda e: math.hypot(*e["velocity_m_s"])
+moving_before = any(speed(e) > 1e-4 for e in arms if e["wall_ns"] <= last)
+state, rest_at, rest_stamp = {}, None, None
+for e in arms:
+    state[e["arm"]] = speed(e)
+    if e["wall_ns"] <= last:
+        continue
+    if len(state) == 2 and all(v < 1e-4 for v in state.values()):
+        if rest_at is None:
+            rest_at, rest_stamp = e["wall_ns"], e["stamp_ns"]
+    else:
+        rest_at = None   # moved again: not at rest yet
+lat = (rest_at - last) / 1e6 if rest_at else float("inf")
+lat_sim = (rest_stamp - last_stamp) / 1e6 if rest_at else float("inf")
+print(f"stop: arms moving before the kill: {moving_before}; last regulation status "
+      f"{(last - t_kill) / 1e6:+.0f} ms from the kill command; both arms at rest "
+      f"{lat:.0f} ms (wall) / {lat_sim:.0f} ms (plant time) after it")
+assert moving_before, "the arms were not moving when regulation was killed (nothing measured)"
+assert lat_sim <= 100.0 and lat <= 150.0, f"at rest after {lat:.0f} ms wall / {lat_sim:.0f} ms plant time"
+PY
+compose start regulation >/dev/null 2>&1
+step "regulation started again"
+rc=$(wait_monitor 240)
+step "monitor exited $rc"
+python3 - "$events" "$t_kill" <<'PY'
+import json, sys
+ev = [json.loads(l) for l in open(sys.argv[1]) if l.strip()]
+t = int(sys.argv[2]); seen = []
+for e in ev:
+    if e["kind"] == "status" and e["wall_ns"] > t and (not seen or seen[-1][1] != e["phase"]):
+        seen.append((e["stamp_ns"] / 1e9, e["phase"]))
+print("phases after the restart: " + ", ".join(f"t={s:.1f}s {p}" for s, p in seen))
+PY
+check_report "$DOM_OUT/$DOM_RUN" || fail "realtime report"
+
+# ---------------------------------------------------------------------------------------
+step "4. router restart: every service reconnects"
+"$dom" health alive --all --timeout-s 10 "${host_probe[@]}" >/dev/null 2>&1 || fail "not every service alive before the restart"
+ids_before=$(for s in plant perception target planner transfer regulation actuation recorder dashboard; do
+  docker inspect -f '{{.Name}} {{.RestartCount}} {{.State.StartedAt}}' "$(compose ps -q $s)"; done)
+t_restart=$(now_ns)
+compose restart -t 2 router >/dev/null 2>&1
+t_router_started=$(now_ns)
+router_up=""; all_up=""
+for _ in $(seq 1 200); do
+  if [[ -z $router_up ]] && "$dom" health alive router --timeout-s 0.2 "${host_probe[@]}" >/dev/null 2>&1; then
+    router_up=$(now_ns)
+  fi
+  if [[ -n $router_up ]] && "$dom" health alive --all --timeout-s 0.2 "${host_probe[@]}" >/dev/null 2>&1; then
+    all_up=$(now_ns); break
+  fi
+  sleep 0.1
+done
+[[ -n $router_up ]] || fail "the router did not come back"
+[[ -n $all_up ]] || { "$dom" health alive --all --timeout-s 1 "${host_probe[@]}" || true; fail "not every service reconnected"; }
+echo "reconnect: router restart command took $(( (t_router_started - t_restart) / 1000000 )) ms; router alive" \
+     "$(( (router_up - t_restart) / 1000000 )) ms after it was issued; every service alive" \
+     "$(( (all_up - router_up) / 1000000 )) ms after the router was"
+(( all_up - router_up <= 10000000000 )) || fail "reconnect took more than 10 s"
+ids_after=$(for s in plant perception target planner transfer regulation actuation recorder dashboard; do
+  docker inspect -f '{{.Name}} {{.RestartCount}} {{.State.StartedAt}}' "$(compose ps -q $s)"; done)
+[[ "$ids_before" == "$ids_after" ]] || { diff <(echo "$ids_before") <(echo "$ids_after") || true; fail "service containers restarted instead of reconnecting"; }
+echo "no service container restarted: they reconnected"
+step "all checks passed"
