@@ -73,8 +73,53 @@ pub enum PlanningError {
     Infeasible { method: String },
 }
 
+/// Pivot plans tried per planning request, each with its own planner seed (see
+/// [`plan_task`]).
+pub const PLAN_ATTEMPTS: u64 = 4;
+
 /// Plans a task from the current feedback vector through the planning services.
+///
+/// RRT* is randomised and the transferred set of one pivot path can fail the checks of
+/// §IV (infeasible, or not strong homotopic-like, eq. 15: some point's path folds back on
+/// itself round an obstacle). Tracking such a set leads the object into obstacles, so up
+/// to [`PLAN_ATTEMPTS`] pivot plans are tried, the k-th with planner seed `seed + k`; the
+/// first set that is feasible and strong homotopic-like is taken, else the first feasible
+/// one, else [`PlanningError::Infeasible`]. Deterministic for a scenario seed.
 pub async fn plan_task(
+    session: &zenoh::Session,
+    keys: &Keys,
+    scenario: &Scenario,
+    s0: Vec<NamedPoint>,
+    stamp_ns: u64,
+) -> Result<TaskPlan, PlanningError> {
+    let mut fallback: Option<TaskPlan> = None;
+    let mut last_err = None;
+    for k in 0..PLAN_ATTEMPTS {
+        let mut attempt = scenario.clone();
+        attempt.planner.seed = scenario.planner.seed.wrapping_add(k);
+        match plan_once(session, keys, &attempt, s0.clone(), stamp_ns).await {
+            Ok(plan) if plan.strong_homotopic_like => return Ok(plan),
+            Ok(plan) => {
+                tracing::info!(attempt = k, "path set not strong homotopic-like; replanning");
+                fallback.get_or_insert(plan);
+            }
+            Err(e @ PlanningError::Infeasible { .. }) => {
+                tracing::info!(attempt = k, error = %e, "replanning");
+                last_err = Some(e);
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    match (fallback, last_err) {
+        (Some(plan), _) => Ok(plan),
+        (None, Some(e)) => Err(e),
+        (None, None) => Err(PlanningError::Infeasible {
+            method: "none".into(),
+        }),
+    }
+}
+
+async fn plan_once(
     session: &zenoh::Session,
     keys: &Keys,
     scenario: &Scenario,
