@@ -366,7 +366,8 @@ impl NodeGrid {
     }
 
     /// The `k` nearest nodes to `q` no farther than `max_radius` px (fewer when fewer are
-    /// that close) into `out` (cleared first), in no particular order. Ties at the k-th
+    /// that close) into `out` (cleared first), in scan order (the order [`NodeGrid::within`]
+    /// lists them in, which does not depend on the radius a query needed). Ties at the k-th
     /// distance are broken by the least index.
     ///
     /// A fixed-radius query with a radius guessed from the node density (the k-th neighbour
@@ -433,9 +434,12 @@ fn knn_bin(d2: f64, scale: f64) -> usize {
     ((d2 * scale) as u32 as usize).min(KNN_BINS - 1)
 }
 
-/// Keeps the `k` least of `v` in the order (squared distance, index), `k < v.len()`, given
-/// the bin `counts` of `v` ([`knn_bin`] with `scale`). A radix step: the bins below the one
-/// holding the k-th element are kept whole, and only that bin is selected from.
+/// Keeps the `k` least of `v` in the order (squared distance, index), `k < v.len()`, in their
+/// order in `v`, given the bin `counts` of `v` ([`knn_bin`] with `scale`). A radix step finds
+/// the bin holding the k-th least (the bins below it hold fewer than k), a select inside that
+/// bin finds the k-th least key itself, and a stable pass keeps the keys up to it. Keys are
+/// unique (indices are), so exactly `k` are kept, and the kept order does not depend on the
+/// bins (so neither on the query radius).
 fn select_k_least(v: &mut Vec<Neighbour>, k: usize, counts: &[u32; KNN_BINS], scale: f64) {
     // b: the bin of the k-th least; the bins below it hold `below` < k elements
     let mut below = 0;
@@ -444,28 +448,43 @@ fn select_k_least(v: &mut Vec<Neighbour>, k: usize, counts: &[u32; KNN_BINS], sc
         below += counts[b] as usize;
         b += 1;
     }
-    // the bins < b to the front, then bin b after them
+    let need = k - below;
+    // the k-th least key: the need-th least of bin b
+    let mut buf = [NO_NEIGHBOUR; SELECT_BUFFER];
+    let mut nb = 0usize;
+    let mut spilled: Vec<Neighbour> = Vec::new();
+    for n in v.iter() {
+        if knn_bin(n.dist_sq, scale) == b {
+            if nb < SELECT_BUFFER {
+                buf[nb] = *n;
+            } else {
+                if spilled.is_empty() {
+                    spilled.extend_from_slice(&buf);
+                }
+                spilled.push(*n);
+            }
+            nb += 1;
+        }
+    }
+    let in_bin: &mut [Neighbour] = if nb > SELECT_BUFFER {
+        &mut spilled
+    } else {
+        &mut buf[..nb]
+    };
+    let (_, &mut kth, _) = in_bin.select_nth_unstable_by(need - 1, Neighbour::key_cmp);
+    // bins are monotone in the distance: every key of a lower bin is below kth, every key of
+    // a higher bin above it
     let mut w = 0;
     for i in 0..v.len() {
-        if knn_bin(v[i].dist_sq, scale) < b {
-            v.swap(w, i);
-            w += 1;
-        }
+        let n = v[i];
+        v[w] = n;
+        w += n.key_cmp(&kth).is_le() as usize;
     }
-    let mut e = w;
-    for i in w..v.len() {
-        if knn_bin(v[i].dist_sq, scale) == b {
-            v.swap(e, i);
-            e += 1;
-        }
-    }
-    let need = k - below;
-    let tail = &mut v[w..e];
-    if tail.len() > need {
-        tail.select_nth_unstable_by(need - 1, Neighbour::key_cmp);
-    }
-    v.truncate(k);
+    v.truncate(w);
 }
+
+/// Bin entries [`select_k_least`] selects from without allocating.
+const SELECT_BUFFER: usize = 64;
 
 /// Bins of the radix step of the k-nearest selection.
 const KNN_BINS: usize = 32;

@@ -601,7 +601,10 @@ impl<'s> RrtStar<'s> {
         kd.add(start, 0u32);
         let mut near: Vec<Neighbour> = Vec::new();
         let improves = |new: f64, old: f64| new < old - IMPROVEMENT_EPS_REL * (1.0 + old.abs());
-        let mut cands: Vec<(f64, u32, f64, u32)> = Vec::new();
+        // GetParent candidates as sortable keys: (lower bound bits, node, position in Near)
+        let mut cands: Vec<u128> = Vec::new();
+        // per Near node (by position in the Near list): its distance to the new node, px
+        let mut near_d: Vec<f64> = Vec::new();
         // per Near node (by position in the Near list): whether its edge to the new node is
         // free (0 unknown, 1 free, 2 blocked); GetParent and Rewire look at the same edges.
         let mut near_free: Vec<u8> = Vec::new();
@@ -661,28 +664,33 @@ impl<'s> RrtStar<'s> {
             cands.clear();
             near_free.clear();
             near_free.resize(near.len(), 0);
+            near_d.clear();
+            near_d.extend(near.iter().map(|nb| nb.dist_sq.sqrt()));
             for (j, nb) in near.iter().enumerate() {
                 let i = nb.item as usize;
                 if i == nearest {
                     near_free[j] = 1;
                     continue;
                 }
-                let d = nb.dist_sq.sqrt();
+                let d = near_d[j];
                 if d < DUPLICATE_EPS_PX {
                     continue;
                 }
                 let h = g.hot[i];
                 let lb = (h.len + d) * h.lbf;
                 if improves(lb, best.3) {
-                    cands.push((lb, i as u32, d, j as u32));
+                    cands.push(candidate_key(lb, i, j));
                 }
             }
-            cands.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-            for &(lb, i, d, j) in &cands {
-                let (i, j) = (i as usize, j as usize);
+            // by (lower bound, node): the lower bound is positive and finite, so its bits sort
+            // like its value
+            cands.sort_unstable();
+            for &key in &cands {
+                let (lb, i, j) = candidate_parts(key);
                 if !improves(lb, best.3) {
                     break;
                 }
+                let d = near_d[j];
                 // ObstacleFree first: most candidates that pass the bound are blocked (behind
                 // an obstacle), and the answer is kept for Rewire
                 let req = new_req.min(g.req[i]);
@@ -715,14 +723,18 @@ impl<'s> RrtStar<'s> {
             if is_goal {
                 goal_node = Some(new_i);
             }
-            // Rewire
+            // Rewire. The checks are pure, so their order only matters for speed: the cheap
+            // ones first, then ObstacleFree (about half fail) before the passage walk.
             let hn = g.hot[new_i];
+            // the ancestors of the new node (a rewire of a non-ancestor keeps them), marked on
+            // first need: rewiring one of them would close a parent cycle
+            let mut ancestors_marked = false;
             for (j, nb) in near.iter().enumerate() {
                 let x = nb.item as usize;
                 if x == parent || x == 0 || near_free[j] == 2 {
                     continue;
                 }
-                let d = nb.dist_sq.sqrt();
+                let d = near_d[j];
                 if d < DUPLICATE_EPS_PX {
                     continue;
                 }
@@ -731,12 +743,11 @@ impl<'s> RrtStar<'s> {
                 if !improves((hn.len + d) * hn.lbf, cost_x) {
                     continue;
                 }
-                let w_below = self.edge_width_below(new_p, g.pts[x], hn.width);
-                let c = model.cost(hn.len + d, hn.width.min(w_below));
-                if !improves(c, cost_x) {
-                    continue;
+                if !ancestors_marked {
+                    g.mark_ancestors(new_i);
+                    ancestors_marked = true;
                 }
-                if g.is_ancestor(x, new_i) {
+                if g.is_marked(x) {
                     continue; // would close a parent cycle
                 }
                 let req = new_req.min(g.req[x]);
@@ -745,6 +756,11 @@ impl<'s> RrtStar<'s> {
                         .map
                         .segment_free_with(&Segment::new(new_p, g.pts[x]), req)
                 {
+                    continue;
+                }
+                let w_below = self.edge_width_below(new_p, g.pts[x], hn.width);
+                let c = model.cost(hn.len + d, hn.width.min(w_below));
+                if !improves(c, cost_x) {
                     continue;
                 }
                 let w = self.full_width(new_p, g.pts[x], hn.width, w_below);
@@ -821,6 +837,22 @@ pub fn k_nearest(n: usize) -> usize {
     ((K_NEAREST_FACTOR * nf.ln()).ceil() as usize).max(1)
 }
 
+/// The sort key of a GetParent candidate: node `i` at position `j` of the Near list with cost
+/// lower bound `lb` (positive and finite, so its bits order like its value); keys order by
+/// (lb, i).
+fn candidate_key(lb: f64, i: usize, j: usize) -> u128 {
+    (u128::from(lb.to_bits()) << 64) | ((i as u128) << 32) | j as u128
+}
+
+/// `(lb, i, j)` of a [`candidate_key`].
+fn candidate_parts(key: u128) -> (f64, usize, usize) {
+    (
+        f64::from_bits((key >> 64) as u64),
+        ((key >> 32) as u32) as usize,
+        (key as u32) as usize,
+    )
+}
+
 /// The per-node values the Near loops read, packed together for the cache.
 #[derive(Clone, Copy, Debug)]
 struct Hot {
@@ -856,6 +888,12 @@ struct Growing {
     prev_sibling: Vec<u32>,
     next_sibling: Vec<u32>,
     req: Vec<f64>,
+    /// Per node, the stamp of the last [`Growing::mark_ancestors`] that marked it.
+    mark: Vec<u32>,
+    /// The current mark stamp (0 marks nothing).
+    stamp: u32,
+    /// Whether the last marking ran into a parent cycle (then every node counts as marked).
+    mark_cycle: bool,
 }
 
 /// `parent` of the root.
@@ -876,6 +914,9 @@ impl Growing {
             prev_sibling: Vec::with_capacity(cap),
             next_sibling: Vec::with_capacity(cap),
             req: Vec::with_capacity(cap),
+            mark: Vec::with_capacity(cap),
+            stamp: 0,
+            mark_cycle: false,
         };
         g.pts.push(start);
         g.hot.push(Hot::new(
@@ -890,6 +931,7 @@ impl Growing {
         g.prev_sibling.push(NO_NODE);
         g.next_sibling.push(NO_NODE);
         g.req.push(start_req);
+        g.mark.push(0);
         g
     }
 
@@ -907,6 +949,7 @@ impl Growing {
         self.prev_sibling.push(NO_NODE);
         self.next_sibling.push(NO_NODE);
         self.req.push(req);
+        self.mark.push(0);
         self.link_child(parent, i);
         i
     }
@@ -949,21 +992,31 @@ impl Growing {
         })
     }
 
-    /// Whether `a` is `b` or one of its ancestors.
-    fn is_ancestor(&self, a: usize, b: usize) -> bool {
+    /// Marks `b` and its ancestors, unmarking every other node ([`Growing::is_marked`]).
+    fn mark_ancestors(&mut self, b: usize) {
+        if self.stamp == u32::MAX {
+            self.mark.fill(0);
+            self.stamp = 0;
+        }
+        self.stamp += 1;
+        self.mark_cycle = false;
         let mut k = b as u32;
         let mut steps = 0usize;
         while k != NO_PARENT {
-            if k as usize == a {
-                return true;
-            }
+            self.mark[k as usize] = self.stamp;
             k = self.parent[k as usize];
             steps += 1;
             if steps > self.pts.len() {
-                return true; // a cycle already: refuse anything more
+                self.mark_cycle = true; // a cycle already: refuse anything more
+                return;
             }
         }
-        false
+    }
+
+    /// Whether `a` was marked by the last [`Growing::mark_ancestors`] (every node is when that
+    /// found a parent cycle).
+    fn is_marked(&self, a: usize) -> bool {
+        self.mark_cycle || self.mark[a] == self.stamp
     }
 
     /// Re-links `x` under `new_parent` with the given edge and recomputes L, the minimum
