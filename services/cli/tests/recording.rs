@@ -231,7 +231,29 @@ async fn a_lockstep_recording_holds_every_published_message() {
     assert!(v["observation"]["contour"]
         .as_array()
         .is_some_and(|c| c.len() >= 3));
-    assert_eq!(v["status"]["phase"], "succeeded");
+    // the dashboard's status is the run's last one, as recorded
+    let last_status = dom_recorder::replay::read_wire_messages(&path)
+        .unwrap()
+        .into_iter()
+        .rev()
+        .find(|(k, _, _, _)| k.ends_with("/regulation/status"))
+        .map(|(_, _, _, d)| serde_json::from_slice::<serde_json::Value>(&d).unwrap())
+        .unwrap();
+    assert_eq!(v["status"]["phase"], last_status["body"]["phase"]);
+    assert_eq!(v["status"]["frame"], last_status["body"]["frame"]);
+    assert_eq!(
+        v["status"]["phase"].as_str(),
+        out.report
+            .final_phase
+            .map(|p| {
+                serde_json::to_value(p)
+                    .unwrap()
+                    .as_str()
+                    .unwrap()
+                    .to_string()
+            })
+            .as_deref()
+    );
     stop.trigger();
     dash.await.unwrap().unwrap();
 }

@@ -98,6 +98,7 @@ pub struct StatusView {
 }
 
 impl DashState {
+    /// An empty picture of rig `rig`.
     pub fn new(rig: &str) -> DashState {
         DashState {
             rig: rig.to_string(),
@@ -118,18 +119,22 @@ impl DashState {
         self.alive.iter().cloned().collect()
     }
 
+    /// The scene (obstacles, image size) arrived.
     pub fn on_scene(&mut self, s: SceneSpec) {
         self.messages += 1;
         self.scene.set(s);
     }
+    /// Regulation's plan (path set, passages) arrived.
     pub fn on_plan(&mut self, p: TaskPlan) {
         self.messages += 1;
         self.plan.set(p);
     }
+    /// A camera frame (contour, feedback points, end-effectors) arrived.
     pub fn on_observation(&mut self, o: Observation) {
         self.messages += 1;
         self.observation.set(o);
     }
+    /// A perception state (S, d(O, E), d(r, E)) arrived; the next plot sample uses it.
     pub fn on_perception(&mut self, p: PerceptionState) {
         self.messages += 1;
         self.perception.set(p);
