@@ -132,7 +132,10 @@ for _ in $(seq 1 300); do
 import json, sys
 ok = False
 for line in open(sys.argv[1]):
-    e = json.loads(line)
+    try:
+        e = json.loads(line)
+    except ValueError:
+        continue
     if e["kind"] == "status" and e["phase"] in ("tracking", "ee_path") and e["stamp_ns"] > 6e9:
         ok = True
 sys.exit(0 if ok else 1)
@@ -146,7 +149,13 @@ step "regulation killed"
 sleep 3
 python3 - "$events" "$t_kill" <<'PY' || fail "arms not at rest within 100 ms"
 import json, sys, math
-ev = [json.loads(l) for l in open(sys.argv[1]) if l.strip()]
+def lines(path):
+    for l in open(path):
+        try:
+            yield json.loads(l)
+        except ValueError:
+            pass   # a line being written
+ev = list(lines(sys.argv[1]))
 t_kill = int(sys.argv[2])
 st = [e for e in ev if e["kind"] == "status" and e["wall_ns"] <= t_kill + 2_000_000_000]
 last = max(e["wall_ns"] for e in st)
@@ -178,7 +187,13 @@ rc=$(wait_monitor 240)
 step "monitor exited $rc"
 python3 - "$events" "$t_kill" <<'PY'
 import json, sys
-ev = [json.loads(l) for l in open(sys.argv[1]) if l.strip()]
+def lines(path):
+    for l in open(path):
+        try:
+            yield json.loads(l)
+        except ValueError:
+            pass   # a line being written
+ev = list(lines(sys.argv[1]))
 t = int(sys.argv[2]); seen = []
 for e in ev:
     if e["kind"] == "status" and e["wall_ns"] > t and (not seen or seen[-1][1] != e["phase"]):

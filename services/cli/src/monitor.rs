@@ -77,7 +77,7 @@ async fn monitor(a: &MonitorArgs) -> anyhow::Result<bool> {
     let mut plans = node.subscriber::<TaskPlan>(keys.regulation_plan()).await?;
     let mut arms = node.subscriber::<ArmState>(keys.arm_state_all()).await?;
     node.announce().await?;
-    eprintln!("monitor: following rig {} ({:?} clock)", keys.rig(), clock);
+    eprintln!("monitor: following rig {} ({clock:?} clock)", keys.rig());
     let stop = Shutdown::new();
     stop.on_signals();
 
@@ -108,6 +108,7 @@ async fn monitor(a: &MonitorArgs) -> anyhow::Result<bool> {
                     "wall_ns": wall_ns() as u64, "kind": "status", "stamp_ns": r.msg.stamp_ns,
                     "phase": st.phase, "feature_error": st.feature_error,
                 }))?;
+                events.flush()?;
                 if last_phase != Some(st.phase) {
                     eprintln!("monitor: t={:.2}s phase {:?}", r.msg.stamp_ns as f64 * 1e-9, st.phase);
                     last_phase = Some(st.phase);
@@ -130,6 +131,7 @@ async fn monitor(a: &MonitorArgs) -> anyhow::Result<bool> {
                     "arm": st.arm, "mode": st.mode, "velocity_m_s": st.velocity_m_s,
                     "commanded_m_s": st.commanded_m_s, "ee_px": st.ee_px,
                 }))?;
+                events.flush()?;
             }
             r = truth.recv() => {
                 let Some(r) = r else { break };

@@ -75,7 +75,7 @@ pub async fn serve(a: &ServeArgs) -> anyhow::Result<()> {
     let need = || -> anyhow::Result<&Scenario> {
         scenario
             .as_ref()
-            .ok_or_else(|| anyhow::anyhow!("`dom serve {}` needs --scenario FILE", service))
+            .ok_or_else(|| anyhow::anyhow!("`dom serve {service}` needs --scenario FILE"))
     };
     let node = Node::open(a.common.config()?, a.common.keys()?, service).await?;
     let shutdown = Shutdown::new();
