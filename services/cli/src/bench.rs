@@ -402,8 +402,13 @@ struct LatencyProbe {
     samples: Vec<f64>,
     /// Observations heard.
     frames: usize,
-    /// Frames whose last command reached this process before their observation did (the
-    /// plant → here hop was slower than the whole loop): no latency can be measured for them.
+    /// Frames whose last command reached the probe before their observation did: no latency
+    /// can be measured for them. Across processes the plant → probe hop was slower than the
+    /// whole loop. Embedded, the observation's local subscribers (perception's and the
+    /// probe's) are called in an unspecified order, one after the other, in the plant's
+    /// `put`; when perception's comes first, the loop can finish before the probe's runs
+    /// (seen in some runs for 10–15 % of the frames, the observation then 15–25 µs after
+    /// the last command).
     overtaken: usize,
 }
 
