@@ -93,14 +93,16 @@ compose logs --no-log-prefix monitor | grep "phase\|\[pathset\]\|\[baseline\]" |
 step "2. access control and authentication"
 key="dom/@v1/sim/actuation/arm/left/command"
 listen_out="$DOM_OUT/acl-listen.txt"
-probe plant listen "dom/@v1/*/actuation/arm/*/command" --for-s 12 --contains ACLMARK > "$listen_out" &
+probe plant listen "dom/@v1/*/actuation/arm/*/command" --for-s 25 --contains ACLMARK > "$listen_out" &
 listener=$!
-sleep 3
+for _ in $(seq 1 100); do grep -q listening "$listen_out" 2>/dev/null && break; sleep 0.1; done
+sleep 0.5
+# positive control first: actuation may put arm commands (on a rig nobody drives, so no arm
+# moves); then the users that may not
+probe actuation put "dom/@v1/acltest/actuation/arm/left/command" --payload '{"ACLMARK":"actuation"}' --count 3 >/dev/null
 for u in intruder dashboard plant regulation recorder; do
   probe "$u" put "$key" --payload "{\"ACLMARK\":\"$u\"}" --count 3 >/dev/null || fail "put as $u"
 done
-# positive control: actuation may put arm commands (on a rig nobody drives, so no arm moves)
-probe actuation put "dom/@v1/acltest/actuation/arm/left/command" --payload '{"ACLMARK":"actuation"}' --count 3 >/dev/null
 wait $listener
 cat "$listen_out"
 grep -q '"ACLMARK":"actuation"' "$listen_out" || fail "actuation's put did not arrive (the test proves nothing)"
