@@ -350,3 +350,58 @@ async fn the_dashboard_puts_nothing_on_zenoh_but_its_liveliness() {
         "{tokens:?}"
     );
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn serve_plant_sends_the_scene_for_viewers() {
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let mut cfg = embedded_config().unwrap();
+    cfg.insert_json5("listen/endpoints", &format!("[\"{endpoint}\"]"))
+        .unwrap();
+    let session = zenoh::open(cfg).await.unwrap();
+    let keys = Keys::new("scenetest").unwrap();
+    let node = Node::on_session(session.clone(), keys.clone(), Service::Dashboard)
+        .await
+        .unwrap();
+    let mut scenes = node
+        .subscriber::<dom_proto::msg::SceneSpec>(keys.scene())
+        .await
+        .unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_dom"))
+        .current_dir(common::root())
+        .args([
+            "serve",
+            "plant",
+            "--scenario",
+            "sim/scenarios/single-point.toml",
+        ])
+        .args([
+            "--rig",
+            "scenetest",
+            "--mode",
+            "peer",
+            "--no-multicast-scouting",
+        ])
+        .args(["--connect", &endpoint])
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap();
+    let got = tokio::time::timeout(Duration::from_secs(30), scenes.recv())
+        .await
+        .expect("a scene within 30 s")
+        .expect("the subscriber is open");
+    let want = dom_proto::msg::SceneSpec::of(&common::scenario("single-point"));
+    assert_eq!(got.msg.body, want);
+    assert!(!want.obstacles.is_empty());
+    let _ = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status();
+    let status = wait_for("the plant to exit", Duration::from_secs(30), || {
+        child.try_wait().unwrap()
+    });
+    assert!(status.success(), "{status}");
+}
