@@ -16,7 +16,8 @@
 # 4. the router is restarted; every service's liveliness token must be back within 10 s of
 #    the router being up, without the service containers restarting.
 # Everything is torn down at the end, also on failure. Env: DOM_TEST_REQUIRE_SUCCESS=1 also
-# requires the narrow-passage task to succeed (it does not yet: the controller is being fixed).
+# requires the narrow-passage task to succeed (it does not yet: the controller is being fixed);
+# DOM_TEST_STOP_MS (default 100) is the stop-latency limit of step 3.
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 cd "$here"
@@ -71,6 +72,8 @@ assert r["final_phase"] is not None, "no final phase: the run did not end with a
 assert r["message"], "no message"
 assert not r["service_errors"], r["service_errors"]
 assert r["success"] == (r["final_phase"] == "succeeded"), "success disagrees with the final phase"
+if r["final_phase"] not in final:
+    print(f"note: the run was ended by the monitor's time limit while regulation was {r['final_phase']}")
 if require:
     assert r["success"], "the task did not succeed (DOM_TEST_REQUIRE_SUCCESS=1)"
 PY
@@ -149,7 +152,7 @@ t_kill=$(now_ns)
 compose kill -s SIGKILL regulation >/dev/null 2>&1
 step "regulation killed"
 sleep 3
-python3 - "$events" "$t_kill" <<'PY' || fail "arms not at rest within 100 ms"
+python3 - "$events" "$t_kill" "${DOM_TEST_STOP_MS:-100}" <<'PY' || fail "arms not at rest within ${DOM_TEST_STOP_MS:-100} ms"
 import json, sys, math
 def lines(path):
     for l in open(path):
@@ -181,7 +184,8 @@ print(f"stop: arms moving before the kill: {moving_before}; last regulation stat
       f"{(last - t_kill) / 1e6:+.0f} ms from the kill command; both arms at rest "
       f"{lat:.0f} ms (wall) / {lat_sim:.0f} ms (plant time) after it")
 assert moving_before, "the arms were not moving when regulation was killed (nothing measured)"
-assert lat_sim <= 100.0 and lat <= 150.0, f"at rest after {lat:.0f} ms wall / {lat_sim:.0f} ms plant time"
+limit = float(sys.argv[3])
+assert lat_sim <= limit and lat <= limit + 50.0, f"at rest after {lat:.0f} ms wall / {lat_sim:.0f} ms plant time (limit {limit:.0f} ms)"
 PY
 compose start regulation >/dev/null 2>&1
 step "regulation started again"
