@@ -69,12 +69,7 @@ pub const OPEN_TIMEOUT_S: f64 = 5.0;
 
 async fn open(common: &CommonArgs) -> anyhow::Result<zenoh::Session> {
     let config = common.config()?;
-    match tokio::time::timeout(
-        Duration::from_secs_f64(OPEN_TIMEOUT_S),
-        zenoh::open(config),
-    )
-    .await
-    {
+    match tokio::time::timeout(Duration::from_secs_f64(OPEN_TIMEOUT_S), zenoh::open(config)).await {
         Ok(Ok(s)) => Ok(s),
         Ok(Err(e)) => anyhow::bail!("cannot open a zenoh session: {e}"),
         Err(_) => anyhow::bail!("cannot open a zenoh session within {OPEN_TIMEOUT_S} s"),
