@@ -22,15 +22,18 @@ use tungstenite::{Message, WebSocket};
 
 /// Headless Chromium with the DevTools protocol on a free port, showing `url`.
 struct Browser {
-    child: Child,
+    _child: KillOnDrop,
     ws: WebSocket<TcpStream>,
     next_id: u64,
 }
 
-impl Drop for Browser {
+/// The browser process, killed when the test ends or panics (also while it starts).
+struct KillOnDrop(Child);
+
+impl Drop for KillOnDrop {
     fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
+        let _ = self.0.kill();
+        let _ = self.0.wait();
     }
 }
 
@@ -72,6 +75,7 @@ impl Browser {
             .expect("chromium starts");
         // "DevTools listening on ws://127.0.0.1:PORT/devtools/browser/ID"
         let stderr = child.stderr.take().unwrap();
+        let child = KillOnDrop(child);
         let (tx, rx) = std::sync::mpsc::channel();
         std::thread::spawn(move || {
             for line in BufReader::new(stderr).lines().map_while(Result::ok) {
@@ -107,7 +111,7 @@ impl Browser {
             .unwrap();
         let (ws, _) = tungstenite::client(page_ws.as_str(), stream).expect("DevTools websocket");
         Browser {
-            child,
+            _child: child,
             ws,
             next_id: 1,
         }
