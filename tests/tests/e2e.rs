@@ -81,3 +81,12 @@ async fn realtime_clock_runs_on_the_wall_clock() {
     );
     assert_eq!(r.ee_obstacle_contacts, 0);
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn box_insertion_succeeds_without_contact() {
+    let r = run("box-insertion", ControllerKind::Pathset).await;
+    assert_clean_success(&r);
+    // the object is led into the box without touching it
+    assert!(r.do_obstacle_contact_s == 0.0, "{}", r.summary());
+    assert!(r.max_strain < 0.1, "{}", r.summary());
+}

@@ -137,12 +137,14 @@ pub async fn serve(
             }
             r = cmds.recv() => {
                 let Some(r) = r else { return Ok(()) };
+                // "now" is the plant's time from its own messages only: a command's stamp is
+                // what is being checked, so it must never move the clock (a command stamped
+                // in the future would otherwise pass, and push every later one out as old)
                 let now = plant_time.now_ns();
-                match act.on_command(now.max(r.msg.stamp_ns), r.msg.seq, r.msg.stamp_ns, &r.msg.body) {
+                match act.on_command(now, r.msg.seq, r.msg.stamp_ns, &r.msg.body) {
                     Ok(()) => {
                         if clock == ClockKind::Lockstep {
-                            plant_time.observe(r.msg.stamp_ns);
-                            outputs.send(&mut act, plant_time.now_ns()).await?;
+                            outputs.send(&mut act, now).await?;
                         }
                     }
                     Err(e) => {

@@ -303,6 +303,10 @@ impl Regulator {
         } else if self.phase == Phase::Paused && self.paused_from.is_some_and(to_tracking) {
             self.paused_from = Some(Phase::Tracking);
         }
+        if self.phase == Phase::Tracking {
+            self.status.message = "path set accepted: tracking".into();
+        }
+        self.sync_status();
         Ok(())
     }
 
@@ -320,6 +324,7 @@ impl Regulator {
         self.pending.push(Event::Paused {
             reason: reason.to_string(),
         });
+        self.sync_status();
     }
 
     /// Returns to the phase the pause interrupted. Ignored unless paused.
@@ -331,7 +336,9 @@ impl Regulator {
         self.stuck.reset();
         self.last = None;
         self.broyden_anchor = None;
+        self.status.message = "resumed".into();
         self.pending.push(Event::Resumed);
+        self.sync_status();
     }
 
     /// Ends the task as `Failed` with `reason` (e.g. planning failed). Ignored once the task
@@ -345,6 +352,7 @@ impl Regulator {
         self.pending.push(Event::Failed {
             reason: reason.to_string(),
         });
+        self.sync_status();
     }
 
     /// Ends the task (`Stopped`). Ignored once the task has ended.
@@ -355,6 +363,7 @@ impl Regulator {
         self.phase = Phase::Stopped;
         self.status.message = "stopped on request".into();
         self.pending.push(Event::Stopped);
+        self.sync_status();
     }
 
     fn hold(
