@@ -100,7 +100,10 @@ pub async fn plan_task(
         match plan_once(session, keys, &attempt, s0.clone(), stamp_ns).await {
             Ok(plan) if plan.strong_homotopic_like => return Ok(plan),
             Ok(plan) => {
-                tracing::info!(attempt = k, "path set not strong homotopic-like; replanning");
+                tracing::info!(
+                    attempt = k,
+                    "path set not strong homotopic-like; replanning"
+                );
                 fallback.get_or_insert(plan);
             }
             Err(e @ PlanningError::Infeasible { .. }) => {
