@@ -64,6 +64,40 @@ impl Obstacles {
         }
     }
 
+    /// The obstacles whose bounding box overlaps `bb`, into `out` (cleared first).
+    pub fn near(&self, bb: &Aabb, out: &mut Vec<usize>) {
+        out.clear();
+        out.extend((0..self.polys.len()).filter(|&k| self.polys[k].aabb().overlaps(bb)));
+    }
+
+    /// Whether the segment from `a` to `b` passes through one of the obstacles `near`
+    /// (indices): it touches the obstacle, and the obstacle reaches farther than `margin`
+    /// (px) from the segment's line on both sides of it (a segment that only clips a corner
+    /// by up to `margin` does not count).
+    pub fn blocks(&self, near: &[usize], a: Point, b: Point, margin: f64) -> bool {
+        if near.is_empty() {
+            return false;
+        }
+        let sb = Aabb::from_points([a, b]);
+        let s = Segment::new(a, b);
+        near.iter().any(|&k| {
+            let poly = &self.polys[k];
+            if !(poly.aabb().overlaps(&sb) && poly.intersects_segment(&s)) {
+                return false;
+            }
+            let Some(u) = (b - a).normalized() else {
+                return false;
+            };
+            let (mut left, mut right) = (0.0f64, 0.0f64);
+            for &v in poly.vertices() {
+                let side = u.cross(v - a);
+                left = left.max(side);
+                right = right.max(-side);
+            }
+            left.min(right) > margin
+        })
+    }
+
     /// Closest boundary point of obstacle `k` to `p` and the outward normal there.
     fn closest(&self, k: usize, p: Point) -> (Point, Point) {
         let poly = &self.polys[k];
@@ -88,7 +122,7 @@ pub(crate) fn broadphase_box(mesh: &Mesh) -> Aabb {
     Aabb::from_points(mesh.x.iter().copied()).inflated(BROADPHASE_MARGIN_PX)
 }
 
-/// Margin of [`broadphase_box`], px.
+/// Margin of the object's broad-phase box (its particles' bounding box), px.
 pub const BROADPHASE_MARGIN_PX: f64 = 1.0;
 
 /// Edge projection (see the module doc): a convex obstacle corner must not be on the

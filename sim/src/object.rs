@@ -18,7 +18,7 @@ pub const DEFAULT_NODE_SPACING_PX: f64 = 10.0;
 /// Largest number of nodes along one side of the grid the default resolution produces.
 pub const MAX_DEFAULT_NODES: usize = 60;
 /// How many constraints just before one the solve order keeps free of its particles where it
-/// can (see [`interleave`]): a Gauss–Seidel sweep whose neighbouring constraints share no
+/// can (see `Mesh::prepare`): a Gauss–Seidel sweep whose neighbouring constraints share no
 /// particle lets the CPU overlap them instead of waiting for each position update.
 pub const SOLVE_INDEPENDENCE_WINDOW: usize = 4;
 
@@ -705,6 +705,37 @@ mod tests {
         assert!((poly.area() - 120.0 * 80.0).abs() < 1e-6);
         assert!(m.element_stretch().iter().all(|&s| (s - 1.0).abs() < 1e-12));
         assert_eq!(m.element_stretch().len(), 2 * 12 * 8);
+    }
+
+    #[test]
+    fn strain_elements_are_structural_edges_of_a_whole_node_spacing() {
+        // The strain metric divides by these rest lengths: none may be a short diagonal or
+        // a degenerate edge.
+        for (kind, size) in [
+            ("sheet", [200.0, 160.0]),
+            ("strip", [240.0, 24.0]),
+            ("cable", [200.0, 6.0]),
+        ] {
+            let m = Mesh::new(&obj(kind, size));
+            let min_spacing = if m.is_chain() {
+                m.spacing[0]
+            } else {
+                m.spacing[0].min(m.spacing[1])
+            };
+            assert!(!m.elements.is_empty());
+            for el in &m.elements {
+                assert!(!el.is_empty());
+                for &e in el {
+                    let c = &m.dist[e];
+                    assert!(c.structural, "{kind}: element edge {e} is not structural");
+                    assert!(
+                        c.rest >= min_spacing * (1.0 - 1e-12),
+                        "{kind}: rest {}",
+                        c.rest
+                    );
+                }
+            }
+        }
     }
 
     #[test]

@@ -3,13 +3,17 @@
 //! One substep (1 ms by default) does, in order:
 //! 1. arms: watchdog, speed/acceleration limits, workspace and collision faults, and the pull
 //!    limit (an arm does not move further against material stretched beyond
-//!    `pull_limit_strain` within [`PULL_ZONE_NODES`] node spacings of its grasp);
+//!    `pull_limit_strain` within [`PULL_ZONE_NODES`] node spacings of its grasp, nor against
+//!    material its long-range attachment holds that is in tension beyond it anywhere: net
+//!    across a cross-section of [`PULL_SECTION_NODES`] rows either side, so bending is not a
+//!    pull);
 //! 2. grasped particles follow their end-effector rigidly, anchored ones stay put;
 //! 3. free particles are predicted from their velocity with damping, viscous table drag and
 //!    Coulomb table friction (quasi-static: the object stops when the arms stop);
 //! 4. `iterations` × (XPBD constraint sweep outward from the held particles → long-range
-//!    attachments (no free particle farther from a grasp or anchor than at rest) → edge and
-//!    particle contact with obstacles and walls; friction on the last pass);
+//!    attachments (no free particle farther from a grasp or anchor than at rest, the rest
+//!    distances scaled by how far the holds are pulled apart, and none across an obstacle)
+//!    → edge and particle contact with obstacles and walls; friction on the last pass);
 //! 5. velocities from positions.
 //!
 //! Camera frames are taken at the camera rate, on the first substep at or after each frame
@@ -30,6 +34,10 @@ pub const GRAVITY_M_S2: f64 = 9.81;
 pub const MAX_STEP_S: f64 = 3600.0;
 /// Radius of the zone around a grasp whose stretch the arm feels, in node spacings.
 pub const PULL_ZONE_NODES: f64 = 3.0;
+/// Half-width of the cross-section over which a stretched edge's strain is averaged before
+/// it counts as tension pulling an arm from afar, in node rows (see the module doc): a strip bent in its plane stretches its outer edge and
+/// compresses its inner one with no net pull, a strip in tension stretches across its width.
+pub const PULL_SECTION_NODES: usize = 2;
 /// RNG stream of the camera (noise and dropouts).
 pub const CAMERA_STREAM: u64 = 1;
 
@@ -37,14 +45,36 @@ pub use dom_proto::msg::plant::{
     ArmPoint, BendAngle, EeObstacle as EeClearance, FaultEvent, Truth, TruthPoint as NamedPoint,
 };
 
+/// An obstacle blocks a long-range attachment's line of sight (see the module doc) only when
+/// the line cuts more than this off it on both sides, px: a node whose line to the hold
+/// merely grazes a corner is still pulled (it slides round the corner) rather than snagging
+/// on it.
+pub const LRA_SIGHT_MARGIN_PX: f64 = 1.0;
+/// Hold points (grasps, anchors) closer than this in the rest frame are not compared for
+/// their separation when the long-range attachments are scaled (see the module doc), px.
+pub const MIN_HOLD_SEPARATION_PX: f64 = 1e-6;
+
 /// A long-range attachment (Kim et al. 2012): a free node may be at most its rest distance
 /// from a held or anchored material point, so a pull reaches the whole mesh in one sweep and
 /// the object never stretches by lagging behind the gripper.
+///
+/// Two refinements keep it from deciding *where* the object stretches:
+/// * when the holds themselves are farther apart than at rest (two grasps pulled apart, a
+///   grasp pulled away from an anchor), no placement of the nodes meets every attachment at
+///   its rest distance, and the last one applied would win and leave all the stretch in one
+///   edge next to the other hold. Each attachment's radii are therefore scaled by the largest
+///   ratio of a hold separation to its rest value (at least 1): the stretch between the holds
+///   is spread over the material, where the arms' pull limit sees it;
+/// * the bound is a straight line, which is only the material's path when no obstacle is in
+///   between: a node whose straight line to the hold crosses an obstacle is left to the
+///   material (the object wraps round the obstacle) instead of being pulled through it.
 #[derive(Clone, Debug)]
 struct Attachment {
     /// The grasp it follows, or `None` for a fixed anchor at `at`.
     grasp: Option<usize>,
     at: Point,
+    /// The hold's material point in the rest frame, px.
+    rest_at: Point,
     /// (node, rest distance px).
     nodes: Vec<(usize, f64)>,
 }
@@ -59,6 +89,12 @@ struct Grasp {
     /// Structural edges near the grasp (an end within [`PULL_ZONE_NODES`] node spacings):
     /// their strain is what the arm feels as the object's pull.
     zone: Vec<usize>,
+    /// Per node: whether this grasp's long-range attachment pulled it in the last substep.
+    /// The material there hangs on the grasp, so a stretched edge at such a node pulls the
+    /// arm however far from the grasp it is (the attachment keeps the material next to
+    /// the grasp from stretching, and the stretch collects where the attachment ends: at a
+    /// corner the object is wrapped round, or next to another hold).
+    tugged: Vec<bool>,
 }
 
 /// The simulated dual-arm plant.
@@ -92,6 +128,22 @@ pub struct Plant {
     solved: Vec<Point>,
     /// Scratch: particles moved by the edge projection in the current substep.
     wrapped: Vec<bool>,
+    /// Scratch: each attachment's hold position (px) and radius scale in this substep.
+    lra_at: Vec<(Point, f64)>,
+    /// Scratch: obstacles near the object in the current constraint iteration.
+    near: Vec<usize>,
+    /// Structural edges as (node, node, squared length at the pull limit px²).
+    taut_at: Vec<(usize, usize, f64)>,
+    /// Per structural edge (as in `taut_at`): the parallel structural edges of its
+    /// cross-section within [`PULL_SECTION_NODES`] rows (itself included), with their rest
+    /// lengths, px.
+    section: Vec<Vec<(usize, usize, f64)>>,
+    /// Stretch over compression compliance of the structural edges: how hard a compressed
+    /// edge pushes compared with a stretched one pulling at the same strain.
+    compression_weight: f64,
+    /// Scratch: structural edges (indices into `taut_at`) stretched beyond the pull limit at
+    /// the start of the substep.
+    overstretched: Vec<usize>,
 }
 
 fn arm_index(a: ArmName) -> usize {
@@ -158,6 +210,7 @@ impl Plant {
                 held,
                 rim: Vec::new(),
                 zone: Vec::new(),
+                tugged: Vec::new(),
             });
         }
         let mut anchors = Vec::new();
@@ -196,6 +249,7 @@ impl Plant {
             lra.push(Attachment {
                 grasp: Some(k),
                 at: Point::ZERO,
+                rest_at: g.at,
                 nodes: attach(g.at),
             });
         }
@@ -203,10 +257,12 @@ impl Plant {
             lra.push(Attachment {
                 grasp: None,
                 at: obj.rest_to_image(*a),
+                rest_at: *a,
                 nodes: attach(*a),
             });
         }
         for g in &mut grasps {
+            g.tugged = vec![false; mesh.x.len()];
             for c in mesh.dist.iter().filter(|c| c.structural) {
                 let hi = g.held.iter().any(|h| h.0 == c.i);
                 let hj = g.held.iter().any(|h| h.0 == c.j);
@@ -308,7 +364,29 @@ impl Plant {
             faults: Vec::new(),
             solved: Vec::new(),
             wrapped: Vec::new(),
+            lra_at: Vec::new(),
+            near: Vec::new(),
+            taut_at: Vec::new(),
+            section: Vec::new(),
+            compression_weight: {
+                let c = mat.compliances(obj.kind);
+                if c.compression > 0.0 {
+                    (c.stretch / c.compression).min(1.0)
+                } else {
+                    1.0
+                }
+            },
+            overstretched: Vec::new(),
         };
+        let f = (1.0 + plant.pull_limit) * (1.0 + plant.pull_limit);
+        plant.taut_at = plant
+            .mesh
+            .dist
+            .iter()
+            .filter(|c| c.structural)
+            .map(|c| (c.i, c.j, f * c.rest * c.rest))
+            .collect();
+        plant.section = plant.sections();
         plant.wrapped = vec![false; plant.mesh.x.len()];
         plant.solved = plant.mesh.x.clone();
         plant.capture_frame();
@@ -335,9 +413,25 @@ impl Plant {
         let h = self.h_s;
         let now = self.time_ns + self.h_ns;
         // Arms.
+        self.overstretched.clear();
+        if !self.grasps.is_empty() {
+            let x = &self.mesh.x;
+            for (e, &(i, j, l2)) in self.taut_at.iter().enumerate() {
+                if x[i].dist_sq(x[j]) > l2 {
+                    self.overstretched.push(e);
+                }
+            }
+        }
         for g in 0..self.grasps.len() {
-            let taut = self.zone_taut(g);
-            let pull = if taut { self.pull_direction(g) } else { None };
+            let near = if self.zone_taut(g) {
+                self.pull_direction(g)
+            } else {
+                None
+            };
+            let pull = match (near, self.tension_direction(g)) {
+                (Some(a), Some(b)) => (a + b).normalized(),
+                (a, b) => a.or(b),
+            };
             let a = self.grasps[g].arm;
             self.step_arm(a, now, pull);
         }
@@ -376,20 +470,53 @@ impl Plant {
             m.x[i] = p;
             m.v[i] = Point::ZERO;
         }
+        // Attachment holds and their radius scales (see [`Attachment`]).
+        self.lra_at.clear();
+        for a in &self.lra {
+            let p = match a.grasp {
+                Some(g) => self.arms[self.grasps[g].arm].ee,
+                None => a.at,
+            };
+            self.lra_at.push((p, 1.0));
+        }
+        for a in 0..self.lra.len() {
+            let mut scale: f64 = 1.0;
+            for b in 0..self.lra.len() {
+                let rest = self.lra[a].rest_at.dist(self.lra[b].rest_at);
+                if b != a && rest > MIN_HOLD_SEPARATION_PX {
+                    scale = scale.max(self.lra_at[a].0.dist(self.lra_at[b].0) / rest);
+                }
+            }
+            self.lra_at[a].1 = scale;
+        }
         // Constraint iterations, each followed by contact (friction on the last one only).
         self.wrapped.fill(false);
+        for g in &mut self.grasps {
+            g.tugged.fill(false);
+        }
         for it in 0..self.iterations {
             m.solve(h);
-            for a in &self.lra {
-                let p = match a.grasp {
-                    Some(g) => self.arms[self.grasps[g].arm].ee,
-                    None => a.at,
-                };
+            // Every hold is a combination of particles, so the box holds the straight lines
+            // from the holds to the nodes, and the long-range attachments move particles only
+            // towards a hold: the box stays valid for the contact passes below.
+            let bb = contact::broadphase_box(m);
+            self.obstacles.near(&bb, &mut self.near);
+            for (a, &(p, scale)) in self.lra.iter().zip(&self.lra_at) {
                 for &(i, r) in &a.nodes {
+                    let r = r * scale;
                     let d = m.x[i] - p;
                     let d2 = d.norm_sq();
-                    if d2 > r * r {
+                    if d2 <= r * r {
+                        continue;
+                    }
+                    if !self
+                        .obstacles
+                        .blocks(&self.near, p, m.x[i], LRA_SIGHT_MARGIN_PX)
+                    {
                         m.x[i] = p + d * (r / d2.sqrt());
+                        if let Some(g) = a.grasp {
+                            self.grasps[g].tugged[i] = true;
+                        }
                     }
                 }
             }
@@ -397,7 +524,6 @@ impl Plant {
             if last {
                 self.solved.copy_from_slice(&m.x);
             }
-            let bb = contact::broadphase_box(m);
             contact::project_edges(m, &self.obstacles, &bb, &mut self.wrapped);
             let mu = if last { self.friction } else { 0.0 };
             contact::project_particles(m, &self.obstacles, mu, &bb, &self.solved, &self.wrapped);
@@ -446,6 +572,91 @@ impl Plant {
                 if let Some(u) = e.normalized() {
                     d += u * strain;
                 }
+            }
+        }
+        d.normalized()
+    }
+
+    /// The cross-section of every structural edge (see `section`): for an edge along the
+    /// length, the edges of the same column in the rows around it; across, the same row in
+    /// the columns around it; a chain's segment alone.
+    fn sections(&self) -> Vec<Vec<(usize, usize, f64)>> {
+        let m = &self.mesh;
+        let nx = m.nx;
+        let rest = |i: usize, j: usize| m.rest[i].dist(m.rest[j]);
+        self.taut_at
+            .iter()
+            .map(|&(a, b, _)| {
+                let (lo, hi) = (a.min(b), a.max(b));
+                let (ci, cj) = (lo % nx, lo / nx);
+                if m.ny == 1 {
+                    return vec![(lo, hi, rest(lo, hi))];
+                }
+                let along = hi == lo + 1;
+                let k = PULL_SECTION_NODES;
+                if along {
+                    (cj.saturating_sub(k)..=(cj + k).min(m.ny - 1))
+                        .map(|r| {
+                            (
+                                r * nx + ci,
+                                r * nx + ci + 1,
+                                rest(r * nx + ci, r * nx + ci + 1),
+                            )
+                        })
+                        .collect()
+                } else {
+                    (ci.saturating_sub(k)..=(ci + k).min(nx - 1))
+                        .map(|c| {
+                            (
+                                cj * nx + c,
+                                (cj + 1) * nx + c,
+                                rest(cj * nx + c, (cj + 1) * nx + c),
+                            )
+                        })
+                        .collect()
+                }
+            })
+            .collect()
+    }
+
+    /// Direction (unit, image) in which material hanging on grasp `g` pulls it from afar:
+    /// towards the edges stretched beyond the pull limit at a node the grasp's long-range
+    /// attachment pulled, weighted by their excess strain. `None` when there is none.
+    fn tension_direction(&self, g: usize) -> Option<Point> {
+        if self.overstretched.is_empty() {
+            return None;
+        }
+        let x = &self.mesh.x;
+        let grasp = &self.grasps[g];
+        let ee = self.arms[grasp.arm].ee;
+        let mut d = Point::ZERO;
+        for &e in &self.overstretched {
+            let (i, j, l2) = self.taut_at[e];
+            if !(grasp.tugged[i] || grasp.tugged[j]) {
+                continue;
+            }
+            // Tension, not bending: the net force across the section (compressed edges
+            // pushing with their own compliance) beyond the force of the whole section
+            // stretched to the limit.
+            let sec = &self.section[e];
+            let mean = sec
+                .iter()
+                .map(|&(a, b, rest)| {
+                    let s = x[a].dist(x[b]) / rest - 1.0;
+                    if s > 0.0 {
+                        s
+                    } else {
+                        s * self.compression_weight
+                    }
+                })
+                .sum::<f64>()
+                / sec.len() as f64;
+            if mean <= self.pull_limit {
+                continue;
+            }
+            let excess = (x[i].dist_sq(x[j]) / l2).sqrt() - 1.0;
+            if let Some(u) = (x[i].lerp(x[j], 0.5) - ee).normalized() {
+                d += u * excess;
             }
         }
         d.normalized()
