@@ -317,24 +317,43 @@ impl NodeGrid {
             return;
         };
         let r2 = radius * radius;
-        let (_, y0) = self.cell_of(Point::new(q.x, q.y - radius));
-        let (_, y1) = self.cell_of(Point::new(q.x, q.y + radius));
+        let (x0, y0) = self.cell_of(Point::new(q.x - radius, q.y - radius));
+        let (x1, y1) = self.cell_of(Point::new(q.x + radius, q.y + radius));
+        let (qx, _) = self.cell_of(q);
+        let (x0, x1) = (x0.max(b.x0), x1.min(b.x1));
+        if x0 > x1 {
+            return;
+        }
+        // a cell is dropped from a row's ends only when it is farther than the disc by this
+        // margin (round-off), px²
+        let slack = ROW_SLACK_REL * (1.0 + r2);
         let mut n = out.len();
         for iy in y0.max(b.y0)..=y1.min(b.y1) {
-            // the row's cells that meet the disc: |dx| ≤ (r² − dy²)^{1/2} with dy the
-            // distance from q to the row's band
+            // the row's cells that meet the disc: trim the bounding square's ends while a
+            // cell lies wholly beyond |dx|² ≤ r² − dy², dy the distance from q to the band
+            // (no square root: at most a cell or two go)
             let band0 = iy as f64 * self.cell;
             let dy = (band0 - q.y).max(q.y - (band0 + self.cell)).max(0.0);
-            let hw2 = r2 - dy * dy;
-            if hw2 < 0.0 {
+            let rem = r2 - dy * dy + slack;
+            if rem < 0.0 {
                 continue;
             }
-            let hw = hw2.sqrt() + ROW_SLACK_PX;
-            let (x0, _) = self.cell_of(Point::new(q.x - hw, q.y));
-            let (x1, _) = self.cell_of(Point::new(q.x + hw, q.y));
-            let (xa, xb) = (x0.max(b.x0), x1.min(b.x1));
-            if xa > xb {
-                continue;
+            let (mut xa, mut xb) = (x0, x1);
+            while xa < qx && xa < xb {
+                let dx = q.x - (xa + 1) as f64 * self.cell;
+                if dx > 0.0 && dx * dx > rem {
+                    xa += 1;
+                } else {
+                    break;
+                }
+            }
+            while xb > qx && xb > xa {
+                let dx = xb as f64 * self.cell - q.x;
+                if dx > 0.0 && dx * dx > rem {
+                    xb -= 1;
+                } else {
+                    break;
+                }
             }
             let row = &self.rows[iy];
             let (lo, hi) = (row.starts[xa] as usize, row.starts[xb + 1] as usize);
@@ -428,10 +447,19 @@ fn knn_bin_scale(radius: f64) -> f64 {
     }
 }
 
-/// The bin of squared distance `d2` (monotone in `d2`); through u32 for a cheap cast.
+/// The bin of squared distance `d2` ≥ 0: `d2 · scale` rounded to the nearest integer, at
+/// most `KNN_BINS − 1` (monotone in `d2`, which is all the selection needs). Rounded by adding
+/// 2⁵² (the sum's low mantissa bits are the integer), which is cheaper than a saturating
+/// float-to-integer cast.
 #[inline]
 fn knn_bin(d2: f64, scale: f64) -> usize {
-    ((d2 * scale) as u32 as usize).min(KNN_BINS - 1)
+    const TOP: f64 = (KNN_BINS - 1) as f64;
+    const ROUND: f64 = 4_503_599_627_370_496.0; // 2⁵²
+    let t = d2 * scale;
+    // a plain compare-select (one `minsd`), not f64::min with its NaN handling
+    #[allow(clippy::manual_clamp)]
+    let t = if t < TOP { t } else { TOP };
+    ((t + ROUND).to_bits() & 0xff) as usize
 }
 
 /// Keeps the `k` least of `v` in the order (squared distance, index), `k < v.len()`, in their
@@ -500,9 +528,9 @@ pub const KNN_GUESS_MARGIN: f64 = 1.0;
 /// [`NodeGrid::k_nearest`] radius guess.
 pub const KNN_RATIO_RATE: f64 = 0.125;
 
-/// Absolute slack on the half-width of a row's span in [`NodeGrid::within`], px: covers the
-/// square root's round-off (the scanned cells only need to be a superset).
-const ROW_SLACK_PX: f64 = 1e-9;
+/// Relative slack (of 1 + r², px²) on the squared half-width of a row's span in the disc
+/// scans: covers round-off (the scanned cells only need to be a superset of the disc's).
+const ROW_SLACK_REL: f64 = 1e-9;
 
 /// Least growth of the [`NodeGrid::k_nearest`] radius when a query held fewer than k nodes.
 pub const KNN_GROWTH: f64 = 1.2;

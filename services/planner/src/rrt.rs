@@ -658,7 +658,7 @@ impl<'s> RrtStar<'s> {
             // Costs only need the passages narrower than the parent's minimum width
             // (edge_width_below); the chosen edge's full width is found once at the end.
             let d0 = from.dist(new_p);
-            let h0 = g.hot[nearest];
+            let h0 = g.nodes[nearest].hot;
             let w0 = self.edge_width_below(from, new_p, h0.width);
             let mut best = (nearest, d0, w0, model.cost(h0.len + d0, h0.width.min(w0)));
             cands.clear();
@@ -676,7 +676,7 @@ impl<'s> RrtStar<'s> {
                 if d < DUPLICATE_EPS_PX {
                     continue;
                 }
-                let h = g.hot[i];
+                let h = g.nodes[i].hot;
                 let lb = (h.len + d) * h.lbf;
                 if improves(lb, best.3) {
                     cands.push(candidate_key(lb, i, j));
@@ -701,7 +701,7 @@ impl<'s> RrtStar<'s> {
                 if !free {
                     continue;
                 }
-                let h = g.hot[i];
+                let h = g.nodes[i].hot;
                 let w = self.edge_width_below(g.pts[i], new_p, h.width);
                 let c = model.cost(h.len + d, h.width.min(w));
                 if improves(c, best.3) {
@@ -709,7 +709,7 @@ impl<'s> RrtStar<'s> {
                 }
             }
             let (parent, d, w_below, c) = best;
-            let hp = g.hot[parent];
+            let hp = g.nodes[parent].hot;
             let w = self.full_width(g.pts[parent], new_p, hp.width, w_below);
             let new_i = g.push(
                 new_p,
@@ -725,7 +725,7 @@ impl<'s> RrtStar<'s> {
             }
             // Rewire. The checks are pure, so their order only matters for speed: the cheap
             // ones first, then ObstacleFree (about half fail) before the passage walk.
-            let hn = g.hot[new_i];
+            let hn = g.nodes[new_i].hot;
             // the ancestors of the new node (a rewire of a non-ancestor keeps them), marked on
             // first need: rewiring one of them would close a parent cycle
             let mut ancestors_marked = false;
@@ -738,7 +738,7 @@ impl<'s> RrtStar<'s> {
                 if d < DUPLICATE_EPS_PX {
                     continue;
                 }
-                let cost_x = g.hot[x].cost;
+                let cost_x = g.nodes[x].hot.cost;
                 // the lower bound is linear in the length: (L + d) · lower_bound(1, w)
                 if !improves((hn.len + d) * hn.lbf, cost_x) {
                     continue;
@@ -875,18 +875,26 @@ impl Hot {
     }
 }
 
-/// The tree while it grows, as parallel arrays (the Near loops touch only `hot` and `pts`).
-struct Growing {
-    pts: Vec<Point>,
-    hot: Vec<Hot>,
-    parent: Vec<u32>,
+/// What GetParent, Rewire and the subtree updates read and write of a node, in one cache line.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
+struct Node {
+    hot: Hot,
     /// (edge length, edge width) from the parent
-    edge: Vec<(f64, f64)>,
+    edge: (f64, f64),
+    parent: u32,
     /// Children as intrusive doubly linked lists (no allocation per node): the first child,
     /// and each node's previous and next sibling ([`NO_NODE`] at the ends).
-    first_child: Vec<u32>,
-    prev_sibling: Vec<u32>,
-    next_sibling: Vec<u32>,
+    first_child: u32,
+    prev_sibling: u32,
+    next_sibling: u32,
+}
+
+/// The tree while it grows: the nodes' cache lines, and their points and clearances apart (the
+/// Near loops touch the points only for the few edges they test).
+struct Growing {
+    pts: Vec<Point>,
+    nodes: Vec<Node>,
     req: Vec<f64>,
     /// Per node, the stamp of the last [`Growing::mark_ancestors`] that marked it.
     mark: Vec<u32>,
@@ -907,29 +915,21 @@ impl Growing {
         let cap = capacity.min(1 << 20) + 1;
         let mut g = Growing {
             pts: Vec::with_capacity(cap),
-            hot: Vec::with_capacity(cap),
-            parent: Vec::with_capacity(cap),
-            edge: Vec::with_capacity(cap),
-            first_child: Vec::with_capacity(cap),
-            prev_sibling: Vec::with_capacity(cap),
-            next_sibling: Vec::with_capacity(cap),
+            nodes: Vec::with_capacity(cap),
             req: Vec::with_capacity(cap),
             mark: Vec::with_capacity(cap),
             stamp: 0,
             mark_cycle: false,
         };
         g.pts.push(start);
-        g.hot.push(Hot::new(
-            model,
-            0.0,
-            NO_PASSAGE,
-            model.cost(0.0, NO_PASSAGE),
-        ));
-        g.parent.push(NO_PARENT);
-        g.edge.push((0.0, NO_PASSAGE));
-        g.first_child.push(NO_NODE);
-        g.prev_sibling.push(NO_NODE);
-        g.next_sibling.push(NO_NODE);
+        g.nodes.push(Node {
+            hot: Hot::new(model, 0.0, NO_PASSAGE, model.cost(0.0, NO_PASSAGE)),
+            edge: (0.0, NO_PASSAGE),
+            parent: NO_PARENT,
+            first_child: NO_NODE,
+            prev_sibling: NO_NODE,
+            next_sibling: NO_NODE,
+        });
         g.req.push(start_req);
         g.mark.push(0);
         g
@@ -942,12 +942,14 @@ impl Growing {
     fn push(&mut self, p: Point, parent: usize, d: f64, w: f64, hot: Hot, req: f64) -> usize {
         let i = self.pts.len();
         self.pts.push(p);
-        self.hot.push(hot);
-        self.parent.push(parent as u32);
-        self.edge.push((d, w));
-        self.first_child.push(NO_NODE);
-        self.prev_sibling.push(NO_NODE);
-        self.next_sibling.push(NO_NODE);
+        self.nodes.push(Node {
+            hot,
+            edge: (d, w),
+            parent: parent as u32,
+            first_child: NO_NODE,
+            prev_sibling: NO_NODE,
+            next_sibling: NO_NODE,
+        });
         self.req.push(req);
         self.mark.push(0);
         self.link_child(parent, i);
@@ -956,37 +958,37 @@ impl Growing {
 
     /// Puts `x` at the head of `parent`'s child list.
     fn link_child(&mut self, parent: usize, x: usize) {
-        let head = self.first_child[parent];
-        self.prev_sibling[x] = NO_NODE;
-        self.next_sibling[x] = head;
+        let head = self.nodes[parent].first_child;
+        self.nodes[x].prev_sibling = NO_NODE;
+        self.nodes[x].next_sibling = head;
         if head != NO_NODE {
-            self.prev_sibling[head as usize] = x as u32;
+            self.nodes[head as usize].prev_sibling = x as u32;
         }
-        self.first_child[parent] = x as u32;
+        self.nodes[parent].first_child = x as u32;
     }
 
     /// Takes `x` out of the child list of its parent `parent`.
     fn unlink_child(&mut self, parent: usize, x: usize) {
-        let (prev, next) = (self.prev_sibling[x], self.next_sibling[x]);
+        let (prev, next) = (self.nodes[x].prev_sibling, self.nodes[x].next_sibling);
         if prev == NO_NODE {
-            self.first_child[parent] = next;
+            self.nodes[parent].first_child = next;
         } else {
-            self.next_sibling[prev as usize] = next;
+            self.nodes[prev as usize].next_sibling = next;
         }
         if next != NO_NODE {
-            self.prev_sibling[next as usize] = prev;
+            self.nodes[next as usize].prev_sibling = prev;
         }
-        self.prev_sibling[x] = NO_NODE;
-        self.next_sibling[x] = NO_NODE;
+        self.nodes[x].prev_sibling = NO_NODE;
+        self.nodes[x].next_sibling = NO_NODE;
     }
 
     /// The children of `k`, most recently linked first.
     fn children(&self, k: usize) -> impl Iterator<Item = u32> + '_ {
-        let mut c = self.first_child[k];
+        let mut c = self.nodes[k].first_child;
         std::iter::from_fn(move || {
             (c != NO_NODE).then(|| {
                 let out = c;
-                c = self.next_sibling[c as usize];
+                c = self.nodes[c as usize].next_sibling;
                 out
             })
         })
@@ -1004,7 +1006,7 @@ impl Growing {
         let mut steps = 0usize;
         while k != NO_PARENT {
             self.mark[k as usize] = self.stamp;
-            k = self.parent[k as usize];
+            k = self.nodes[k as usize].parent;
             steps += 1;
             if steps > self.pts.len() {
                 self.mark_cycle = true; // a cycle already: refuse anything more
@@ -1030,26 +1032,26 @@ impl Growing {
         model: &CostModel,
         stack: &mut Vec<u32>,
     ) {
-        let old = self.parent[x];
+        let old = self.nodes[x].parent;
         if old != NO_PARENT {
             self.unlink_child(old as usize, x);
         }
-        self.parent[x] = new_parent as u32;
-        self.edge[x] = (d, w);
+        self.nodes[x].parent = new_parent as u32;
+        self.nodes[x].edge = (d, w);
         self.link_child(new_parent, x);
         stack.clear();
         stack.push(x as u32);
         while let Some(k) = stack.pop() {
             let k = k as usize;
-            let hp = self.hot[self.parent[k] as usize];
-            let (el, ew) = self.edge[k];
+            let hp = self.nodes[self.nodes[k].parent as usize].hot;
+            let (el, ew) = self.nodes[k].edge;
             let len = hp.len + el;
             let width = hp.width.min(ew);
-            self.hot[k] = Hot::new(model, len, width, model.cost(len, width));
-            let mut c = self.first_child[k];
+            self.nodes[k].hot = Hot::new(model, len, width, model.cost(len, width));
+            let mut c = self.nodes[k].first_child;
             while c != NO_NODE {
                 stack.push(c);
-                c = self.next_sibling[c as usize];
+                c = self.nodes[c as usize].next_sibling;
             }
         }
     }
@@ -1061,17 +1063,18 @@ impl Growing {
             .enumerate()
             .map(|(i, &point)| TreeNode {
                 point,
-                parent: (self.parent[i] != NO_PARENT).then_some(self.parent[i] as usize),
+                parent: (self.nodes[i].parent != NO_PARENT)
+                    .then_some(self.nodes[i].parent as usize),
                 children: {
                     let mut ch: Vec<usize> = self.children(i).map(|c| c as usize).collect();
                     ch.sort_unstable();
                     ch
                 },
-                edge_len: self.edge[i].0,
-                edge_width: self.edge[i].1,
-                len: self.hot[i].len,
-                width: self.hot[i].width,
-                cost: self.hot[i].cost,
+                edge_len: self.nodes[i].edge.0,
+                edge_width: self.nodes[i].edge.1,
+                len: self.nodes[i].hot.len,
+                width: self.nodes[i].hot.width,
+                cost: self.nodes[i].hot.cost,
                 required_clearance: self.req[i],
             })
             .collect();
