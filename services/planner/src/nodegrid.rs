@@ -298,21 +298,13 @@ impl NodeGrid {
     /// order.
     pub fn within(&self, q: Point, radius: f64, out: &mut Vec<Neighbour>) {
         out.clear();
-        self.scan_disc::<false>(q, radius, out, &mut [0; KNN_BINS], 0.0);
+        self.scan_disc(q, radius, out);
     }
 
     /// Appends every node within `radius` px of `q` (closed disc) to `out`, in scan order
-    /// (rows up, cells left to right, each cell's nodes in insertion order). With `BIN`, also
-    /// counts the squared distances into `bins` ([`knn_bin`] with `scale`).
+    /// (rows up, cells left to right, each cell's nodes in insertion order).
     #[inline]
-    fn scan_disc<const BIN: bool>(
-        &self,
-        q: Point,
-        radius: f64,
-        out: &mut Vec<Neighbour>,
-        bins: &mut [u32; KNN_BINS],
-        scale: f64,
-    ) {
+    fn scan_disc(&self, q: Point, radius: f64, out: &mut Vec<Neighbour>) {
         let Some(b) = self.occupied else {
             return;
         };
@@ -374,9 +366,6 @@ impl NodeGrid {
                 let d2 = dx * dx + dy * dy;
                 let ok = d2 <= r2;
                 dst[m] = Neighbour { item, dist_sq: d2 };
-                if BIN {
-                    bins[knn_bin(d2, scale)] += ok as u32;
-                }
                 m += ok as usize;
             }
             n += m;
@@ -407,13 +396,9 @@ impl NodeGrid {
         let per_node = occupied_area.min(self.free_area) / self.len as f64;
         let uniform = (k as f64 * per_node / std::f64::consts::PI).sqrt();
         let mut radius = (uniform * self.knn_ratio.get() * KNN_GUESS_MARGIN).min(max_radius);
-        let mut counts = [0u32; KNN_BINS];
         loop {
-            // scan, binning the squared distances uniformly on [0, r²] for the selection
             out.clear();
-            counts.fill(0);
-            let scale = knn_bin_scale(radius);
-            self.scan_disc::<true>(q, radius, out, &mut counts, scale);
+            self.scan_disc(q, radius, out);
             if out.len() >= k || out.len() == self.len || radius >= max_radius {
                 break;
             }
@@ -425,11 +410,13 @@ impl NodeGrid {
         if out.len() < k {
             return;
         }
-        if out.len() > k {
-            select_k_least(out, k, &counts, knn_bin_scale(radius));
-        }
+        let kth2 = if out.len() > k {
+            select_k_least(out, k, knn_bin_scale(radius))
+        } else {
+            out.iter().map(|n| n.dist_sq).fold(0.0, f64::max)
+        };
         // learn how far the k-th neighbour really is, relative to the uniform estimate
-        let kth = out.iter().map(|n| n.dist_sq).fold(0.0, f64::max).sqrt();
+        let kth = kth2.sqrt();
         if uniform > 0.0 && kth.is_finite() {
             let r = self.knn_ratio.get();
             self.knn_ratio.set(r + (kth / uniform - r) * KNN_RATIO_RATE);
@@ -463,12 +450,17 @@ fn knn_bin(d2: f64, scale: f64) -> usize {
 }
 
 /// Keeps the `k` least of `v` in the order (squared distance, index), `k < v.len()`, in their
-/// order in `v`, given the bin `counts` of `v` ([`knn_bin`] with `scale`). A radix step finds
-/// the bin holding the k-th least (the bins below it hold fewer than k), a select inside that
-/// bin finds the k-th least key itself, and a stable pass keeps the keys up to it. Keys are
-/// unique (indices are), so exactly `k` are kept, and the kept order does not depend on the
-/// bins (so neither on the query radius).
-fn select_k_least(v: &mut Vec<Neighbour>, k: usize, counts: &[u32; KNN_BINS], scale: f64) {
+/// order in `v`, and returns the k-th least squared distance. A radix step over [`knn_bin`]
+/// bins (squared distances uniform on [0, r²], `scale` = bins / r²) finds the bin holding the
+/// k-th least (the bins below it hold fewer than k), a select inside that bin finds the k-th
+/// least key itself, and a stable pass keeps the keys up to it. Keys are unique (indices
+/// are), so exactly `k` are kept, and the kept order does not depend on the bins (so neither
+/// on the query radius). The passes are branch-free.
+fn select_k_least(v: &mut Vec<Neighbour>, k: usize, scale: f64) -> f64 {
+    let mut counts = [0u32; KNN_BINS];
+    for n in v.iter() {
+        counts[knn_bin(n.dist_sq, scale)] += 1;
+    }
     // b: the bin of the k-th least; the bins below it hold `below` < k elements
     let mut below = 0;
     let mut b = 0;
@@ -477,41 +469,38 @@ fn select_k_least(v: &mut Vec<Neighbour>, k: usize, counts: &[u32; KNN_BINS], sc
         b += 1;
     }
     let need = k - below;
-    // the k-th least key: the need-th least of bin b
-    let mut buf = [NO_NEIGHBOUR; SELECT_BUFFER];
+    // the k-th least key: the need-th least of bin b. Every element is written to the next
+    // free slot, which only a member of bin b takes (past the buffer, the spare last slot
+    // absorbs the writes and the bin is gathered again into a vector).
+    let mut buf = [NO_NEIGHBOUR; SELECT_BUFFER + 1];
     let mut nb = 0usize;
-    let mut spilled: Vec<Neighbour> = Vec::new();
     for n in v.iter() {
-        if knn_bin(n.dist_sq, scale) == b {
-            if nb < SELECT_BUFFER {
-                buf[nb] = *n;
-            } else {
-                if spilled.is_empty() {
-                    spilled.extend_from_slice(&buf);
-                }
-                spilled.push(*n);
-            }
-            nb += 1;
-        }
+        buf[nb.min(SELECT_BUFFER)] = *n;
+        nb += usize::from(knn_bin(n.dist_sq, scale) == b);
     }
+    let mut spilled: Vec<Neighbour> = Vec::new();
     let in_bin: &mut [Neighbour] = if nb > SELECT_BUFFER {
+        spilled.extend(v.iter().filter(|n| knn_bin(n.dist_sq, scale) == b));
         &mut spilled
     } else {
         &mut buf[..nb]
     };
     let (_, &mut kth, _) = in_bin.select_nth_unstable_by(need - 1, Neighbour::key_cmp);
     // bins are monotone in the distance: every key of a lower bin is below kth, every key of
-    // a higher bin above it
+    // a higher bin above it. Squared distances are never NaN or −0, so the float order is
+    // the key order.
+    let (kd, ki) = (kth.dist_sq, kth.item);
     let mut w = 0;
     for i in 0..v.len() {
         let n = v[i];
         v[w] = n;
-        w += n.key_cmp(&kth).is_le() as usize;
+        w += usize::from((n.dist_sq < kd) | ((n.dist_sq == kd) & (n.item <= ki)));
     }
     v.truncate(w);
+    kd
 }
 
-/// Bin entries [`select_k_least`] selects from without allocating.
+/// Bin members [`select_k_least`] gathers without allocating.
 const SELECT_BUFFER: usize = 64;
 
 /// Bins of the radix step of the k-nearest selection.
