@@ -1,23 +1,23 @@
-//! Strain under two-arm motion: both grasps moving the way a controller moves them, on the
-//! shipped dual-arm scenes (the narrow-passage sheet and the foam-block strip).
+//! Strain under two-arm motion: both grasps moving the way a controller moves them, in the
+//! scenes of the dual-arm scenarios (the narrow-passage sheet and the foam-block strip).
 //!
 //! Regression for the strains of 677 % and 2877 % seen in closed-loop runs: the long-range
 //! attachments of two grasps pulled apart (or of a grasp dragging the object round an
 //! obstacle) put all the stretch into one edge away from both grasps, so neither arm felt its
 //! pull limit and the arms tore the mesh.
 mod common;
-use common::Driver;
+use common::{scenario, Driver};
 use dom_proto::scenario::ArmName::{self, Left, Right};
 use dom_proto::{Point, Scenario};
 use dom_sim::{Plant, Truth};
 
-/// Image scale of the shipped scenes, px/m.
+/// Image scale of the test scenes (the default), px/m.
 const PX_PER_M: f64 = 1000.0;
 /// P gain of the scripted tracking, 1/s.
 const GAIN_PER_S: f64 = 5.0;
 /// Speed cap of the scripted tracking, px/s (below the arms' 0.1 m/s).
 const SPEED_CAP_PX_S: f64 = 95.0;
-/// Pull limits of the shipped materials (the defaults of a sheet and a strip).
+/// Pull limits of the test materials (the defaults of a sheet and a strip).
 const SHEET_PULL_LIMIT: f64 = 0.02;
 const STRIP_PULL_LIMIT: f64 = 0.08;
 /// Node spacing of the narrow-passage sheet (200 × 160 px at the default resolution), px.
@@ -28,11 +28,57 @@ const SHEET_SPACING_PX: f64 = 10.0;
 /// material's tension cannot do better at this resolution.
 const CORNER_CHORD_PX: f64 = SHEET_SPACING_PX / (2.0 * std::f64::consts::SQRT_2) + 0.05;
 
-fn shipped(name: &str) -> Scenario {
-    let path = format!("{}/scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
-    Scenario::from_toml_str(&text).unwrap_or_else(|e| panic!("{path}: {e}"))
-}
+/// The scene of `sim/scenarios/narrow-passage.toml` (copied so that retargeting the shipped
+/// task does not move these tests): three obstacles forming an 80 px and a 110 px passage,
+/// a 200 × 160 px sheet held at two points 120 px apart.
+const NARROW_PASSAGE: &str = r#"
+[[obstacles]]
+name = "E1"
+polygon = [[300, 0], [360, 0], [360, 130], [300, 130]]
+[[obstacles]]
+name = "E2"
+polygon = [[300, 210], [360, 210], [360, 290], [300, 290]]
+[[obstacles]]
+name = "E3"
+polygon = [[300, 400], [360, 400], [360, 480], [300, 480]]
+[object]
+kind = "sheet"
+origin = [40, 160]
+size = [200, 160]
+[[object.grasps]]
+arm = "left"
+at = [190, 20]
+[[object.grasps]]
+arm = "right"
+at = [190, 140]
+[[object.feedback]]
+id = "s1"
+at = [150, 15]
+[[object.feedback]]
+id = "s2"
+at = [150, 145]
+"#;
+
+/// The scene of `sim/scenarios/foam-block.toml`: a 240 × 24 px foam strip held near both
+/// ends, a foam block below its right half.
+const FOAM_BLOCK: &str = r#"
+[[obstacles]]
+name = "foam"
+polygon = [[230, 170], [300, 170], [300, 230], [230, 230]]
+[object]
+kind = "strip"
+origin = [60, 120]
+size = [240, 24]
+[[object.grasps]]
+arm = "left"
+at = [10, 12]
+[[object.grasps]]
+arm = "right"
+at = [230, 12]
+[[object.feedback]]
+id = "s1"
+at = [120, 12]
+"#;
 
 /// Image velocity (px/s) as a base-frame command (m/s) of a yaw-0 arm.
 fn base(v: Point) -> [f64; 2] {
@@ -64,7 +110,7 @@ fn run(
     seconds: f64,
     f: impl FnMut(&Plant) -> Vec<(ArmName, [f64; 2])>,
 ) -> (Plant, Worst) {
-    let mut p = Plant::new(s, 1).expect("the shipped scenario builds a plant");
+    let mut p = Plant::new(s, 1).expect("the test scene builds a plant");
     let t0 = p.truth();
     let rest = t0.ee[0].px.dist(t0.ee[1].px);
     let mut w = Worst::default();
@@ -85,7 +131,7 @@ fn run(
 
 #[test]
 fn grasps_pulled_apart_stall_at_the_pull_limit_with_the_stretch_spread() {
-    let s = shipped("narrow-passage");
+    let s = scenario(NARROW_PASSAGE);
     // One arm pulling away from the other, then both pulling apart.
     for moves in [[[0.0, 0.0], [0.0, -0.05]], [[0.0, 0.03], [0.0, -0.05]]] {
         let (p, w) = run(&s, 3.0, |_| vec![(Left, moves[0]), (Right, moves[1])]);
@@ -108,7 +154,7 @@ fn grasps_pulled_apart_stall_at_the_pull_limit_with_the_stretch_spread() {
 
 #[test]
 fn strip_pulled_apart_along_its_length_stalls_at_its_pull_limit() {
-    let s = shipped("foam-block");
+    let s = scenario(FOAM_BLOCK);
     let (_, w) = run(&s, 3.0, |_| {
         vec![(Left, [-0.03, 0.0]), (Right, [0.05, 0.0])]
     });
@@ -120,7 +166,7 @@ fn strip_pulled_apart_along_its_length_stalls_at_its_pull_limit() {
 
 #[test]
 fn grasps_at_different_speeds_through_the_passage_keep_strain_bounded() {
-    let s = shipped("narrow-passage");
+    let s = scenario(NARROW_PASSAGE);
     // Bring the grasps together (120 → 50 px) in 2 s, then lead the sheet through the upper
     // passage (80 px between E1 and E2), the lower grasp 4/3 as fast as the upper one: the
     // grasps are never farther apart than at rest, the sheet wraps E2's corner.
@@ -163,7 +209,7 @@ fn grasps_at_different_speeds_through_the_passage_keep_strain_bounded() {
 
 #[test]
 fn sheet_dragged_against_an_obstacle_between_the_grasps_stalls_instead_of_tearing() {
-    let s = shipped("narrow-passage");
+    let s = scenario(NARROW_PASSAGE);
     // Both grasps straight on at the same speed, one above and one below E2: the sheet
     // between them is caught on E2 and wraps round its corners (the lower arm ends up
     // against E2 and faults; the upper one pulls on alone).
@@ -181,7 +227,7 @@ fn sheet_dragged_against_an_obstacle_between_the_grasps_stalls_instead_of_tearin
 
 #[test]
 fn bending_a_strip_by_bringing_its_ends_together_is_not_a_pull() {
-    let s = shipped("foam-block");
+    let s = scenario(FOAM_BLOCK);
     // Both ends moved down and towards each other (the first part of the bending move),
     // clear of the block: the strip bends in its plane, its outer edge stretched beyond the
     // pull limit and its inner edge compressed, with no net pull on either arm.
