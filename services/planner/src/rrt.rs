@@ -600,7 +600,7 @@ impl<'s> RrtStar<'s> {
         );
         kd.add(start, 0u32);
         let mut near: Vec<Neighbour> = Vec::new();
-        let improves = |new: f64, old: f64| new < old - IMPROVEMENT_EPS_REL * (1.0 + old.abs());
+        let improves = |new: f64, old: f64| new < improvement_threshold(old);
         // GetParent candidates as sortable keys: (lower bound bits, node, position in Near)
         let mut cands: Vec<u128> = Vec::new();
         // per Near node (by position in the Near list): its distance to the new node, px
@@ -661,27 +661,19 @@ impl<'s> RrtStar<'s> {
             let h0 = g.nodes[nearest].hot;
             let w0 = self.edge_width_below(from, new_p, h0.width);
             let mut best = (nearest, d0, w0, model.cost(h0.len + d0, h0.width.min(w0)));
-            cands.clear();
             near_free.clear();
             near_free.resize(near.len(), 0);
             near_d.clear();
             near_d.extend(near.iter().map(|nb| nb.dist_sq.sqrt()));
-            for (j, nb) in near.iter().enumerate() {
-                let i = nb.item as usize;
-                if i == nearest {
-                    near_free[j] = 1;
-                    continue;
-                }
-                let d = near_d[j];
-                if d < DUPLICATE_EPS_PX {
-                    continue;
-                }
-                let h = g.nodes[i].hot;
-                let lb = (h.len + d) * h.lbf;
-                if improves(lb, best.3) {
-                    cands.push(candidate_key(lb, i, j));
-                }
-            }
+            parent_candidates(
+                &near,
+                &near_d,
+                &g.nodes,
+                nearest,
+                improvement_threshold(best.3),
+                &mut near_free,
+                &mut cands,
+            );
             // by (lower bound, node): the lower bound is positive and finite, so its bits sort
             // like its value
             cands.sort_unstable();
@@ -723,49 +715,9 @@ impl<'s> RrtStar<'s> {
             if is_goal {
                 goal_node = Some(new_i);
             }
-            // Rewire. The checks are pure, so their order only matters for speed: the cheap
-            // ones first, then ObstacleFree (about half fail) before the passage walk.
-            let hn = g.nodes[new_i].hot;
-            // the ancestors of the new node (a rewire of a non-ancestor keeps them), marked on
-            // first need: rewiring one of them would close a parent cycle
-            let mut ancestors_marked = false;
-            for (j, nb) in near.iter().enumerate() {
-                let x = nb.item as usize;
-                if x == parent || x == 0 || near_free[j] == 2 {
-                    continue;
-                }
-                let d = near_d[j];
-                if d < DUPLICATE_EPS_PX {
-                    continue;
-                }
-                let cost_x = g.nodes[x].hot.cost;
-                // the lower bound is linear in the length: (L + d) · lower_bound(1, w)
-                if !improves((hn.len + d) * hn.lbf, cost_x) {
-                    continue;
-                }
-                if !ancestors_marked {
-                    g.mark_ancestors(new_i);
-                    ancestors_marked = true;
-                }
-                if g.is_marked(x) {
-                    continue; // would close a parent cycle
-                }
-                let req = new_req.min(g.req[x]);
-                if near_free[j] == 0
-                    && !self
-                        .map
-                        .segment_free_with(&Segment::new(new_p, g.pts[x]), req)
-                {
-                    continue;
-                }
-                let w_below = self.edge_width_below(new_p, g.pts[x], hn.width);
-                let c = model.cost(hn.len + d, hn.width.min(w_below));
-                if !improves(c, cost_x) {
-                    continue;
-                }
-                let w = self.full_width(new_p, g.pts[x], hn.width, w_below);
-                g.reparent(x, new_i, d, w, &model, &mut stack);
-            }
+            self.rewire(
+                &mut g, &near, &near_d, &near_free, new_i, parent, new_req, &mut stack,
+            );
         }
         let tree = g.into_tree(model);
         debug_assert_eq!(tree.check_invariants(Some(&self.index)), Ok(()));
@@ -776,6 +728,66 @@ impl<'s> RrtStar<'s> {
             elapsed_ms: t0.elapsed().as_secs_f64() * 1e3,
             tree,
         })
+    }
+
+    /// Rewire (Algorithm 1, line 10): re-links every Near node `near[j]` (distance `near_d[j]`
+    /// px, edge state `near_free[j]`) that the new node `new_i` (parent `parent`, clearance
+    /// `new_req` px) gives a strictly lower cost, in Near order. The checks are pure, so their
+    /// order only matters for speed: the cheap ones first, then ObstacleFree (about half
+    /// fail) before the passage walk. Not inlined: apart from the main loop, its loop keeps
+    /// its slices in registers.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(never)]
+    fn rewire(
+        &self,
+        g: &mut Growing,
+        near: &[Neighbour],
+        near_d: &[f64],
+        near_free: &[u8],
+        new_i: usize,
+        parent: usize,
+        new_req: f64,
+        stack: &mut Vec<u32>,
+    ) {
+        let model = self.model;
+        let hn = g.nodes[new_i].hot;
+        let new_p = g.pts[new_i];
+        // the ancestors of the new node (a rewire of a non-ancestor keeps them), marked on
+        // first need: rewiring one of them would close a parent cycle
+        let mut ancestors_marked = false;
+        for (nb, (&d, &free)) in near.iter().zip(near_d.iter().zip(near_free)) {
+            let x = nb.item as usize;
+            let cost_x = g.nodes[x].hot.cost;
+            // the lower bound is linear in the length: (L + d) · lower_bound(1, w)
+            let lb = (hn.len + d) * hn.lbf;
+            if !((lb < improvement_threshold(cost_x))
+                & (x != parent)
+                & (x != 0)
+                & (free != 2)
+                & (d >= DUPLICATE_EPS_PX))
+            {
+                continue;
+            }
+            if !ancestors_marked {
+                g.mark_ancestors(new_i);
+                ancestors_marked = true;
+            }
+            if g.is_marked(x) {
+                continue; // would close a parent cycle
+            }
+            let req = new_req.min(g.req[x]);
+            let px = g.pts[x];
+            if free == 0 && !self.map.segment_free_with(&Segment::new(new_p, px), req) {
+                continue;
+            }
+            let w_below = self.edge_width_below(new_p, px, hn.width);
+            let c = model.cost(hn.len + d, hn.width.min(w_below));
+            if c >= improvement_threshold(cost_x) {
+                continue;
+            }
+            let w = self.full_width(new_p, px, hn.width, w_below);
+            g.reparent(x, new_i, d, w, &model, stack);
+        }
     }
 
     fn best_goal_path(
@@ -835,6 +847,46 @@ impl<'s> RrtStar<'s> {
 pub fn k_nearest(n: usize) -> usize {
     let nf = n.max(2) as f64;
     ((K_NEAREST_FACTOR * nf.ln()).ceil() as usize).max(1)
+}
+
+/// GetParent's first filter, branch-free: into `cands`, the [`candidate_key`]s of the Near
+/// nodes (other than `nearest`, not duplicates of the new point) whose cost lower bound is
+/// below `thr`, in Near order; `near_free` (sized like `near`) marks `nearest` free and the
+/// others unknown. Not inlined: on its own, the loop keeps its slices in registers.
+#[inline(never)]
+fn parent_candidates(
+    near: &[Neighbour],
+    near_d: &[f64],
+    nodes: &[Node],
+    nearest: usize,
+    thr: f64,
+    near_free: &mut [u8],
+    cands: &mut Vec<u128>,
+) {
+    cands.clear();
+    cands.resize(near.len(), 0);
+    let mut nc = 0usize;
+    for (j, ((nb, &d), free)) in near
+        .iter()
+        .zip(near_d)
+        .zip(near_free.iter_mut())
+        .enumerate()
+    {
+        let i = nb.item as usize;
+        let h = &nodes[i].hot;
+        let lb = (h.len + d) * h.lbf;
+        let is_nearest = i == nearest;
+        *free = u8::from(is_nearest);
+        cands[nc] = candidate_key(lb, i, j);
+        nc += usize::from(!is_nearest & (d >= DUPLICATE_EPS_PX) & (lb < thr));
+    }
+    cands.truncate(nc);
+}
+
+/// A cost `new` improves on `old` when it is below this ([`IMPROVEMENT_EPS_REL`]).
+#[inline]
+fn improvement_threshold(old: f64) -> f64 {
+    old - IMPROVEMENT_EPS_REL * (1.0 + old.abs())
 }
 
 /// The sort key of a GetParent candidate: node `i` at position `j` of the Near list with cost
