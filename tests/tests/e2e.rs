@@ -68,8 +68,9 @@ async fn realtime_clock_runs_on_the_wall_clock() {
     };
     let r = run_embedded(&cfg).await.unwrap();
     assert!(r.service_errors.is_empty(), "{:?}", r.service_errors);
-    // the camera runs at 30 Hz of wall time; the run ends on the time limit
-    assert!(r.wall_s >= 2.0, "{}", r.wall_s);
+    // the camera runs at 30 Hz of wall time; the run ends on the time limit (the plant's
+    // clock starts a moment before the driver's stopwatch: allow one camera period)
+    assert!(r.wall_s >= 2.0 - 1.0 / 30.0, "{}", r.wall_s);
     let rate = r.frames as f64 / r.duration_s;
     // at most 30 frames per simulated second; under heavy load the plant may publish only
     // the newest of several frames captured in one catch-up step
