@@ -66,6 +66,9 @@ impl Neighbour {
     }
 }
 
+/// Row runs a disc scan collects before reading their nodes.
+const SCAN_RUNS: usize = 32;
+
 /// The filler of result slots not yet written.
 const NO_NEIGHBOUR: Neighbour = Neighbour {
     item: u32::MAX,
@@ -319,8 +322,12 @@ impl NodeGrid {
         // a cell is dropped from a row's ends only when it is farther than the disc by this
         // margin (round-off), px²
         let slack = ROW_SLACK_REL * (1.0 + r2);
-        let mut n = out.len();
-        for iy in y0.max(b.y0)..=y1.min(b.y1) {
+        // the rows' runs first (row, start, end), then their nodes in one go
+        let mut runs = [(0u32, 0u32, 0u32); SCAN_RUNS];
+        let mut nr = 0usize;
+        let mut total = 0usize;
+        let (ya, yb) = (y0.max(b.y0), y1.min(b.y1));
+        for iy in ya..=yb {
             // the row's cells that meet the disc: trim the bounding square's ends while a
             // cell lies wholly beyond |dx|² ≤ r² − dy², dy the distance from q to the band
             // (no square root: at most a cell or two go)
@@ -348,15 +355,43 @@ impl NodeGrid {
                 }
             }
             let row = &self.rows[iy];
-            let (lo, hi) = (row.starts[xa] as usize, row.starts[xb + 1] as usize);
+            let (lo, hi) = (row.starts[xa], row.starts[xb + 1]);
             if lo == hi {
                 continue;
             }
-            // accept without a branch: every candidate is written, and the next one
-            // overwrites it unless it was inside the disc
-            out.resize(n + (hi - lo), NO_NEIGHBOUR);
-            let dst = &mut out[n..];
-            let mut m = 0usize;
+            runs[nr] = (iy as u32, lo, hi);
+            nr += 1;
+            total += (hi - lo) as usize;
+            if nr == SCAN_RUNS || iy == yb {
+                self.accept_runs(q, r2, &runs[..nr], total, out);
+                nr = 0;
+                total = 0;
+            }
+        }
+        if nr > 0 {
+            self.accept_runs(q, r2, &runs[..nr], total, out);
+        }
+    }
+
+    /// Appends the nodes of `runs` (row, start, end; `total` nodes) within `r2` px² of `q`
+    /// to `out`, in order, without a branch per node: every candidate is written, and the
+    /// next one overwrites it unless it was inside the disc.
+    #[inline]
+    fn accept_runs(
+        &self,
+        q: Point,
+        r2: f64,
+        runs: &[(u32, u32, u32)],
+        total: usize,
+        out: &mut Vec<Neighbour>,
+    ) {
+        let n0 = out.len();
+        out.resize(n0 + total, NO_NEIGHBOUR);
+        let dst = &mut out[n0..];
+        let mut m = 0usize;
+        for &(iy, lo, hi) in runs {
+            let row = &self.rows[iy as usize];
+            let (lo, hi) = (lo as usize, hi as usize);
             for ((&x, &y), &item) in row.xs[lo..hi]
                 .iter()
                 .zip(&row.ys[lo..hi])
@@ -368,9 +403,8 @@ impl NodeGrid {
                 dst[m] = Neighbour { item, dist_sq: d2 };
                 m += ok as usize;
             }
-            n += m;
-            out.truncate(n);
         }
+        out.truncate(n0 + m);
     }
 
     /// The `k` nearest nodes to `q` no farther than `max_radius` px (fewer when fewer are
