@@ -68,6 +68,38 @@ impl CostModel {
         }
     }
 
+    /// `(cost(len, w), lower_bound(1, w))` with f_P evaluated once (the same values).
+    #[inline]
+    pub fn cost_and_unit_bound(&self, len: f64, w: f64) -> (f64, f64) {
+        match self.kind {
+            CostKind::Composite => {
+                let f = self.f_p(w);
+                let f_up = if w == NO_PASSAGE {
+                    self.f_max
+                } else {
+                    f.max(self.eps_narrow)
+                };
+                (len / f, 1.0 / f_up)
+            }
+            CostKind::Length | CostKind::Clearance => (len, 1.0),
+        }
+    }
+
+    /// Whether a node's cost can never be below its parent's: f_P is non-decreasing in the
+    /// width (ε̲_P ≤ f̲_P, so a too-narrow passage never scores above a valid one, and ε̄_P
+    /// is at least every passage width and ε̲_P), so a longer path with a narrower minimum
+    /// never costs less. Always true for the length costs. Then no rewire can close a parent
+    /// cycle: an ancestor's cost is at most the new node's, which no path through it beats.
+    /// The float costs keep the order (rounded sums, quotients and minima are monotone).
+    pub fn is_monotone(&self) -> bool {
+        match self.kind {
+            CostKind::Composite => {
+                self.eps_narrow <= self.min_passage_px && self.eps_open >= self.f_max
+            }
+            CostKind::Length | CostKind::Clearance => true,
+        }
+    }
+
     /// A lower bound of the cost of any path of length `len` whose prefix has minimum width
     /// `w`: crossing more passages can only lower the width, so f_P is at most the largest
     /// value it takes on widths ≤ `w`.
@@ -119,7 +151,28 @@ mod tests {
                 assert!(m.lower_bound(100.0, w0) <= m.cost(100.0, w), "{w0} {w1}");
             }
         }
+        assert!(m.is_monotone());
+        for &w in &[NO_PASSAGE, 120.0, 50.0, 11.0, 10.0, 5.0] {
+            assert_eq!(
+                m.cost_and_unit_bound(42.0, w),
+                (m.cost(42.0, w), m.lower_bound(1.0, w))
+            );
+        }
+        // a too-narrow passage scoring above valid ones, or an open path scoring below a wide
+        // passage, breaks the order
+        let p = PlannerParams {
+            min_passage_px: 10.0,
+            eps_narrow: 20.0,
+            ..PlannerParams::default()
+        };
+        assert!(!CostModel::new(CostKind::Composite, &p, 500.0, 120.0).is_monotone());
+        let p = PlannerParams {
+            eps_open_px: Some(100.0),
+            ..PlannerParams::default()
+        };
+        assert!(!CostModel::new(CostKind::Composite, &p, 500.0, 120.0).is_monotone());
         let l = CostModel::new(CostKind::Length, &PlannerParams::default(), 500.0, 0.0);
+        assert!(l.is_monotone());
         assert_eq!(l.cost(12.5, 3.0), 12.5);
         assert!(!l.uses_passages());
     }

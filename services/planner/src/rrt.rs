@@ -753,8 +753,10 @@ impl<'s> RrtStar<'s> {
         let hn = g.nodes[new_i].hot;
         let new_p = g.pts[new_i];
         // the ancestors of the new node (a rewire of a non-ancestor keeps them), marked on
-        // first need: rewiring one of them would close a parent cycle
-        let mut ancestors_marked = false;
+        // first need: rewiring one of them would close a parent cycle. A monotone cost never
+        // lets a path through the new node beat an ancestor's cost, so there is nothing to
+        // mark.
+        let mut ancestors_marked = model.is_monotone();
         for (nb, (&d, &free)) in near.iter().zip(near_d.iter().zip(near_free)) {
             let x = nb.item as usize;
             let cost_x = g.nodes[x].hot.cost;
@@ -772,7 +774,7 @@ impl<'s> RrtStar<'s> {
                 g.mark_ancestors(new_i);
                 ancestors_marked = true;
             }
-            if g.is_marked(x) {
+            if !model.is_monotone() && g.is_marked(x) {
                 continue; // would close a parent cycle
             }
             let req = new_req.min(g.req[x]);
@@ -923,6 +925,18 @@ impl Hot {
             width,
             cost,
             lbf: model.lower_bound(1.0, width),
+        }
+    }
+
+    /// [`Hot::new`] with the cost computed, `model.cost(len, width)`.
+    #[inline]
+    fn with_cost(model: &CostModel, len: f64, width: f64) -> Hot {
+        let (cost, lbf) = model.cost_and_unit_bound(len, width);
+        Hot {
+            len,
+            width,
+            cost,
+            lbf,
         }
     }
 }
@@ -1099,7 +1113,7 @@ impl Growing {
             let (el, ew) = self.nodes[k].edge;
             let len = hp.len + el;
             let width = hp.width.min(ew);
-            self.nodes[k].hot = Hot::new(model, len, width, model.cost(len, width));
+            self.nodes[k].hot = Hot::with_cost(model, len, width);
             let mut c = self.nodes[k].first_child;
             while c != NO_NODE {
                 stack.push(c);
