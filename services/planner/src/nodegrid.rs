@@ -36,6 +36,10 @@ pub const MIN_CELL_PX: f64 = 1.0;
 /// Most cells of a grid (bounds the memory for tiny cells on huge images).
 pub const MAX_CELLS: usize = 1 << 20;
 
+/// Relative (and absolute, px) growth of the box [`NodeGrid::nearest`] searches around a node
+/// found in the query's cell, so that round-off never leaves out a node that ties with it.
+const NEAREST_BOX_SLACK: f64 = 1e-9;
+
 /// Relative shrink of the ring distance bounds, so that float round-off of a squared
 /// distance never lets a query stop before a node that ties or beats its answer.
 const RING_BOUND_SHRINK: f64 = 1e-9;
@@ -266,34 +270,53 @@ impl NodeGrid {
     pub fn nearest(&self, q: Point) -> Option<Neighbour> {
         let b = self.occupied?;
         let (cx, cy) = self.cell_of(q);
-        let mut best = Neighbour {
+        let best = std::cell::Cell::new(Neighbour {
             item: u32::MAX,
             dist_sq: f64::INFINITY,
+        });
+        let mut update = |e: &Entry| {
+            let n = Neighbour {
+                item: e.item,
+                dist_sq: dist_sq(q, e),
+            };
+            if n.key_cmp(&best.get()).is_lt() {
+                best.set(n);
+            }
         };
+        if (b.x0..=b.x1).contains(&cx) && (b.y0..=b.y1).contains(&cy) {
+            // q's own cell first; a node there bounds the search to the cells that meet the
+            // box of that radius (usually q's cell and a neighbour or two), and a node that
+            // beats it lies in one of them
+            self.for_run(cy, cx, cx, &mut update);
+            if best.get().item != u32::MAX {
+                let r = best.get().dist_sq.sqrt() * (1.0 + NEAREST_BOX_SLACK) + NEAREST_BOX_SLACK;
+                let (x0, y0) = self.cell_of(Point::new(q.x - r, q.y - r));
+                let (x1, y1) = self.cell_of(Point::new(q.x + r, q.y + r));
+                let (x0, x1) = (x0.max(b.x0), x1.min(b.x1));
+                for iy in y0.max(b.y0)..=y1.min(b.y1) {
+                    // q's cell is read again: its nodes tie or lose, and keys are unique
+                    self.for_run(iy, x0, x1, &mut update);
+                }
+                return Some(best.get());
+            }
+        }
         let mut r = Self::first_ring(cx, cy, b);
         loop {
             // every entry of ring r or beyond is farther than (r − 1) · cell from q
             if r >= 1 {
                 let bound = (r - 1) as f64 * self.cell * (1.0 - RING_BOUND_SHRINK);
-                if best.dist_sq < bound * bound {
+                if best.get().dist_sq < bound * bound {
                     break;
                 }
             }
-            self.for_ring(cx, cy, r, b, |e| {
-                let n = Neighbour {
-                    item: e.item,
-                    dist_sq: dist_sq(q, e),
-                };
-                if n.key_cmp(&best).is_lt() {
-                    best = n;
-                }
-            });
+            self.for_ring(cx, cy, r, b, &mut update);
             if Self::ring_covers(cx, cy, r, b) {
                 break;
             }
             r += 1;
         }
         // a query that is not a finite point compares no distance
+        let best = best.get();
         (best.item != u32::MAX).then_some(best)
     }
 
