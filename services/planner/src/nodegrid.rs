@@ -27,8 +27,10 @@
 use dom_proto::Point;
 
 /// Target mean number of nodes per cell when the tree holds its expected node count: the
-/// cell side is `(image area · NODES_PER_CELL / expected nodes)^{1/2}`.
-pub const NODES_PER_CELL: f64 = 4.0;
+/// cell side is `(image area · NODES_PER_CELL / expected nodes)^{1/2}`. Measured on the
+/// benchmark scenes (Near replay and instruction counts of whole plans): 8 beats 4 (fewer rows
+/// per disc scan) and 12–16 (longer row shifts per insertion, more nodes per Nearest cell).
+pub const NODES_PER_CELL: f64 = 8.0;
 
 /// Smallest cell side, px.
 pub const MIN_CELL_PX: f64 = 1.0;
