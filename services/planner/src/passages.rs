@@ -74,12 +74,12 @@ pub fn visible(scene: &Scene, segment: &Segment, i: usize, j: usize) -> bool {
 #[derive(Clone, Debug)]
 pub struct PassageIndex {
     grid: Grid,
-    /// `starts[c]..starts[c+1]` indexes `items` for cell c.
+    /// `starts[c]..starts[c+1]` indexes `items` and `entries` for cell c.
     starts: Vec<u32>,
     items: Vec<u32>,
+    /// Per cell item, the passage's data inline (a query reads a cell's run in order).
+    entries: Vec<CellEntry>,
     segments: Vec<Segment>,
-    boxes: Vec<Aabb>,
-    widths: Vec<f64>,
     /// The narrowest indexed passage, px (∞ when none).
     min_width: f64,
 }
@@ -110,13 +110,23 @@ impl PassageIndex {
             items.extend_from_slice(v);
         }
         starts.push(items.len() as u32);
+        let entries = items
+            .iter()
+            .map(|&k| {
+                let p = &passages[k as usize];
+                CellEntry {
+                    width: p.width,
+                    bbox: p.segment.aabb(),
+                    segment: p.segment,
+                }
+            })
+            .collect();
         PassageIndex {
             grid,
             starts,
             items,
+            entries,
             segments: passages.iter().map(|p| p.segment).collect(),
-            boxes: passages.iter().map(|p| p.segment.aabb()).collect(),
-            widths: passages.iter().map(|p| p.width).collect(),
             min_width: passages
                 .iter()
                 .map(|p| p.width)
@@ -157,13 +167,12 @@ impl PassageIndex {
         }
         self.grid.walk(edge, |c| {
             // a cell's passages are sorted narrowest first
-            for &k in &self.items[self.starts[c] as usize..self.starts[c + 1] as usize] {
-                let k = k as usize;
-                let w = self.widths[k];
+            for e in &self.entries[self.starts[c] as usize..self.starts[c + 1] as usize] {
+                let w = e.width;
                 if w >= best {
                     break;
                 }
-                if self.boxes[k].overlaps(&eb) && crosses(edge, &self.segments[k]) {
+                if e.bbox.overlaps(&eb) && crosses(edge, &e.segment) {
                     best = w;
                     break;
                 }
@@ -193,6 +202,14 @@ impl PassageIndex {
         out.dedup();
         out
     }
+}
+
+/// A passage as a cell of the [`PassageIndex`] lists it.
+#[derive(Clone, Copy, Debug)]
+struct CellEntry {
+    width: f64,
+    bbox: Aabb,
+    segment: Segment,
 }
 
 /// The segment with its end points in lexicographic order, so that a crossing test gives the
