@@ -525,15 +525,8 @@ impl<'s> RrtStar<'s> {
     /// The narrowest valid passage the edge a→b crosses ([`NO_PASSAGE`] if none, or when the
     /// cost ignores passages).
     fn edge_width(&self, a: Point, b: Point) -> f64 {
-        self.edge_width_below(a, b, NO_PASSAGE)
-    }
-
-    /// [`PassageIndex::min_crossed_width_below`] for the edge a→b: enough to compute the cost
-    /// of extending a path of minimum width `limit` by the edge.
-    fn edge_width_below(&self, a: Point, b: Point, limit: f64) -> f64 {
         if self.model.uses_passages() {
-            self.index
-                .min_crossed_width_below(&Segment::new(a, b), limit)
+            self.index.min_crossed_width(&Segment::new(a, b))
         } else {
             NO_PASSAGE
         }
@@ -545,17 +538,6 @@ impl<'s> RrtStar<'s> {
         match p.near {
             NearKind::KNearest => nodes.k_nearest(q, k_nearest(n), p.near_radius_px, out),
             NearKind::Radius => nodes.within(q, self.near_radius(n), out),
-        }
-    }
-
-    /// The full width [`RrtStar::edge_width`] of the edge a→b given `below`, its
-    /// [`RrtStar::edge_width_below`] for `limit`: the same value unless no passage narrower
-    /// than a finite limit was crossed (then the walk is redone without the limit).
-    fn full_width(&self, a: Point, b: Point, limit: f64, below: f64) -> f64 {
-        if below < limit || limit == NO_PASSAGE {
-            below
-        } else {
-            self.edge_width(a, b)
         }
     }
 
@@ -655,11 +637,13 @@ impl<'s> RrtStar<'s> {
             self.near(&kd, new_p, g.len() + 1, &mut near);
             // GetParent: the nearest node first (its edge is known free), then the others by
             // increasing cost lower bound, stopping once the bound cannot beat the best.
-            // Costs only need the passages narrower than the parent's minimum width
-            // (edge_width_below); the chosen edge's full width is found once at the end.
+            // Each free edge's narrowest crossed passage is found in full (not only below
+            // the parent's minimum width, which would be enough for the cost): the chosen
+            // edge stores it, and one walk is cheaper than a bounded one now and a full one
+            // for the winner.
             let d0 = from.dist(new_p);
             let h0 = g.nodes[nearest].hot;
-            let w0 = self.edge_width_below(from, new_p, h0.width);
+            let w0 = self.edge_width(from, new_p);
             let mut best = (nearest, d0, w0, model.cost(h0.len + d0, h0.width.min(w0)));
             near_free.clear();
             near_free.resize(near.len(), 0);
@@ -694,15 +678,14 @@ impl<'s> RrtStar<'s> {
                     continue;
                 }
                 let h = g.nodes[i].hot;
-                let w = self.edge_width_below(g.pts[i], new_p, h.width);
+                let w = self.edge_width(g.pts[i], new_p);
                 let c = model.cost(h.len + d, h.width.min(w));
                 if improves(c, best.3) {
                     best = (i, d, w, c);
                 }
             }
-            let (parent, d, w_below, c) = best;
+            let (parent, d, w, c) = best;
             let hp = g.nodes[parent].hot;
-            let w = self.full_width(g.pts[parent], new_p, hp.width, w_below);
             let new_i = g.push(
                 new_p,
                 parent,
@@ -782,12 +765,12 @@ impl<'s> RrtStar<'s> {
             if free == 0 && !self.map.segment_free_with(&Segment::new(new_p, px), req) {
                 continue;
             }
-            let w_below = self.edge_width_below(new_p, px, hn.width);
-            let c = model.cost(hn.len + d, hn.width.min(w_below));
+            // in full: most edges that get here are rewired, and store it
+            let w = self.edge_width(new_p, px);
+            let c = model.cost(hn.len + d, hn.width.min(w));
             if c >= improvement_threshold(cost_x) {
                 continue;
             }
-            let w = self.full_width(new_p, px, hn.width, w_below);
             g.reparent(x, new_i, d, w, &model, stack);
         }
     }
