@@ -18,7 +18,7 @@
 //! Ties are broken by node index: the nearest node, and the k nearest nodes, are the least in
 //! the order (squared distance, index), so answers do not depend on the scan order.
 //!
-//! Storage: each row of cells keeps its nodes in flat coordinate and index arrays, sorted by
+//! Storage: each row of cells keeps its nodes in flat (x, y) and index arrays, sorted by
 //! cell (and by insertion within a cell), with the start of every cell's run. The cells of a
 //! row that a query scans are then one contiguous run of nodes, read without a per-cell loop
 //! and accepted without a branch per node. An insertion shifts the rest of its row (a few
@@ -85,8 +85,8 @@ const NO_NEIGHBOUR: Neighbour = Neighbour {
 /// `starts[ix]..starts[ix + 1]`.
 #[derive(Clone, Debug)]
 struct Row {
-    xs: Vec<f64>,
-    ys: Vec<f64>,
+    /// Coordinates (x, y), px.
+    xys: Vec<[f64; 2]>,
     items: Vec<u32>,
     starts: Vec<u32>,
 }
@@ -144,8 +144,7 @@ impl NodeGrid {
             ny,
             rows: (0..ny)
                 .map(|_| Row {
-                    xs: Vec::new(),
-                    ys: Vec::new(),
+                    xys: Vec::new(),
                     items: Vec::new(),
                     starts: vec![0; nx + 1],
                 })
@@ -185,8 +184,7 @@ impl NodeGrid {
         let row = &mut self.rows[iy];
         // at the end of the cell's run: runs keep insertion order
         let at = row.starts[ix + 1] as usize;
-        row.xs.insert(at, p.x);
-        row.ys.insert(at, p.y);
+        row.xys.insert(at, [p.x, p.y]);
         row.items.insert(at, item);
         for s in &mut row.starts[ix + 1..] {
             *s += 1;
@@ -213,11 +211,7 @@ impl NodeGrid {
     fn for_run<F: FnMut(&Entry)>(&self, iy: usize, xa: usize, xb: usize, f: &mut F) {
         let row = &self.rows[iy];
         let (lo, hi) = (row.starts[xa] as usize, row.starts[xb + 1] as usize);
-        for ((&x, &y), &item) in row.xs[lo..hi]
-            .iter()
-            .zip(&row.ys[lo..hi])
-            .zip(&row.items[lo..hi])
-        {
+        for (&[x, y], &item) in row.xys[lo..hi].iter().zip(&row.items[lo..hi]) {
             f(&Entry { x, y, item });
         }
     }
@@ -417,11 +411,7 @@ impl NodeGrid {
         for &(iy, lo, hi) in runs {
             let row = &self.rows[iy as usize];
             let (lo, hi) = (lo as usize, hi as usize);
-            for ((&x, &y), &item) in row.xs[lo..hi]
-                .iter()
-                .zip(&row.ys[lo..hi])
-                .zip(&row.items[lo..hi])
-            {
+            for (&[x, y], &item) in row.xys[lo..hi].iter().zip(&row.items[lo..hi]) {
                 let (dx, dy) = (x - q.x, y - q.y);
                 let d2 = dx * dx + dy * dy;
                 let ok = d2 <= r2;
