@@ -18,7 +18,7 @@
 //! image border).
 
 use crate::grid::Grid;
-use dom_proto::{Aabb, Passage, Scene, Segment};
+use dom_proto::{Aabb, Passage, Point, Polygon, Scene, Segment};
 
 /// Narrowest gap counted as a passage, px: obstacles closer than this touch.
 pub const MIN_PASSAGE_WIDTH_PX: f64 = 1e-9;
@@ -36,7 +36,7 @@ pub fn find_passages(scene: &Scene) -> Vec<Passage> {
     let mut out = Vec::new();
     for i in 0..obs.len() {
         for j in (i + 1)..obs.len() {
-            let (pa, pb, width) = obs[i].polygon.closest_points_to_polygon(&obs[j].polygon);
+            let (pa, pb, width) = closest_points_between(&obs[i].polygon, &obs[j].polygon);
             if !(width.is_finite() && width > MIN_PASSAGE_WIDTH_PX) {
                 continue;
             }
@@ -55,6 +55,49 @@ pub fn find_passages(scene: &Scene) -> Vec<Passage> {
         }
     }
     out
+}
+
+/// Margins of the edge-pair pruning of [`closest_points_between`] (relative, and absolute in
+/// px): an edge pair is skipped only when its boxes are farther apart than the best distance
+/// found by more than any round-off of that distance.
+const PRUNE_REL: f64 = 1e-9;
+const PRUNE_ABS_PX: f64 = 1e-9;
+
+/// The closest points of two solid polygons and their distance (px): the same answer as
+/// `Polygon::closest_points_to_polygon` (the same edge pairs in the same order, ties kept by
+/// the first), skipping the edge pairs whose bounding boxes are already farther apart than
+/// the best pair so far (they could not replace it).
+pub fn closest_points_between(p: &Polygon, o: &Polygon) -> (Point, Point, f64) {
+    if let Some(&v) = o.vertices().iter().find(|&&v| p.contains(v)) {
+        return (v, v, 0.0);
+    }
+    if let Some(&v) = p.vertices().iter().find(|&&v| o.contains(v)) {
+        return (v, v, 0.0);
+    }
+    let (pv, ov) = (p.vertices(), o.vertices());
+    let (n, m) = (pv.len(), ov.len());
+    let mut best = (pv[0], ov[0], f64::INFINITY);
+    for i in 0..n {
+        let e = Segment::new(pv[i], pv[(i + 1) % n]);
+        let eb = e.aabb();
+        for j in 0..m {
+            let f = Segment::new(ov[j], ov[(j + 1) % m]);
+            if best.2.is_finite() {
+                let fb = f.aabb();
+                let dx = (eb.min.x - fb.max.x).max(fb.min.x - eb.max.x).max(0.0);
+                let dy = (eb.min.y - fb.max.y).max(fb.min.y - eb.max.y).max(0.0);
+                let bound = best.2 * (1.0 + PRUNE_REL) + PRUNE_ABS_PX;
+                if dx * dx + dy * dy > bound * bound {
+                    continue;
+                }
+            }
+            let (a, b, d) = e.closest_points(&f);
+            if d < best.2 {
+                best = (a, b, d);
+            }
+        }
+    }
+    best
 }
 
 /// The visibility condition: `segment` touches no obstacle other than `i` and `j`.
@@ -317,6 +360,30 @@ mod tests {
         assert!(ps
             .iter()
             .all(|p| !(s.is_wall(p.a_index) && s.is_wall(p.b_index))));
+    }
+
+    #[test]
+    fn pruned_closest_points_match_the_polygon_method() {
+        let mut rng = Rng::new(4);
+        let shape = |rng: &mut Rng| {
+            let c = Point::new(rng.range(0.0, 200.0), rng.range(0.0, 200.0));
+            let n = 3 + (rng.range(0.0, 3.0) as usize);
+            let a = rng.range(0.0, 6.3);
+            let v: Vec<Point> = (0..n)
+                .map(|k| {
+                    c + Point::new(rng.range(5.0, 25.0), 0.0)
+                        .rotated(a + k as f64 * 6.283 / n as f64)
+                })
+                .collect();
+            Polygon::new(v).unwrap()
+        };
+        for _ in 0..2000 {
+            let (p, o) = (shape(&mut rng), shape(&mut rng));
+            assert_eq!(
+                closest_points_between(&p, &o),
+                p.closest_points_to_polygon(&o)
+            );
+        }
     }
 
     #[test]
