@@ -372,7 +372,7 @@ mod tests {
             let v: Vec<Point> = (0..n)
                 .map(|k| {
                     c + Point::new(rng.range(5.0, 25.0), 0.0)
-                        .rotated(a + k as f64 * 6.283 / n as f64)
+                        .rotated(a + k as f64 * std::f64::consts::TAU / n as f64)
                 })
                 .collect();
             Polygon::new(v).unwrap()
