@@ -81,7 +81,18 @@ impl Point {
     pub fn is_finite(self) -> bool {
         self.x.is_finite() && self.y.is_finite()
     }
+    /// Finite and within ±[`MAX_COORD_PX`] on both axes: a point the geometry of dom can
+    /// compute with (squares, cross products, areas and lengths of such points stay finite).
+    pub fn in_range(self) -> bool {
+        self.is_finite() && self.x.abs() <= MAX_COORD_PX && self.y.abs() <= MAX_COORD_PX
+    }
 }
+
+/// Largest coordinate magnitude a polygon vertex, a path point or a point on the wire may
+/// have, px. Images are at most [`crate::scene::MAX_IMAGE_PX`] wide; this leaves room for the
+/// border walls and anything a little outside the image, and keeps every product of two
+/// coordinates (areas, cross products, squared distances) far from overflowing.
+pub const MAX_COORD_PX: f64 = 1e9;
 
 impl Add for Point {
     type Output = Point;
@@ -306,6 +317,8 @@ pub enum PolygonError {
     TooFewVertices(usize),
     #[error("vertex {0} is not finite")]
     NotFinite(usize),
+    #[error("vertex {0} is beyond ±{MAX_COORD_PX} px")]
+    OutOfRange(usize),
     #[error("the polygon has zero area")]
     Degenerate,
 }
@@ -334,11 +347,14 @@ impl From<Polygon> for Vec<Point> {
 }
 
 impl Polygon {
-    /// A polygon from its vertices. A repeated closing vertex (last == first) is dropped.
+    /// A polygon from its vertices. Repeated closing vertices (last == first) are dropped.
     ///
-    /// Fails with fewer than three vertices, a non-finite vertex, or zero area.
+    /// Fails with fewer than three vertices, a non-finite vertex or one beyond
+    /// ±[`MAX_COORD_PX`], or zero area.
     pub fn new(mut vertices: Vec<Point>) -> Result<Polygon, PolygonError> {
-        if vertices.len() > 3 && vertices.first() == vertices.last() {
+        // a closing vertex (last == first), however often repeated, is dropped, so that a
+        // polygon re-encoded and decoded again is the same polygon
+        while vertices.len() > 3 && vertices.first() == vertices.last() {
             vertices.pop();
         }
         if vertices.len() < 3 {
@@ -346,6 +362,9 @@ impl Polygon {
         }
         if let Some(i) = vertices.iter().position(|p| !p.is_finite()) {
             return Err(PolygonError::NotFinite(i));
+        }
+        if let Some(i) = vertices.iter().position(|p| !p.in_range()) {
+            return Err(PolygonError::OutOfRange(i));
         }
         let poly = Polygon {
             aabb: Aabb::from_points(vertices.iter().copied()),

@@ -14,6 +14,8 @@ pub enum PathError {
     Empty,
     #[error("path point {0} is not finite")]
     NotFinite(usize),
+    #[error("path point {0} is beyond ±{max} px", max = crate::geom::MAX_COORD_PX)]
+    OutOfRange(usize),
     #[error("paths do not join: the first ends {gap} px away from where the second starts")]
     Disconnected { gap: f64 },
 }
@@ -48,13 +50,17 @@ impl From<Path> for Vec<Point> {
 
 impl Path {
     /// A path through `points`. Consecutive duplicate points are merged so that τ is
-    /// well defined. Fails on an empty list or a non-finite point.
+    /// well defined. Fails on an empty list, a non-finite point or one beyond
+    /// ±[`crate::geom::MAX_COORD_PX`] (so that lengths and τ stay finite).
     pub fn new(points: Vec<Point>) -> Result<Path, PathError> {
         if points.is_empty() {
             return Err(PathError::Empty);
         }
         if let Some(i) = points.iter().position(|p| !p.is_finite()) {
             return Err(PathError::NotFinite(i));
+        }
+        if let Some(i) = points.iter().position(|p| !p.in_range()) {
+            return Err(PathError::OutOfRange(i));
         }
         let mut pts: Vec<Point> = Vec::with_capacity(points.len());
         for p in points {

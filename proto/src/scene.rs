@@ -10,6 +10,13 @@ pub struct Obstacle {
     pub polygon: Polygon,
 }
 
+/// Smallest image width or height a scene may have, px (below it the border walls would be
+/// degenerate polygons).
+pub const MIN_IMAGE_PX: f64 = 1.0;
+/// Largest image width or height a scene may have, px (the walls, three times as far out,
+/// stay well inside [`crate::geom::MAX_COORD_PX`]).
+pub const MAX_IMAGE_PX: f64 = 1e6;
+
 /// Names of the four image-border walls, in the order they follow the scenario's obstacles.
 pub const WALL_NAMES: [&str; 4] = ["wall_top", "wall_right", "wall_bottom", "wall_left"];
 
@@ -29,6 +36,9 @@ pub struct Scene {
 }
 
 impl Scene {
+    /// The scene of an image `width` × `height` px, each in
+    /// [[`MIN_IMAGE_PX`], [`MAX_IMAGE_PX`]] (scenario files and wire messages are checked
+    /// for this before a scene is built; other sizes panic).
     pub fn new(width: f64, height: f64, user: Vec<Obstacle>) -> Scene {
         let t = width.max(height);
         let (w, h) = (width, height);

@@ -75,12 +75,22 @@ pub fn check_all_finite(field: &str, vs: &[f64]) -> Result<(), Invalid> {
     }
 }
 
-/// Checks that a point is finite.
+/// Checks that a point is finite and within ±[`crate::geom::MAX_COORD_PX`].
 pub fn check_point(field: &str, p: crate::Point) -> Result<(), Invalid> {
-    if p.is_finite() {
-        Ok(())
-    } else {
+    if !p.is_finite() {
         Err(Invalid::new(field, "point is not finite"))
+    } else if !p.in_range() {
+        Err(Invalid::new(
+            field,
+            format!(
+                "point [{}, {}] is beyond ±{} px",
+                p.x,
+                p.y,
+                crate::geom::MAX_COORD_PX
+            ),
+        ))
+    } else {
+        Ok(())
     }
 }
 

@@ -375,6 +375,17 @@ impl Message for TaskPlan {
                 "s0, sd and path_set must have one entry per id",
             ));
         }
+        for (i, id) in self.ids.iter().enumerate() {
+            if self.ids[..i].contains(id) {
+                return Err(Invalid::new(format!("ids[{i}]"), "id listed twice"));
+            }
+            if self.path_set.get(id).is_none() {
+                return Err(Invalid::new(
+                    format!("ids[{i}]"),
+                    format!("no path in path_set for {id:?}"),
+                ));
+            }
+        }
         if self.pivot_index().is_none() {
             return Err(Invalid::new("path_set.pivot", "not one of ids"));
         }
@@ -428,12 +439,14 @@ impl SceneSpec {
         )
     }
     fn check(&self) -> Result<(), Invalid> {
-        if !(self.width.is_finite()
-            && self.width > 0.0
-            && self.height.is_finite()
-            && self.height > 0.0)
-        {
-            return Err(Invalid::new("scene", "width and height must be positive"));
+        use crate::scene::{MAX_IMAGE_PX, MIN_IMAGE_PX};
+        for (field, v) in [("scene.width", self.width), ("scene.height", self.height)] {
+            if !(MIN_IMAGE_PX..=MAX_IMAGE_PX).contains(&v) {
+                return Err(Invalid::new(
+                    field,
+                    format!("{v} is not an image size in [{MIN_IMAGE_PX}, {MAX_IMAGE_PX}] px"),
+                ));
+            }
         }
         Ok(())
     }

@@ -696,8 +696,8 @@ impl Scenario {
             return Err(ScenarioError::invalid("name", "\"\"", "a non-empty name"));
         }
         let ws = &self.workspace;
-        positive("workspace.width", ws.width)?;
-        positive("workspace.height", ws.height)?;
+        image_size("workspace.width", ws.width)?;
+        image_size("workspace.height", ws.height)?;
         positive("workspace.px_per_m", ws.px_per_m)?;
         let mut names = BTreeSet::new();
         for (i, o) in self.obstacles.iter().enumerate() {
@@ -1121,6 +1121,23 @@ pub(crate) fn finite(key: &str, v: f64) -> Result<(), ScenarioError> {
 pub(crate) fn positive(key: &str, v: f64) -> Result<(), ScenarioError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
+    } else {
+        Err(ScenarioError::invalid(key, v, "a positive number"))
+    }
+}
+
+/// A width or height of the image: [`crate::scene::MIN_IMAGE_PX`] to
+/// [`crate::scene::MAX_IMAGE_PX`] px.
+pub(crate) fn image_size(key: &str, v: f64) -> Result<(), ScenarioError> {
+    use crate::scene::{MAX_IMAGE_PX, MIN_IMAGE_PX};
+    if (MIN_IMAGE_PX..=MAX_IMAGE_PX).contains(&v) {
+        Ok(())
+    } else if v.is_finite() && v > 0.0 {
+        Err(ScenarioError::invalid(
+            key,
+            v,
+            &format!("an image size in [{MIN_IMAGE_PX}, {MAX_IMAGE_PX}] px"),
+        ))
     } else {
         Err(ScenarioError::invalid(key, v, "a positive number"))
     }
