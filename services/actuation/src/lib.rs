@@ -6,8 +6,10 @@
 //! via the [`ArmSpec`] calibration and `workspace.px_per_m`), enforcing, in this order:
 //!
 //! 1. **stops** — zero velocity, immediately (no deceleration ramp: the arm's own controller
-//!    brings it to rest), when the last accepted command asked to `hold`, when the watchdog
-//!    tripped (no fresh accepted command for [`WATCHDOG_PERIODS`] control periods), when any
+//!    brings it to rest at its stop deceleration; the simulated arm's is
+//!    `dom_sim::arm::STOP_DECEL_M_S2`), when the last accepted command asked to `hold`, when
+//!    the watchdog tripped (no fresh accepted command for [`WATCHDOG_PERIODS`] control
+//!    periods, or the command source is known to be gone: [`Actuator::source_lost`]), when any
 //!    arm reports a fault or an e-stop (a *pause*: all arms hold and
 //!    [`ActuationStatus::pause_requested`] asks regulation to pause), or when this arm is
 //!    not operational or its state is unknown or older than [`ARM_STATE_MAX_AGE_PERIODS`]
@@ -40,6 +42,8 @@ use serde::{Deserialize, Serialize};
 
 /// The watchdog trips when the last accepted command is older than this many control
 /// periods (1 / `control.rate_hz`) at a tick: two periods, so one lost command is tolerated.
+/// A service must tick at [`Actuator::watchdog_deadline_ns`], not only on its control
+/// period, or the stop comes up to a period late.
 pub const WATCHDOG_PERIODS: f64 = 2.0;
 /// A command whose stamp is older than this many control periods when it arrives is refused
 /// as too old ([`Reject::TooOld`]): it would describe a state the watchdog already gave up on.
@@ -196,8 +200,12 @@ pub struct ActuationStatus {
     pub rejected: RejectCounts,
     /// Arm states refused so far.
     pub bad_arm_states: u64,
-    /// Times the watchdog tripped (transitions, not ticks).
+    /// Times the watchdog tripped (transitions, not ticks), including trips on a lost
+    /// command source.
     pub watchdog_trips: u64,
+    /// Times the command source was reported gone while a command ran
+    /// ([`Actuator::source_lost`]).
+    pub source_losses: u64,
     /// Whether the last accepted command asked to hold.
     pub hold: bool,
     /// Whether an arm is faulted or in e-stop: regulation should pause.
@@ -248,6 +256,7 @@ pub struct Actuator {
     rejected: RejectCounts,
     bad_arm_states: u64,
     watchdog_trips: u64,
+    source_losses: u64,
 }
 
 fn norm2(v: [f64; 2]) -> f64 {
@@ -335,6 +344,7 @@ impl Actuator {
             rejected: RejectCounts::default(),
             bad_arm_states: 0,
             watchdog_trips: 0,
+            source_losses: 0,
         })
     }
 
@@ -464,6 +474,39 @@ impl Actuator {
         self.paused
     }
 
+    fn watchdog_ns(&self) -> u64 {
+        secs_to_ns(WATCHDOG_PERIODS * self.period_s)
+    }
+
+    /// The earliest time (same clock as `now_ns`, ns) at which a [`Actuator::tick`] trips the
+    /// watchdog if no fresh command is accepted before: one nanosecond past
+    /// [`WATCHDOG_PERIODS`] control periods after the running command was received. `None`
+    /// when no command runs (nothing to expire). A realtime service arms a timer to this
+    /// deadline so the stop is sent when the command expires, not at the next control tick.
+    pub fn watchdog_deadline_ns(&self) -> Option<u64> {
+        self.active.as_ref().map(|a| {
+            a.received_ns
+                .saturating_add(self.watchdog_ns())
+                .saturating_add(1)
+        })
+    }
+
+    /// The command source (regulation) is known to be gone — its liveliness token was
+    /// withdrawn: it crashed, was stopped, or lost its connection. The running command is
+    /// dropped as if the watchdog had tripped (counted as a trip and in
+    /// [`ActuationStatus::source_losses`]), so the next tick commands zero at once instead of
+    /// waiting out the watchdog; a command accepted afterwards runs again as usual. Returns
+    /// whether a command was running. No-op (`false`) when none was.
+    pub fn source_lost(&mut self) -> bool {
+        if self.active.take().is_none() {
+            return false;
+        }
+        self.watchdog_tripped = true;
+        self.watchdog_trips += 1;
+        self.source_losses += 1;
+        true
+    }
+
     /// One control step at `now_ns`: the commands to send and the status (see the crate
     /// documentation for the order of stops, guard and limits). Time going backwards counts
     /// as dt = 0 (the acceleration limit then keeps the previous velocity).
@@ -473,7 +516,7 @@ impl Actuator {
             None => self.period_s,
         };
         self.last_tick_ns = Some(self.last_tick_ns.map_or(now_ns, |t| t.max(now_ns)));
-        let watchdog_ns = secs_to_ns(WATCHDOG_PERIODS * self.period_s);
+        let watchdog_ns = self.watchdog_ns();
         if let Some(a) = &self.active {
             if now_ns.saturating_sub(a.received_ns) > watchdog_ns {
                 self.active = None;
@@ -551,6 +594,7 @@ impl Actuator {
                 rejected: self.rejected.clone(),
                 bad_arm_states: self.bad_arm_states,
                 watchdog_trips: self.watchdog_trips,
+                source_losses: self.source_losses,
                 hold,
                 pause_requested: self.paused,
             },

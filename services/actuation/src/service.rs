@@ -3,15 +3,37 @@
 //!
 //! Lockstep: the actuator ticks once per accepted command, at the command's plant time, so
 //! every observation frame gets exactly one command per arm. Realtime: it ticks on the wall
-//! clock at the control rate, so the watchdog acts when regulation falls silent.
+//! clock at the control rate, and also
+//!
+//! * **at the watchdog's deadline** ([`Actuator::watchdog_deadline_ns`]): a timer is armed to
+//!   the instant the running command expires, so the zero command leaves when regulation has
+//!   been silent for [`crate::WATCHDOG_PERIODS`] control periods, not up to one tick later.
+//!   This also keeps the gap in the arms' command stream below the arms' own command timeout
+//!   (the simulated arm faults with `CommandTimeout` after 100 ms of silence in a moving
+//!   stream; a watchdog checked only on the 40 ms tick let it reach 120 ms, so the arms
+//!   faulted whenever regulation stopped, and stayed faulted after it came back);
+//! * **when regulation's liveliness token goes away** (`@alive/regulation` deleted): the
+//!   process crashed (its connection closes and the router withdraws its token at once), was
+//!   stopped (a graceful exit undeclares the token), or lost the network. There is no point
+//!   in waiting out the watchdog for a source that is known to be gone, so the running
+//!   command is dropped and zero is sent at once ([`Actuator::source_lost`]). A command
+//!   accepted later (regulation restarted, or reconnected) runs as usual; the token is not
+//!   required to accept commands (only its withdrawal acts), so a publisher without one — a
+//!   test, a tool — still drives the arms under the watchdog. This covers SIGTERM as well as
+//!   SIGKILL without regulation having to publish a halt before it exits; the watchdog stays
+//!   the backstop for a regulation that is alive but silent.
+//!
+//! In lockstep neither acts on the plant: the plant waits for the commands of each frame, so
+//! a silent regulation moves nothing; a lost source only drops the running command.
 
 use crate::{ActuationStatus, Actuator, ArmMode, ArmState as ActArmState};
 use dom_proto::keys::Service;
 use dom_proto::msg::{ActuationReport, ArmActuation, ArmCommand, ArmState, VelocityCommand};
 use dom_proto::scenario::{ArmName, ClockKind};
 use dom_proto::Scenario;
-use dom_runtime::{Node, PlantClock, Publisher, Qos, ServeError, Shutdown};
+use dom_runtime::{Node, PlantClock, Publisher, Qos, RuntimeError, ServeError, Shutdown};
 use std::time::Duration;
+use zenoh::sample::SampleKind;
 
 /// The actuator's view of a reported arm state.
 pub fn arm_state_of(s: &ArmState) -> ActArmState {
@@ -113,17 +135,52 @@ pub async fn serve(
             .publisher::<ActuationReport>(keys.actuation_status(), Qos::Command)
             .await?,
     };
+    // regulation's liveliness token: its withdrawal stops the arms at once (module docs)
+    let regulation_alive = node
+        .session()
+        .liveliness()
+        .declare_subscriber(keys.alive(Service::Regulation))
+        .history(true)
+        .await
+        .map_err(RuntimeError::Zenoh)?;
+    let mut alive_open = true;
     let mut plant_time = PlantClock::new(clock);
     let period = Duration::from_secs_f64(act.period_s());
     let mut ticker = tokio::time::interval(period);
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     node.announce().await?;
     loop {
+        // realtime: the wall instant at which the running command expires (the plant clock
+        // runs at wall speed between plant messages)
+        let watchdog_at = match (clock, act.watchdog_deadline_ns()) {
+            (ClockKind::Realtime, Some(d)) => Some(
+                tokio::time::Instant::now()
+                    + Duration::from_nanos(d.saturating_sub(plant_time.now_ns())),
+            ),
+            _ => None,
+        };
         // biased: the arm states of a frame are queued before its command (the plant
         // publishes them first), so handling them first makes lockstep runs deterministic.
         tokio::select! {
             biased;
             _ = shutdown.wait() => return Ok(()),
+            s = regulation_alive.recv_async(), if alive_open => {
+                match s {
+                    Ok(s) if s.kind() == SampleKind::Delete => {
+                        let was_running = act.source_lost();
+                        tracing::warn!(was_running, "regulation's liveliness token is gone: arms stopped");
+                        if clock == ClockKind::Realtime {
+                            outputs.send(&mut act, plant_time.now_ns()).await?;
+                        }
+                    }
+                    Ok(_) => tracing::info!("regulation is alive"),
+                    Err(_) => alive_open = false,
+                }
+            }
+            _ = tokio::time::sleep_until(watchdog_at.unwrap_or_else(tokio::time::Instant::now)), if watchdog_at.is_some() => {
+                // at (or just past) the deadline: this tick trips the watchdog and sends zero
+                outputs.send(&mut act, plant_time.now_ns()).await?;
+            }
             r = states.recv() => {
                 let Some(r) = r else { return Ok(()) };
                 plant_time.observe(r.msg.stamp_ns);

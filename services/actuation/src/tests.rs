@@ -269,6 +269,93 @@ fn watchdog_trips_after_two_periods_and_counts() {
 }
 
 #[test]
+fn watchdog_deadline_is_the_first_instant_a_tick_trips_it() {
+    let s = scenario(1.0, 1000.0);
+    let mut a = Actuator::new(&s, &[ArmName::Left]).unwrap();
+    assert_eq!(
+        a.watchdog_deadline_ns(),
+        None,
+        "nothing runs: nothing to expire"
+    );
+    let go = cmd(&[(ArmName::Left, Point::new(50.0, 0.0))], false);
+    a.on_arm_state(0, ArmName::Left, &operational(FREE))
+        .unwrap();
+    let t0 = 7 * MS;
+    a.on_command(t0, 1, t0, &go).unwrap();
+    let deadline = a.watchdog_deadline_ns().unwrap();
+    assert_eq!(deadline, t0 + 2 * PERIOD + 1);
+    // a refused command does not move the deadline
+    assert!(a.on_command(t0 + MS, 1, t0 + MS, &go).is_err());
+    assert_eq!(a.watchdog_deadline_ns(), Some(deadline));
+    a.on_arm_state(deadline - 1, ArmName::Left, &operational(FREE))
+        .unwrap();
+    let out = a.tick(deadline - 1);
+    assert!(
+        !out.status.arms[0].watchdog_tripped,
+        "one ns before: still running"
+    );
+    assert!(close(vel(&out, ArmName::Left).unwrap(), [0.05, 0.0]));
+    let out = a.tick(deadline);
+    assert!(
+        out.status.arms[0].watchdog_tripped,
+        "at the deadline: tripped"
+    );
+    assert_eq!(vel(&out, ArmName::Left), Some([0.0, 0.0]));
+    assert_eq!(
+        a.watchdog_deadline_ns(),
+        None,
+        "expired: no further deadline"
+    );
+    // a fresh command arms a new deadline from its arrival
+    let t1 = deadline + PERIOD;
+    a.on_command(t1, 2, t1, &go).unwrap();
+    assert_eq!(a.watchdog_deadline_ns(), Some(t1 + 2 * PERIOD + 1));
+}
+
+#[test]
+fn a_lost_command_source_stops_at_once_and_a_fresh_command_runs_again() {
+    let s = scenario(1.0, 1000.0);
+    let mut a = both(&s);
+    let go = cmd(
+        &[
+            (ArmName::Left, Point::new(50.0, 0.0)),
+            (ArmName::Right, Point::new(0.0, 50.0)),
+        ],
+        false,
+    );
+    a.on_arm_state(0, ArmName::Left, &operational(FREE))
+        .unwrap();
+    a.on_arm_state(0, ArmName::Right, &operational(Point::new(500.0, 350.0)))
+        .unwrap();
+    assert!(!a.source_lost(), "nothing ran: nothing to stop");
+    a.on_command(0, 1, 0, &go).unwrap();
+    let out = a.tick(MS);
+    assert!(vel(&out, ArmName::Left).is_some_and(|v| norm2(v) > 0.0));
+    assert!(vel(&out, ArmName::Right).is_some_and(|v| norm2(v) > 0.0));
+    // well inside the watchdog's two periods, the source goes away
+    assert!(a.source_lost());
+    assert_eq!(a.watchdog_deadline_ns(), None);
+    let out = a.tick(2 * MS);
+    assert_eq!(vel(&out, ArmName::Left), Some([0.0, 0.0]));
+    assert_eq!(vel(&out, ArmName::Right), Some([0.0, 0.0]));
+    assert!(out.status.arms.iter().all(|a| a.watchdog_tripped));
+    assert_eq!(
+        (out.status.watchdog_trips, out.status.source_losses),
+        (1, 1)
+    );
+    // a second withdrawal with nothing running changes nothing
+    assert!(!a.source_lost());
+    assert_eq!(a.tick(3 * MS).status.source_losses, 1);
+    // the source is back: its first command runs (a restarted publisher's seq is higher)
+    let t = 4 * MS;
+    a.on_command(t, 1_000, t, &go).unwrap();
+    let out = a.tick(t + MS);
+    assert!(!out.status.arms[0].watchdog_tripped);
+    assert!(vel(&out, ArmName::Left).is_some_and(|v| norm2(v) > 0.0));
+    assert_eq!(out.status.watchdog_trips, 1);
+}
+
+#[test]
 fn bad_commands_are_rejected_and_change_nothing() {
     let s = scenario(1.0, 1000.0);
     let mut a = Actuator::new(&s, &[ArmName::Left]).unwrap();
