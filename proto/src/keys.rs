@@ -206,6 +206,10 @@ impl Keys {
     pub fn regulation_plan(&self) -> String {
         self.topic(Service::Regulation, "plan")
     }
+    /// σ_EE (§V-C) as regulation plans and ends it, latched on change.
+    pub fn regulation_ee_path(&self) -> String {
+        self.topic(Service::Regulation, "ee_path")
+    }
     /// Queryable of the target service (Algorithm 5).
     pub fn target_rpc(&self) -> String {
         self.rpc(Service::Target, "determine")

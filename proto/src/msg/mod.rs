@@ -405,6 +405,68 @@ impl Message for TaskPlan {
     }
 }
 
+/// How a σ_EE episode ended (§V-C).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EePathEnd {
+    /// Every end-effector reached the end of its σ_EE.
+    Reached,
+    /// The pivot reached σ_EE's target position on σ_p (the collision region is passed).
+    PivotPassed,
+    /// The time budget of σ_EE ran out.
+    TimedOut,
+}
+
+/// One arm's local end-effector path σ_EE, image px.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ArmEePath {
+    pub arm: ArmName,
+    pub path: crate::Path,
+}
+
+/// σ_EE on the wire (§V-C): after a stuck event regulation plans one local, clearance-keeping
+/// path per end-effector and tracks it with the object's constraints off. Latched on
+/// `regulation/ee_path` whenever an episode starts (`paths` non-empty, `ended` empty) and
+/// when it ends (`paths` empty, `ended` says how), for the dashboard, the recorder and the
+/// run report.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EePathPlan {
+    /// Perception frame at which the episode started or ended.
+    pub frame: u64,
+    /// The stuck event the episode answers (1 for the first).
+    pub stuck_event: u32,
+    /// One path per grasping arm while σ_EE is tracked; empty once it ended.
+    pub paths: Vec<ArmEePath>,
+    /// How the episode ended; `None` while it runs.
+    pub ended: Option<EePathEnd>,
+}
+
+impl Message for EePathPlan {
+    const SCHEMA: &'static str = "dom.EePathPlan";
+    fn validate(&self) -> Result<(), Invalid> {
+        if self.paths.is_empty() == self.ended.is_none() {
+            return Err(Invalid::new(
+                "paths",
+                "paths while σ_EE runs, or none and how it ended",
+            ));
+        }
+        let mut seen = Vec::new();
+        for (i, p) in self.paths.iter().enumerate() {
+            if seen.contains(&p.arm) {
+                return Err(Invalid::new("paths", "an arm appears twice"));
+            }
+            seen.push(p.arm);
+            if p.path.points().len() < 2 {
+                return Err(Invalid::new("paths", "a path needs at least two points"));
+            }
+            for (j, q) in p.path.points().iter().enumerate() {
+                check_point(&format!("paths[{i}][{j}]"), *q)?;
+            }
+        }
+        Ok(())
+    }
+}
+
 // --- planning queryables ----------------------------------------------------------------
 
 /// A scene on the wire: the image size and the obstacle polygons (the walls are implied).

@@ -248,6 +248,11 @@ async fn the_page_shows_a_live_run_in_headless_chromium() {
         assert!(n(&later, &["plots", "target"]) > n(&s, &["plots", "target"]));
         assert!(n(&later, &["renders"]) > n(&s, &["renders"]));
         assert!(later["phase"].is_string());
+        // single-point gets stuck: σ_EE arrives on regulation/ee_path and is drawn
+        let later = wait_for("σ_EE on the page", Duration::from_secs(120), || {
+            let l = b.dom_state();
+            (n(&l, &["eePathsSeen"]) >= 1 && n(&l, &["eePathPointsDrawnMax"]) >= 2).then_some(l)
+        });
         b.call(
             "Emulation.setDeviceMetricsOverride",
             json!({"width": 1400, "height": 820, "deviceScaleFactor": 1, "mobile": false}),

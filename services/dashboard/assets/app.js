@@ -7,14 +7,15 @@ const MAX_TRAIL = 3000;
 
 const st = {
   rig: null, scene: null, plan: null, status: null, perception: null, observation: null,
-  services: [], rejected: 0, series: [], eeTrail: {}, sigmaTrail: {}, messages: 0,
+  ee_path: null, services: [], rejected: 0, series: [], eeTrail: {}, sigmaTrail: {}, messages: 0,
 };
 
 window.domState = {
   connected: false, updates: 0, renders: 0, rig: null, services: [], phase: null,
   activation: [false, false, false], sigmaEeActive: false, t: null,
+  eePathsSeen: 0, eePathPointsDrawnMax: 0,
   drawn: { obstacles: 0, passages: 0, paths: 0, pivotPathPoints: 0, contourPoints: 0,
-           feedback: 0, targets: 0, ee: 0, clearances: 0, eeTrailPoints: 0 },
+           feedback: 0, targets: 0, ee: 0, clearances: 0, eeTrailPoints: 0, eePathPoints: 0 },
   plots: { tracking: 0, target: 0, doObstacle: 0, eeObstacle: 0, width: 0 },
 };
 
@@ -22,9 +23,10 @@ const $ = (id) => document.getElementById(id);
 const fmt = (v, d = 1) => (v === null || v === undefined || !isFinite(v)) ? "—" : Number(v).toFixed(d);
 
 function merge(d) {
-  for (const k of ["rig", "scene", "plan", "perception", "services", "rejected", "messages"]) {
+  for (const k of ["rig", "scene", "plan", "perception", "services", "rejected", "messages", "ee_path"]) {
     if (k in d) st[k] = d[k];
   }
+  if ("ee_path" in d && d.ee_path.paths.length) window.domState.eePathsSeen++;
   if ("status" in d) st.status = d.status;
   if ("observation" in d) {
     st.observation = d.observation;
@@ -157,7 +159,7 @@ function drawScene() {
   const cv = $("scene"), g = cv.getContext("2d");
   const v = sceneView(cv);
   const drawn = { obstacles: 0, passages: 0, paths: 0, pivotPathPoints: 0, contourPoints: 0,
-                  feedback: 0, targets: 0, ee: 0, clearances: 0, eeTrailPoints: 0 };
+                  feedback: 0, targets: 0, ee: 0, clearances: 0, eeTrailPoints: 0, eePathPoints: 0 };
   g.clearRect(0, 0, cv.width, cv.height);
   g.fillStyle = "#fbfbfc"; g.fillRect(0, 0, cv.width, cv.height);
   g.lineJoin = "round"; g.lineCap = "round";
@@ -208,6 +210,16 @@ function drawScene() {
     g.strokeStyle = "#8c33bf";
     drawn.eeTrailPoints += polyline(g, v, st.sigmaTrail[arm], false); g.stroke();
   }
+  // σ_EE as planned (regulation/ee_path), while it is tracked
+  const ep = st.ee_path;
+  if (ep && ep.paths.length && st.status && st.status.phase === "ee_path") {
+    g.setLineDash([8, 4]); g.lineWidth = 2; g.strokeStyle = "#5b1f82";
+    for (const a of ep.paths) {
+      drawn.eePathPoints += polyline(g, v, a.path, false); g.stroke();
+      const end = a.path[a.path.length - 1];
+      dot(g, v, end, 5, null, "#5b1f82"); label(g, v, end, "σ_EE " + a.arm, "#5b1f82");
+    }
+  }
   g.setLineDash([]);
   const pc = st.perception;
   if (pc) {
@@ -236,6 +248,7 @@ function drawScene() {
     g.fillText("waiting for the scene (plant/scene)…", 20, 30);
   }
   window.domState.drawn = drawn;
+  window.domState.eePathPointsDrawnMax = Math.max(window.domState.eePathPointsDrawnMax, drawn.eePathPoints);
 }
 
 // ---- plots ------------------------------------------------------------------------------

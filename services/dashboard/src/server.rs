@@ -11,7 +11,9 @@ use axum::response::sse::{Event, KeepAlive, Sse};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use axum::Router;
-use dom_proto::msg::{Observation, PerceptionState, RegulationStatus, SceneSpec, TaskPlan};
+use dom_proto::msg::{
+    EePathPlan, Observation, PerceptionState, RegulationStatus, SceneSpec, TaskPlan,
+};
 use dom_runtime::{Node, RuntimeError, ServeError, Shutdown};
 use futures_util::stream::Stream;
 use std::convert::Infallible;
@@ -137,6 +139,9 @@ pub async fn serve(
         .subscriber::<PerceptionState>(keys.perception_state())
         .await?;
     let mut observation = node.subscriber::<Observation>(keys.observation()).await?;
+    let mut ee_path = node
+        .subscriber::<EePathPlan>(keys.regulation_ee_path())
+        .await?;
     let alive_state = state.clone();
     let alive_keys = keys.clone();
     let alive = node
@@ -172,6 +177,7 @@ pub async fn serve(
             _ = shutdown.wait() => break,
             r = scene.recv() => match r { Some(r) => lock(&state).on_scene(r.msg.body), None => break },
             r = plan.recv() => match r { Some(r) => lock(&state).on_plan(r.msg.body), None => break },
+            r = ee_path.recv() => match r { Some(r) => lock(&state).on_ee_path(r.msg.body), None => break },
             r = status.recv() => match r {
                 Some(r) => lock(&state).on_status(r.msg.body, r.msg.stamp_ns),
                 None => break,

@@ -2,7 +2,9 @@
 //! series of the plots and the live services, each part versioned so that a client is sent
 //! only what changed since it last asked ([`DashState::delta`]).
 
-use dom_proto::msg::{Observation, PerceptionState, Phase, RegulationStatus, SceneSpec, TaskPlan};
+use dom_proto::msg::{
+    EePathPlan, Observation, PerceptionState, Phase, RegulationStatus, SceneSpec, TaskPlan,
+};
 use serde::Serialize;
 use serde_json::{json, Map, Value};
 use std::collections::{BTreeSet, VecDeque};
@@ -66,7 +68,7 @@ impl<T: Serialize> Part<T> {
 /// What one client has been sent.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct Cursor {
-    versions: [u64; 7],
+    versions: [u64; 8],
     series_id: u64,
     sent_anything: bool,
 }
@@ -82,6 +84,7 @@ pub struct DashState {
     observation: Part<Observation>,
     services: Part<Vec<String>>,
     rejected: Part<u64>,
+    ee_path: Part<EePathPlan>,
     alive: BTreeSet<String>,
     series: VecDeque<SeriesPoint>,
     next_id: u64,
@@ -128,6 +131,11 @@ impl DashState {
     pub fn on_plan(&mut self, p: TaskPlan) {
         self.messages += 1;
         self.plan.set(p);
+    }
+    /// σ_EE started (its paths) or ended (no paths, and how).
+    pub fn on_ee_path(&mut self, p: EePathPlan) {
+        self.messages += 1;
+        self.ee_path.set(p);
     }
     /// A camera frame (contour, feedback points, end-effectors) arrived.
     pub fn on_observation(&mut self, o: Observation) {
@@ -188,10 +196,10 @@ impl DashState {
 
     /// Everything that changed since `cursor` (all of it on the first call), as one JSON
     /// object with the changed parts (`scene`, `plan`, `status`, `perception`, `observation`,
-    /// `services`, `rejected`) and the new plot samples (`series`); `None` when nothing did.
+    /// `services`, `rejected`, `ee_path`) and the new plot samples (`series`); `None` when nothing did.
     pub fn delta(&self, cursor: &mut Cursor) -> Option<Value> {
         let mut out = Map::new();
-        let parts: [(&str, u64, Option<Value>); 7] = [
+        let parts: [(&str, u64, Option<Value>); 8] = [
             (
                 "scene",
                 self.scene.version,
@@ -226,6 +234,11 @@ impl DashState {
                 "rejected",
                 self.rejected.version,
                 self.rejected.changed_since(cursor.versions[6]),
+            ),
+            (
+                "ee_path",
+                self.ee_path.version,
+                self.ee_path.changed_since(cursor.versions[7]),
             ),
         ];
         for (i, (name, version, value)) in parts.into_iter().enumerate() {

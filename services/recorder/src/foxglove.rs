@@ -9,7 +9,9 @@
 //! * `plant/scene` — obstacle polygons and the image border;
 //! * `regulation/plan` — valid passages, the path set, the pivot path, S₀ and S_d;
 //! * `plant/observation` — the object's contour, the tracked feedback points, the end-effectors;
-//! * `perception/state` — d(O, E) and each d(r, E) as segments to the obstacle.
+//! * `perception/state` — d(O, E) and each d(r, E) as segments to the obstacle;
+//! * `regulation/ee_path` — σ_EE, each arm's local end-effector path while it is tracked
+//!   (an ended episode draws nothing, so the entity is cleared).
 
 use crate::known::Drawable;
 use dom_proto::Point;
@@ -36,6 +38,7 @@ const CONTOUR: Rgba = [0.95, 0.55, 0.1, 1.0];
 const FEEDBACK: Rgba = [0.85, 0.15, 0.15, 1.0];
 const EE: Rgba = [0.55, 0.2, 0.75, 1.0];
 const CLEARANCE: Rgba = [0.9, 0.1, 0.1, 0.9];
+const EE_PATH: Rgba = [0.55, 0.2, 0.75, 0.9];
 
 fn p3(p: Point) -> Value {
     json!({"x": p.x * M_PER_PX, "y": -p.y * M_PER_PX, "z": 0.0})
@@ -194,6 +197,20 @@ pub fn scene_update(key: &str, stamp_ns: u64, d: &Drawable) -> Option<Value> {
             }
             e.lines.push(line(Line::List, segs, 1.5, CLEARANCE));
         }
+        Drawable::EePath(p) => {
+            for a in &p.paths {
+                e.lines.push(line(
+                    Line::Strip,
+                    a.path.points().iter().copied(),
+                    2.5,
+                    EE_PATH,
+                ));
+                if let Some(end) = a.path.points().last() {
+                    e.texts
+                        .push(text(*end, &format!("σ_EE {}", a.arm.as_str())));
+                }
+            }
+        }
     }
     Some(e.into_update(key, stamp_ns))
 }
@@ -309,5 +326,37 @@ mod tests {
         assert_eq!(ent["spheres"].as_array().unwrap().len(), 2);
         assert_eq!(ent["lines"][0]["points"].as_array().unwrap().len(), 3);
         assert!(scene_update("k", 0, &Drawable::Nothing).is_none());
+    }
+
+    #[test]
+    fn ee_paths_draw_while_tracked_and_clear_when_ended() {
+        use dom_proto::msg::{ArmEePath, EePathEnd, EePathPlan};
+        let path =
+            dom_proto::Path::new(vec![Point::new(10.0, 10.0), Point::new(40.0, 10.0)]).unwrap();
+        let running = EePathPlan {
+            frame: 7,
+            stuck_event: 1,
+            paths: vec![ArmEePath {
+                arm: ArmName::Right,
+                path,
+            }],
+            ended: None,
+        };
+        let u = scene_update("k", 0, &Drawable::EePath(running)).unwrap();
+        conforms(&scene_update_schema(), &u).unwrap();
+        let ent = &u["entities"][0];
+        assert_eq!(ent["lines"].as_array().unwrap().len(), 1);
+        assert!((ent["lines"][0]["points"][1]["x"].as_f64().unwrap() - 0.04).abs() < 1e-12);
+        assert_eq!(ent["texts"][0]["text"], "σ_EE right");
+        let ended = EePathPlan {
+            frame: 9,
+            stuck_event: 1,
+            paths: vec![],
+            ended: Some(EePathEnd::Reached),
+        };
+        let u = scene_update("k", 0, &Drawable::EePath(ended)).unwrap();
+        // the same entity id with nothing in it replaces the drawn paths
+        assert_eq!(u["entities"][0]["id"], "k");
+        assert!(u["entities"][0]["lines"].as_array().unwrap().is_empty());
     }
 }

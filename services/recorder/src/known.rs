@@ -8,7 +8,7 @@
 
 use dom_proto::msg::plant::{ClearFaultRequest, EstopRequest, PlantReply};
 use dom_proto::msg::{
-    ActuationReport, ArmCommand, ArmState, ControlReply, ControlRequest, Observation,
+    ActuationReport, ArmCommand, ArmState, ControlReply, ControlRequest, EePathPlan, Observation,
     PathSetRequest, PerceptionState, PivotPlanReply, PivotPlanRequest, RegulationStatus, SceneSpec,
     TargetReply, TargetRequest, TaskPlan, Truth, VelocityCommand,
 };
@@ -48,6 +48,7 @@ pub enum Drawable {
     Plan(Box<TaskPlan>),
     Observation(Observation),
     Perception(Box<PerceptionState>),
+    EePath(EePathPlan),
     Nothing,
 }
 
@@ -111,12 +112,17 @@ fn perception(b: &[u8], w: bool) -> Result<Checked, Refusal> {
     }))
 }
 
+fn ee_path(b: &[u8], w: bool) -> Result<Checked, Refusal> {
+    Ok(checked(decode::<EePathPlan>(b)?, w, Drawable::EePath))
+}
+
 /// Every known schema and its check.
 const KNOWN: &[(&str, CheckFn)] = &[
     (SceneSpec::SCHEMA, scene),
     (TaskPlan::SCHEMA, plan),
     (Observation::SCHEMA, observation),
     (PerceptionState::SCHEMA, perception),
+    (EePathPlan::SCHEMA, ee_path),
     (ArmState::SCHEMA, plain::<ArmState>),
     (Truth::SCHEMA, plain::<Truth>),
     (ArmCommand::SCHEMA, plain::<ArmCommand>),

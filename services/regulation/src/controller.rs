@@ -62,17 +62,7 @@ pub const EE_SHIFT_MAX_FACTOR: f64 = 2.0;
 /// it lies within this distance of σ_p, px.
 pub const PIVOT_ON_PATH_PX: f64 = 10.0;
 
-/// How a σ_EE episode ended.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum EePathEnd {
-    /// Every end-effector reached the end of its σ_EE.
-    Reached,
-    /// The pivot reached σ_EE's target position on σ_p (the collision region is passed).
-    PivotPassed,
-    /// The time budget of σ_EE ran out.
-    TimedOut,
-}
+pub use dom_proto::msg::EePathEnd;
 
 /// Something that happened at a step, in order.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -19,9 +19,9 @@
 use crate::{Event, Regulator, RegulatorConfig};
 use dom_proto::keys::{Keys, Service};
 use dom_proto::msg::{
-    ActuationReport, ArmState, ControlAction, ControlReply, ControlRequest, NamedPoint,
-    PathSetRequest, PerceptionState, PivotPlanReply, PivotPlanRequest, RegulationStatus, SceneSpec,
-    TargetReply, TargetRequest, TaskPlan, VelocityCommand,
+    ActuationReport, ArmEePath, ArmState, ControlAction, ControlReply, ControlRequest, EePathPlan,
+    NamedPoint, PathSetRequest, PerceptionState, PivotPlanReply, PivotPlanRequest,
+    RegulationStatus, SceneSpec, TargetReply, TargetRequest, TaskPlan, VelocityCommand,
 };
 use dom_proto::scenario::{ClockKind, ControllerKind, CostKind};
 use dom_proto::Scenario;
@@ -361,6 +361,9 @@ pub async fn serve(
     let plan_out = node
         .publisher::<TaskPlan>(keys.regulation_plan(), Qos::Command)
         .await?;
+    let ee_out = node
+        .publisher::<EePathPlan>(keys.regulation_ee_path(), Qos::Command)
+        .await?;
     node.announce().await?;
 
     let mut fault_pause = false;
@@ -454,6 +457,9 @@ pub async fn serve(
                 for e in &out.events {
                     tracing::info!(event = ?e, "regulation");
                 }
+                for plan in ee_path_messages(&out.events, reg.config(), state.frame, reg.stuck_events()) {
+                    ee_out.put(stamp, &plan).await?;
+                }
                 let mut cmd = out.command;
                 cmd.source_seq = state.frame;
                 // the status first: the command lets the plant step, and whoever follows the
@@ -463,4 +469,41 @@ pub async fn serve(
             }
         }
     }
+}
+
+/// The σ_EE messages of one step's events: an episode's paths when it is planned, and how it
+/// ended when it ends (arms in the regulator's arm order, as the events list them).
+fn ee_path_messages(
+    events: &[Event],
+    cfg: &RegulatorConfig,
+    frame: u64,
+    stuck_event: u32,
+) -> Vec<EePathPlan> {
+    let mut out = Vec::new();
+    for e in events {
+        match e {
+            Event::EePathPlanned { paths } => out.push(EePathPlan {
+                frame,
+                stuck_event,
+                paths: cfg
+                    .arms
+                    .iter()
+                    .zip(paths)
+                    .map(|(&arm, path)| ArmEePath {
+                        arm,
+                        path: path.clone(),
+                    })
+                    .collect(),
+                ended: None,
+            }),
+            Event::EePathEnded { how } => out.push(EePathPlan {
+                frame,
+                stuck_event,
+                paths: Vec::new(),
+                ended: Some(*how),
+            }),
+            _ => {}
+        }
+    }
+    out
 }
