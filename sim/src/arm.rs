@@ -7,7 +7,8 @@
 //!   once (velocity set to zero in the same substep) and rejects every command; releasing it
 //!   leaves the arms Idle, to be enabled again with [`crate::Plant::enable`].
 //! * Limits: a command faster than `max_speed_m_s` is scaled down to it; the actual velocity
-//!   follows the command with at most `max_accel_m_s2`.
+//!   follows the command with at most `max_accel_m_s2`, except that a zero command (a stop)
+//!   brakes at [`STOP_DECEL_M_S2`] (or `max_accel_m_s2` if that is larger).
 //! * Faults: an end-effector closer than `ee_radius_px` to an obstacle (`ObstacleCollision`:
 //!   the arm stops where it was before the touching substep), a step that would leave the
 //!   workspace box (`WorkspaceLimit`: the arm stops on the box), a moving command stream
@@ -30,6 +31,13 @@ use serde::{Deserialize, Serialize};
 pub const SANITY_SPEED_FACTOR: f64 = 10.0;
 /// Tolerance of the workspace-box check, m.
 pub const WORKSPACE_TOLERANCE_M: f64 = 1e-9;
+/// Deceleration of a commanded stop (a zero-velocity command), m/s²: an arm's motion
+/// generator brakes to a stop harder than the acceleration it uses to follow a velocity
+/// stream (`max_accel_m_s2`, 1 m/s² by default). 5 m/s² takes the default top speed of
+/// 0.1 m/s to rest in 20 ms over 1 mm, a typical speed of the tasks (0.035 m/s) in 7 ms.
+/// This is what lets actuation bring both arms to rest within 100 ms of regulation
+/// stopping. The arm's own `CommandTimeout` fault still brakes within `max_accel_m_s2`.
+pub const STOP_DECEL_M_S2: f64 = 5.0;
 
 pub use dom_proto::msg::plant::{ArmMode, ArmState, FaultCode, RejectCounters, RejectReason};
 
@@ -225,7 +233,12 @@ impl Arm {
         let timed_out = self.mode == ArmMode::Fault(FaultCode::CommandTimeout);
         let target = if timed_out { Point::ZERO } else { self.cmd };
         let dv = target - self.vel;
-        let dv_max = self.spec.max_accel_m_s2 * self.px_per_m * h;
+        let accel_m_s2 = if !timed_out && target == Point::ZERO {
+            STOP_DECEL_M_S2.max(self.spec.max_accel_m_s2)
+        } else {
+            self.spec.max_accel_m_s2
+        };
+        let dv_max = accel_m_s2 * self.px_per_m * h;
         let dvn = dv.norm_sq().sqrt();
         self.vel = if dvn > dv_max {
             self.vel + dv * (dv_max / dvn)

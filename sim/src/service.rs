@@ -11,6 +11,12 @@
 //!   command answering frame k (or [`PlantOptions::lockstep_timeout`] of wall time passes: a
 //!   *miss*, logged and counted, and the plant steps with what it has — the arms' own command
 //!   timeouts then act), applies them and steps one control period. Deterministic for a seed.
+//!   When nobody drives it — every needed command of a frame is zero and the grasping arms
+//!   are at rest (a finished task that regulation answers with holds, or no operational arm
+//!   at all) — for longer than [`LOCKSTEP_IDLE_PACING_S`] of plant time, it paces itself to
+//!   the wall clock (one control period of wall time per frame) instead of spinning the
+//!   whole stack at full speed; it steps at full speed again as soon as a frame's commands
+//!   move an arm. Pacing only delays steps, so a run stays the same for a seed.
 //! * **realtime**: the plant steps on the wall clock every [`REALTIME_TICK_MS`] and publishes
 //!   each camera frame (30 Hz by default) as it is captured; commands apply when they arrive.
 
@@ -29,6 +35,11 @@ use std::time::{Duration, Instant};
 /// Wall-clock period of the realtime stepping loop, ms (the physics substeps inside each call
 /// of `step` stay at the fixed substep rate).
 pub const REALTIME_TICK_MS: u64 = 2;
+
+/// Lockstep: after this much plant time of idle frames in a row (every needed command zero,
+/// the grasping arms at rest), s, the plant steps at most once per control period of wall
+/// time, until a frame's commands move an arm again.
+pub const LOCKSTEP_IDLE_PACING_S: f64 = 1.0;
 
 /// Options of the plant service.
 #[derive(Clone, Debug)]
@@ -156,6 +167,12 @@ pub async fn serve(
     // lockstep bookkeeping: the frame being answered, its wall deadline, who answered
     let mut waiting: Option<(u64, Instant)> = None;
     let mut answered: BTreeMap<ArmName, Received<ArmCommand>> = BTreeMap::new();
+    // lockstep idle pacing: idle frames in a row, when the last step was made, and while
+    // pacing the wall instant the next step is due
+    let idle_frames_before_pacing = (LOCKSTEP_IDLE_PACING_S / dt).ceil() as u64;
+    let mut idle_frames = 0u64;
+    let mut last_step = Instant::now();
+    let mut pace_at: Option<Instant> = None;
     if opts.clock == ClockKind::Lockstep {
         let o = out.publish(&plant).await?;
         counters.frames += 1;
@@ -163,6 +180,7 @@ pub async fn serve(
     }
     loop {
         let lockstep_deadline = waiting.map(|(_, d)| tokio::time::Instant::from_std(d));
+        let pace_deadline = pace_at.map(tokio::time::Instant::from_std);
         tokio::select! {
             biased;
             _ = shutdown.wait() => return Ok(counters),
@@ -195,11 +213,15 @@ pub async fn serve(
                 counters.misses += 1;
                 tracing::warn!(frame = waiting.map(|w| w.0), "lockstep: commands missing, stepping without them");
                 answered.clear();
+                pace_at = None;
                 step(&mut plant, dt)?;
+                last_step = Instant::now();
                 let o = out.publish(&plant).await?;
                 counters.frames += 1;
                 waiting = Some((o.seq, Instant::now() + opts.lockstep_timeout));
             }
+            // lockstep, idle: the paced step is due (it is made below)
+            _ = async { tokio::time::sleep_until(pace_deadline.unwrap_or_else(tokio::time::Instant::now)).await }, if pace_deadline.is_some() => {}
             _ = tick.tick(), if opts.clock == ClockKind::Realtime => {
                 let target = start.elapsed().as_secs_f64();
                 let lag = target - plant.time_s();
@@ -226,10 +248,26 @@ pub async fn serve(
                 })
                 .collect();
             if needed.iter().all(|a| answered.contains_key(a)) {
+                let idle = needed.iter().all(|a| {
+                    answered
+                        .get(a)
+                        .is_some_and(|r| r.msg.body.vel_m_s == [0.0; 2])
+                }) && grasping
+                    .iter()
+                    .all(|&a| plant.arm_state(a).velocity_m_s == [0.0; 2]);
+                let due = last_step + Duration::from_secs_f64(dt);
+                if idle && idle_frames >= idle_frames_before_pacing && Instant::now() < due {
+                    // nobody drives the plant: the step waits for the wall clock (above)
+                    pace_at = Some(due);
+                    continue;
+                }
+                pace_at = None;
+                idle_frames = if idle { idle_frames + 1 } else { 0 };
                 for r in std::mem::take(&mut answered).values() {
                     apply(&mut plant, r, &mut counters);
                 }
                 step(&mut plant, dt)?;
+                last_step = Instant::now();
                 let o = out.publish(&plant).await?;
                 counters.frames += 1;
                 debug_assert!(o.seq > frame);
