@@ -15,11 +15,13 @@
 # Variables: DOM_SCENARIO (name in sim/scenarios, default narrow-passage), DOM_CLOCK
 # (lockstep | realtime, default lockstep), DOM_RUN (output folder name), DOM_OUT (host dir),
 # DOM_DASHBOARD_PORT (default 8090), DOM_ROUTER_PORT (host port of the router, 127.0.0.1 only,
-# default 7447), RUST_LOG.
+# default 7447), DOM_UID / DOM_GID (the containers' user, default root), RUST_LOG.
 version: "2.4"
 
 x-dom: &dom
   image: dom:latest
+  # as the calling user (up.sh and test.sh set these), so the output in ${DOM_OUT} is theirs
+  user: "${DOM_UID:-0}:${DOM_GID:-0}"
   restart: unless-stopped
   stop_grace_period: 10s
   environment:

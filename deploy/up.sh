@@ -25,6 +25,7 @@ export DOM_SCENARIO="${DOM_SCENARIO:-narrow-passage}"
 export DOM_CLOCK="${DOM_CLOCK:-lockstep}"
 export DOM_RUN="${DOM_RUN:-$DOM_SCENARIO-$DOM_CLOCK}"
 export DOM_OUT="${DOM_OUT:-$here/out}"
+export DOM_UID="${DOM_UID:-$(id -u)}" DOM_GID="${DOM_GID:-$(id -g)}"
 project="${DOM_PROJECT:-dom}"
 compose() { docker-compose -p "$project" -f "$here/docker-compose.yml" "$@"; }
 

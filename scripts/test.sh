@@ -1,7 +1,12 @@
 #!/usr/bin/env bash
-# Runs every test of dom: formatting, lints, and the whole workspace's tests in release mode
-# (one profile, so CI compiles everything once; the same target/release/dom serves the images
-# and benchmarks). This is the test command named in README.md and run by .ci/run.
+# Runs every test of dom: formatting, lints, the whole workspace's tests in release mode
+# (one profile, so CI compiles everything once), then the cross-container test of the
+# distributed deployment (deploy/test.sh) on an image made from the same target/release/dom.
+# This is the test command named in README.md and run by .ci/run.
+#
+# Env: DOM_SKIP_DEPLOY_TEST=1 skips the deployment test (for a machine without Docker; CI
+# never sets it); DOM_TEST_REQUIRE_SUCCESS=1 makes it require the narrow-passage task to
+# succeed (off by default while the controller is being fixed).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -22,3 +27,17 @@ cargo clippy --release --workspace --all-targets -- -D warnings
 
 echo "== cargo test --release --workspace"
 cargo test --release --workspace
+
+if [ "${DOM_SKIP_DEPLOY_TEST:-0}" = "1" ]; then
+    echo "== deploy/test.sh skipped (DOM_SKIP_DEPLOY_TEST=1)"
+    exit 0
+fi
+# The integration tests of dom-cli run the `dom` binary, so `cargo test` above has just built
+# target/release/dom with the release profile; build it only if it is missing (a no-op
+# otherwise: no second compile).
+if [ ! -x target/release/dom ]; then
+    echo "== cargo build --release -p dom-cli (target/release/dom is missing)"
+    cargo build --release -p dom-cli
+fi
+echo "== deploy/test.sh (the stack in containers: docker import of target/release/dom, docker-compose)"
+deploy/test.sh
