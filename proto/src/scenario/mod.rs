@@ -698,7 +698,12 @@ impl Scenario {
         let ws = &self.workspace;
         image_size("workspace.width", ws.width)?;
         image_size("workspace.height", ws.height)?;
-        positive("workspace.px_per_m", ws.px_per_m)?;
+        in_range(
+            "workspace.px_per_m",
+            ws.px_per_m,
+            PX_PER_M_RANGE,
+            "a scale in px/m",
+        )?;
         let mut names = BTreeSet::new();
         for (i, o) in self.obstacles.iter().enumerate() {
             let key = format!("obstacles[{i}].name");
@@ -802,6 +807,12 @@ impl Scenario {
         self.validate_control()?;
         let r = &self.run;
         positive("run.duration_s", r.duration_s)?;
+        in_range(
+            "run.duration_s",
+            r.duration_s,
+            (f64::MIN_POSITIVE, MAX_DURATION_S),
+            "a duration in s",
+        )?;
         positive("run.tolerance_px", r.tolerance_px)?;
         positive("run.tolerance_deg", r.tolerance_deg)?;
         sim::validate(self)?;
@@ -810,8 +821,22 @@ impl Scenario {
 
     fn validate_object(&self, obj: &ObjectSpec) -> Result<(), ScenarioError> {
         point_finite("object.origin", obj.origin)?;
+        let lim = crate::scene::MAX_IMAGE_PX;
+        if obj.origin.x.abs() > lim || obj.origin.y.abs() > lim {
+            return Err(ScenarioError::invalid(
+                "object.origin",
+                fmt_point(obj.origin),
+                &format!("a point within ±{lim} px"),
+            ));
+        }
         positive("object.size[0]", obj.size[0])?;
         positive("object.size[1]", obj.size[1])?;
+        for (k, v) in [
+            ("object.size[0]", obj.size[0]),
+            ("object.size[1]", obj.size[1]),
+        ] {
+            in_range(k, v, (f64::MIN_POSITIVE, lim), "a size in px")?;
+        }
         finite("object.rotation_deg", obj.rotation_deg)?;
         let in_rest = |key: String, p: Point| -> Result<(), ScenarioError> {
             if p.is_finite() && p.x >= 0.0 && p.y >= 0.0 && p.x <= obj.size[0] && p.y <= obj.size[1]
@@ -923,7 +948,7 @@ impl Scenario {
 
     fn validate_control(&self) -> Result<(), ScenarioError> {
         let c = &self.control;
-        positive("control.rate_hz", c.rate_hz)?;
+        in_range("control.rate_hz", c.rate_hz, RATE_HZ_RANGE, "a rate in Hz")?;
         positive("control.k_s", c.k_s)?;
         positive("control.k_f", c.k_f)?;
         if !(c.xi > 0.0 && c.xi <= 1.0) {
@@ -1123,6 +1148,31 @@ pub(crate) fn positive(key: &str, v: f64) -> Result<(), ScenarioError> {
         Ok(())
     } else {
         Err(ScenarioError::invalid(key, v, "a positive number"))
+    }
+}
+
+/// Accepted `workspace.px_per_m`, px/m.
+pub const PX_PER_M_RANGE: (f64, f64) = (1.0, 1e6);
+/// Accepted `control.rate_hz` and `camera.rate_hz`, Hz.
+pub const RATE_HZ_RANGE: (f64, f64) = (0.1, 1000.0);
+/// Longest `run.duration_s` accepted, s (about eleven days).
+pub const MAX_DURATION_S: f64 = 1e6;
+
+/// `v` in `[lo, hi]`, else an error that shows the range.
+pub(crate) fn in_range(
+    key: &str,
+    v: f64,
+    (lo, hi): (f64, f64),
+    what: &str,
+) -> Result<(), ScenarioError> {
+    if (lo..=hi).contains(&v) {
+        Ok(())
+    } else {
+        Err(ScenarioError::invalid(
+            key,
+            v,
+            &format!("{what} in [{lo}, {hi}]"),
+        ))
     }
 }
 

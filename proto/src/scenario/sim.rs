@@ -300,12 +300,22 @@ impl ArmSpec {
 
 /// Slowest simulation substep rate accepted, Hz.
 pub const MIN_SUBSTEP_HZ: f64 = 500.0;
+/// Fastest simulation substep rate accepted, Hz (faster would make a substep shorter than
+/// the plant's nanosecond clock resolves well, and a second of sim time very slow).
+pub const MAX_SUBSTEP_HZ: f64 = 10_000.0;
+/// Most mesh nodes (`resolution[0] × resolution[1]`) accepted.
+pub const MAX_NODES: usize = 10_000;
 /// Most solver iterations per substep accepted.
 pub const MAX_ITERATIONS: usize = 50;
 
 pub(super) fn validate(s: &Scenario) -> Result<(), ScenarioError> {
     let c = &s.camera;
-    positive("camera.rate_hz", c.rate_hz)?;
+    super::in_range(
+        "camera.rate_hz",
+        c.rate_hz,
+        super::RATE_HZ_RANGE,
+        "a rate in Hz",
+    )?;
     non_negative("camera.noise_px", c.noise_px)?;
     if !(0.0..1.0).contains(&c.dropout) {
         return Err(ScenarioError::invalid(
@@ -322,6 +332,13 @@ pub(super) fn validate(s: &Scenario) -> Result<(), ScenarioError> {
                     "object.material.resolution",
                     format!("[{}, {}]", r[0], r[1]),
                     "at least 2 nodes along the length and 1 across",
+                ));
+            }
+            if r[0].saturating_mul(r[1]) > MAX_NODES {
+                return Err(ScenarioError::invalid(
+                    "object.material.resolution",
+                    format!("[{}, {}]", r[0], r[1]),
+                    &format!("at most {MAX_NODES} nodes in all"),
                 ));
             }
         }
@@ -351,11 +368,11 @@ pub(super) fn validate(s: &Scenario) -> Result<(), ScenarioError> {
                 ));
             }
         }
-        if !(m.substep_hz.is_finite() && m.substep_hz >= MIN_SUBSTEP_HZ) {
+        if !(MIN_SUBSTEP_HZ..=MAX_SUBSTEP_HZ).contains(&m.substep_hz) {
             return Err(ScenarioError::invalid(
                 "object.material.substep_hz",
                 m.substep_hz,
-                "a rate of at least 500 Hz",
+                &format!("a rate in [{MIN_SUBSTEP_HZ}, {MAX_SUBSTEP_HZ}] Hz"),
             ));
         }
         if !(1..=MAX_ITERATIONS).contains(&m.iterations) {
@@ -385,11 +402,11 @@ pub(super) fn validate(s: &Scenario) -> Result<(), ScenarioError> {
             ));
         }
         seen.push(a.name);
-        if !a.base_px.is_finite() {
+        if !a.base_px.in_range() {
             return Err(ScenarioError::invalid(
                 format!("arms[{i}].base_px"),
                 super::fmt_point(a.base_px),
-                "a finite point",
+                &format!("a finite point within ±{} px", crate::geom::MAX_COORD_PX),
             ));
         }
         super::finite(&format!("arms[{i}].yaw_deg"), a.yaw_deg)?;
