@@ -9,6 +9,9 @@
 //!   the one encode/decode pair of `dom_proto::wire`. A subscriber never hands out a payload
 //!   that does not decode, has non-finite numbers, an unknown schema version or a stale seq:
 //!   it counts it, logs it with its key and goes on.
+//! * [`faults`] — fault injection (drop, delay, duplicate, reorder, corrupt, truncate per key
+//!   expression, deterministic for a seed), off unless `DOM_FAULTS` or [`faults::install`]
+//!   configures it.
 //! * [`shutdown`] — a shutdown token and the SIGINT/SIGTERM listener.
 //!
 //! Every service is `async fn serve(node, config) -> Result<()>`; the same code runs embedded
@@ -17,6 +20,7 @@
 pub mod args;
 pub mod clock;
 pub mod error;
+pub mod faults;
 pub mod node;
 pub mod shutdown;
 pub mod typed;
@@ -24,6 +28,7 @@ pub mod typed;
 pub use args::{embedded_config, CommonArgs, Mode};
 pub use clock::PlantClock;
 pub use error::{QueryError, RuntimeError, ServeError};
+pub use faults::{Fate, FaultHandle, FaultSpec};
 pub use node::{wait_alive, Node, Stats};
 pub use shutdown::Shutdown;
-pub use typed::{Publisher, Qos, Received, RpcFailure, Subscriber};
+pub use typed::{Publisher, Qos, Received, RpcFailure, Sent, Subscriber};

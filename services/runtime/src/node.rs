@@ -1,6 +1,7 @@
 //! A service's handle on a Zenoh session.
 
 use crate::error::RuntimeError;
+use crate::faults::Injector;
 use crate::typed::{Publisher, Qos, Subscriber};
 use dom_proto::keys::{Keys, Service};
 use dom_proto::wire::Message;
@@ -30,6 +31,20 @@ impl Stats {
             .values()
             .sum()
     }
+    /// Rejected samples of keys matching the key expression `key_expr`, by kind.
+    pub fn rejected_on(&self, key_expr: &str) -> BTreeMap<String, u64> {
+        let Ok(ke) = zenoh::key_expr::KeyExpr::try_from(key_expr) else {
+            return BTreeMap::new();
+        };
+        let m = self.rejected.lock().unwrap_or_else(|p| p.into_inner());
+        let mut out = BTreeMap::new();
+        for ((key, kind), n) in m.iter() {
+            if zenoh::key_expr::KeyExpr::try_from(key.as_str()).is_ok_and(|k| ke.intersects(&k)) {
+                *out.entry(kind.clone()).or_insert(0) += n;
+            }
+        }
+        out
+    }
     /// Rejected samples by kind, summed over keys.
     pub fn rejected_by_kind(&self) -> BTreeMap<String, u64> {
         let m = self.rejected.lock().unwrap_or_else(|p| p.into_inner());
@@ -53,6 +68,7 @@ pub struct Node {
     service: Service,
     stats: Arc<Stats>,
     token: Mutex<Option<LivelinessToken>>,
+    faults: Option<Arc<Injector>>,
 }
 
 impl Node {
@@ -68,13 +84,27 @@ impl Node {
         keys: Keys,
         service: Service,
     ) -> Result<Node, RuntimeError> {
+        let stats = Arc::new(Stats::default());
+        // fault injection, when configured (crate::faults): loud, and the node's rejection
+        // counters are registered with it so that a fault test can read them
+        let faults = crate::faults::for_session(&session);
+        if let Some(f) = &faults {
+            f.announce(service.as_str());
+            f.register(service, &stats);
+        }
         Ok(Node {
             session,
             keys,
             service,
-            stats: Arc::new(Stats::default()),
+            stats,
             token: Mutex::new(None),
+            faults,
         })
+    }
+
+    /// The fault injector this node's publishers use, if one is configured.
+    pub fn faults(&self) -> Option<&Arc<Injector>> {
+        self.faults.as_ref()
     }
 
     /// Declares this service's liveliness token (idempotent): call it when the service is
@@ -125,7 +155,7 @@ impl Node {
         key: String,
         qos: Qos,
     ) -> Result<Publisher<T>, RuntimeError> {
-        Publisher::declare(&self.session, key, qos).await
+        Publisher::declare(&self.session, key, qos, self.faults.clone()).await
     }
 
     /// A typed subscriber on `key` (may contain wildcards); rejected input is counted in

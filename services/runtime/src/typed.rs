@@ -1,13 +1,14 @@
 //! Typed publish / subscribe / query over the one encode/decode pair of `dom_proto::wire`.
 
 use crate::error::{QueryError, RuntimeError};
+use crate::faults::{Fate, Injector};
 use crate::node::Stats;
 use dom_proto::wire::{decode, encode, Envelope, Message, SeqGuard, MIME_JSON};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::marker::PhantomData;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use zenoh::bytes::Encoding;
 use zenoh::handlers::FifoChannelHandler;
@@ -45,9 +46,38 @@ fn initial_seq() -> u64 {
 /// A publisher of `T` on one key, numbering its samples.
 pub struct Publisher<T> {
     key: String,
-    inner: zenoh::pubsub::Publisher<'static>,
+    inner: Arc<zenoh::pubsub::Publisher<'static>>,
     seq: AtomicU64,
+    faults: Option<PubFaults>,
     _t: PhantomData<fn(T)>,
+}
+
+/// The fault injection of one publisher (see [`crate::faults`]).
+struct PubFaults {
+    inj: Arc<Injector>,
+    rules: Vec<usize>,
+    /// Samples put so far.
+    n: AtomicU64,
+    /// A sample held back for reordering: its number and bytes.
+    held: Held,
+}
+
+/// The sample a publisher holds back for reordering: its number and bytes.
+type Held = Arc<Mutex<Option<(u64, Vec<u8>)>>>;
+
+/// What became of a published sample.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Sent {
+    /// The seq it was sent with.
+    pub seq: u64,
+    /// [`Fate::Delivered`] unless a fault was injected.
+    pub fate: Fate,
+}
+
+async fn put_bytes(p: &zenoh::pubsub::Publisher<'static>, key: &str, bytes: Vec<u8>) {
+    if let Err(e) = p.put(bytes).await {
+        tracing::warn!(%key, error = %e, "fault injection: a held or delayed sample was not sent");
+    }
 }
 
 impl<T: Message> Publisher<T> {
@@ -55,6 +85,7 @@ impl<T: Message> Publisher<T> {
         session: &Session,
         key: String,
         qos: Qos,
+        faults: Option<Arc<Injector>>,
     ) -> Result<Publisher<T>, RuntimeError> {
         let (cc, prio) = match qos {
             Qos::Command => (CongestionControl::Block, Priority::InteractiveHigh),
@@ -67,30 +98,102 @@ impl<T: Message> Publisher<T> {
             .priority(prio)
             .await
             .map_err(RuntimeError::zenoh)?;
+        let faults = faults.and_then(|inj| {
+            let rules = inj.rules_for(&key);
+            (!rules.is_empty()).then(|| PubFaults {
+                inj,
+                rules,
+                n: AtomicU64::new(0),
+                held: Arc::new(Mutex::new(None)),
+            })
+        });
         Ok(Publisher {
             key,
-            inner,
+            inner: Arc::new(inner),
             seq: AtomicU64::new(initial_seq()),
+            faults,
             _t: PhantomData,
         })
     }
+    /// The key it publishes on.
     pub fn key(&self) -> &str {
         &self.key
     }
     /// Validates and publishes `body` stamped `stamp_ns`; returns the seq it was sent with.
     /// A body that fails its own validation is not sent.
     pub async fn put(&self, stamp_ns: u64, body: &T) -> Result<u64, RuntimeError> {
+        Ok(self.put_traced(stamp_ns, body).await?.seq)
+    }
+
+    /// As [`Publisher::put`], and says what the fault injector (if one is active) did with
+    /// the sample.
+    pub async fn put_traced(&self, stamp_ns: u64, body: &T) -> Result<Sent, RuntimeError> {
         body.validate()
             .map_err(|invalid| RuntimeError::InvalidOutgoing {
                 schema: T::SCHEMA,
                 invalid,
             })?;
         let seq = self.seq.fetch_add(1, Ordering::Relaxed);
-        self.inner
-            .put(encode(seq, stamp_ns, body))
-            .await
-            .map_err(RuntimeError::zenoh)?;
-        Ok(seq)
+        let bytes = encode(seq, stamp_ns, body);
+        let Some(f) = &self.faults else {
+            self.inner.put(bytes).await.map_err(RuntimeError::zenoh)?;
+            return Ok(Sent {
+                seq,
+                fate: Fate::Delivered,
+            });
+        };
+        let n = f.n.fetch_add(1, Ordering::Relaxed);
+        let plan = f.inj.plan(&f.rules, &self.key, n, &bytes);
+        let fate = plan.fate();
+        // a sample held back before goes out right after this one
+        let held_before = f.held.lock().unwrap_or_else(|e| e.into_inner()).take();
+        if !plan.drop {
+            let out = plan.mangle.map(|(_, b)| b).unwrap_or(bytes);
+            match (plan.reorder, &held_before) {
+                (Some(hold), None) => {
+                    *f.held.lock().unwrap_or_else(|e| e.into_inner()) = Some((n, out));
+                    let (held, p, key) = (f.held.clone(), self.inner.clone(), self.key.clone());
+                    tokio::spawn(async move {
+                        tokio::time::sleep(hold).await;
+                        let mine = {
+                            let mut h = held.lock().unwrap_or_else(|e| e.into_inner());
+                            match h.as_ref() {
+                                Some((id, _)) if *id == n => h.take().map(|(_, b)| b),
+                                _ => None,
+                            }
+                        };
+                        if let Some(b) = mine {
+                            put_bytes(&p, &key, b).await;
+                        }
+                    });
+                }
+                _ => match plan.delay {
+                    Some(d) => {
+                        let (p, key, dup) = (self.inner.clone(), self.key.clone(), plan.duplicate);
+                        tokio::spawn(async move {
+                            tokio::time::sleep(d).await;
+                            if dup {
+                                put_bytes(&p, &key, out.clone()).await;
+                            }
+                            put_bytes(&p, &key, out).await;
+                        });
+                    }
+                    None => {
+                        if plan.duplicate {
+                            self.inner
+                                .put(out.clone())
+                                .await
+                                .map_err(RuntimeError::zenoh)?;
+                        }
+                        self.inner.put(out).await.map_err(RuntimeError::zenoh)?;
+                    }
+                },
+            }
+        }
+        if let Some((_, b)) = held_before {
+            self.inner.put(b).await.map_err(RuntimeError::zenoh)?;
+        }
+        Ok(Sent { seq, fate })
     }
 }
 
