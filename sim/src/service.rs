@@ -68,6 +68,9 @@ pub struct PlantCounters {
     pub misses: u64,
     /// Commands the arms refused.
     pub refused: u64,
+    /// Lockstep frames the fault injector (dom_runtime::faults) lost on the way out: stepped
+    /// over at once, without waiting for commands that cannot come (also counted as misses).
+    pub lost: u64,
 }
 
 struct Outputs {
@@ -77,15 +80,33 @@ struct Outputs {
 }
 
 impl Outputs {
-    async fn publish(&self, plant: &Plant) -> Result<Observation, ServeError> {
+    /// Publishes the frame; also says whether fault injection lost the observation.
+    async fn publish(&self, plant: &Plant) -> Result<(Observation, bool), ServeError> {
         let o = plant.observe();
         let stamp = o.stamp_ns;
         for (arm, p) in &self.arms {
             p.put(stamp, &plant.arm_state(*arm)).await?;
         }
         self.truth.put(plant.time_ns(), &plant.truth()).await?;
-        self.obs.put(stamp, &o).await?;
-        Ok(o)
+        let sent = self.obs.put_traced(stamp, &o).await?;
+        Ok((o, sent.fate == dom_runtime::Fate::Lost))
+    }
+
+    /// Lockstep: publishes the frame and the wall deadline of its commands — now, when the
+    /// fault injector lost the frame (nobody can answer it; waiting would only cost time).
+    async fn publish_lockstep(
+        &self,
+        plant: &Plant,
+        timeout: Duration,
+        counters: &mut PlantCounters,
+    ) -> Result<(u64, Instant), ServeError> {
+        let (o, lost) = self.publish(plant).await?;
+        counters.frames += 1;
+        if lost {
+            counters.lost += 1;
+            return Ok((o.seq, Instant::now()));
+        }
+        Ok((o.seq, Instant::now() + timeout))
     }
 }
 
@@ -174,9 +195,10 @@ pub async fn serve(
     let mut last_step = Instant::now();
     let mut pace_at: Option<Instant> = None;
     if opts.clock == ClockKind::Lockstep {
-        let o = out.publish(&plant).await?;
-        counters.frames += 1;
-        waiting = Some((o.seq, Instant::now() + opts.lockstep_timeout));
+        waiting = Some(
+            out.publish_lockstep(&plant, opts.lockstep_timeout, &mut counters)
+                .await?,
+        );
     }
     loop {
         let lockstep_deadline = waiting.map(|(_, d)| tokio::time::Instant::from_std(d));
@@ -216,9 +238,7 @@ pub async fn serve(
                 pace_at = None;
                 step(&mut plant, dt)?;
                 last_step = Instant::now();
-                let o = out.publish(&plant).await?;
-                counters.frames += 1;
-                waiting = Some((o.seq, Instant::now() + opts.lockstep_timeout));
+                waiting = Some(out.publish_lockstep(&plant, opts.lockstep_timeout, &mut counters).await?);
             }
             // lockstep, idle: the paced step is due (it is made below)
             _ = async { tokio::time::sleep_until(pace_deadline.unwrap_or_else(tokio::time::Instant::now)).await }, if pace_deadline.is_some() => {}
@@ -231,8 +251,9 @@ pub async fn serve(
                 let o = plant.observe();
                 if last_frame != Some(o.seq) {
                     last_frame = Some(o.seq);
-                    out.publish(&plant).await?;
+                    let (_, lost) = out.publish(&plant).await?;
                     counters.frames += 1;
+                    counters.lost += u64::from(lost);
                 }
             }
         }
@@ -268,10 +289,11 @@ pub async fn serve(
                 }
                 step(&mut plant, dt)?;
                 last_step = Instant::now();
-                let o = out.publish(&plant).await?;
-                counters.frames += 1;
-                debug_assert!(o.seq > frame);
-                waiting = Some((o.seq, Instant::now() + opts.lockstep_timeout));
+                let next = out
+                    .publish_lockstep(&plant, opts.lockstep_timeout, &mut counters)
+                    .await?;
+                debug_assert!(next.0 > frame);
+                waiting = Some(next);
             }
         }
     }
