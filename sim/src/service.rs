@@ -19,6 +19,11 @@
 //!   move an arm. Pacing only delays steps, so a run stays the same for a seed.
 //! * **realtime**: the plant steps on the wall clock every [`REALTIME_TICK_MS`] and publishes
 //!   each camera frame (30 Hz by default) as it is captured; commands apply when they arrive.
+//!   One step covers at most [`REALTIME_MAX_STEP_MS`]: when the plant's own process is held
+//!   up for longer (a loaded machine), plant time slips behind the wall clock instead of
+//!   jumping ahead. A jump would be a stretch of simulated time in which no command could
+//!   arrive — the arms would see their command stream fall silent for the length of the
+//!   stall and fault (`CommandTimeout`), although every command was sent on time.
 
 use crate::arm::ArmCommand as SimCommand;
 use crate::{Plant, SimError};
@@ -35,6 +40,11 @@ use std::time::{Duration, Instant};
 /// Wall-clock period of the realtime stepping loop, ms (the physics substeps inside each call
 /// of `step` stay at the fixed substep rate).
 pub const REALTIME_TICK_MS: u64 = 2;
+
+/// Realtime: the longest step the plant makes at once, ms; wall time beyond it (the plant
+/// process was not scheduled) is let slip. Well below the arms' default command timeout
+/// (100 ms) and the camera period (33 ms).
+pub const REALTIME_MAX_STEP_MS: f64 = 20.0;
 
 /// Lockstep: after this much plant time of idle frames in a row (every needed command zero,
 /// the grasping arms at rest), s, the plant steps at most once per control period of wall
@@ -182,6 +192,8 @@ pub async fn serve(
     let mut counters = PlantCounters::default();
     let dt = 1.0 / s.control.rate_hz;
     let start = Instant::now();
+    // realtime: wall time the plant let slip (module docs), s
+    let mut slipped_s = 0.0;
     let mut tick = tokio::time::interval(Duration::from_millis(REALTIME_TICK_MS));
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut last_frame = None;
@@ -243,8 +255,14 @@ pub async fn serve(
             // lockstep, idle: the paced step is due (it is made below)
             _ = async { tokio::time::sleep_until(pace_deadline.unwrap_or_else(tokio::time::Instant::now)).await }, if pace_deadline.is_some() => {}
             _ = tick.tick(), if opts.clock == ClockKind::Realtime => {
-                let target = start.elapsed().as_secs_f64();
-                let lag = target - plant.time_s();
+                let target = start.elapsed().as_secs_f64() - slipped_s;
+                let mut lag = target - plant.time_s();
+                let max_step_s = REALTIME_MAX_STEP_MS * 1e-3;
+                if lag > max_step_s {
+                    slipped_s += lag - max_step_s;
+                    tracing::debug!(lag_ms = lag * 1e3, slipped_s, "realtime: the plant was held up; plant time slips");
+                    lag = max_step_s;
+                }
                 if lag > 0.0 {
                     step(&mut plant, lag)?;
                 }
