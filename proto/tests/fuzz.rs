@@ -313,6 +313,7 @@ fn all_decoders() -> Vec<Decoder> {
         ActuationReport,
         ControlRequest,
         ControlReply,
+        EePathPlan,
     ]
     .to_vec()
 }
@@ -487,6 +488,29 @@ fn corpus() -> Vec<Vec<u8>> {
             },
         ),
         encode(23, 0, &ControlReply { status: status() }),
+        encode(
+            26,
+            1_400_000_000,
+            &EePathPlan {
+                frame: 42,
+                stuck_event: 1,
+                paths: vec![ArmEePath {
+                    arm: ArmName::Left,
+                    path: path(&[(120.0, 250.0), (140.0, 300.0), (180.0, 310.0)]),
+                }],
+                ended: None,
+            },
+        ),
+        encode(
+            27,
+            1_500_000_000,
+            &EePathPlan {
+                frame: 45,
+                stuck_event: 1,
+                paths: Vec::new(),
+                ended: Some(EePathEnd::PivotPassed),
+            },
+        ),
     ];
     // and a few variants the structure mutations would take long to reach
     let mut fault = arm_state(ArmName::Right);
@@ -588,6 +612,15 @@ impl Exercise for TargetReply {}
 impl Exercise for ActuationReport {}
 impl Exercise for ControlRequest {}
 impl Exercise for ControlReply {}
+
+impl Exercise for EePathPlan {
+    fn exercise(&self) -> Result<(), String> {
+        for (i, p) in self.paths.iter().enumerate() {
+            exercise_path(&format!("paths[{i}]"), &p.path)?;
+        }
+        Ok(())
+    }
+}
 
 impl Exercise for VelocityCommand {
     fn exercise(&self) -> Result<(), String> {
@@ -759,7 +792,7 @@ fn bytes_name_schema(bytes: &[u8], schema: &str) -> bool {
 
 // --- structure-aware mutation of JSON trees --------------------------------------------------
 
-const SCHEMAS: [&str; 21] = [
+const SCHEMAS: [&str; 22] = [
     "dom.Observation",
     "dom.ArmState",
     "dom.Truth",
@@ -780,6 +813,7 @@ const SCHEMAS: [&str; 21] = [
     "dom.ActuationReport",
     "dom.ControlRequest",
     "dom.ControlReply",
+    "dom.EePathPlan",
     "dom.RpcFailure",
 ];
 
