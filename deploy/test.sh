@@ -36,7 +36,7 @@ for tool in docker docker-compose python3 objcopy ldd; do
   command -v "$tool" >/dev/null 2>&1 || { echo "deploy/test.sh: \`$tool\` is not installed" >&2; exit 2; }
 done
 docker info >/dev/null 2>&1 || { echo "deploy/test.sh: the Docker daemon is not reachable (is it running? may this user use it?)" >&2; exit 2; }
-[[ -x "${DOM_BIN:-../target/release/dom}" ]] || { echo "deploy/test.sh: no ${DOM_BIN:-target/release/dom} (cargo build --release -p dom-cli, or pass --cargo)" >&2; exit 2; }
+(cd .. && [[ -x "${DOM_BIN:-target/release/dom}" ]]) || { echo "deploy/test.sh: no ${DOM_BIN:-target/release/dom} (cargo build --release -p dom-cli, or pass --cargo)" >&2; exit 2; }
 
 export DOM_SCENARIO=narrow-passage
 export DOM_OUT="$here/out/test"
