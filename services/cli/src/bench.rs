@@ -1,4 +1,4 @@
-//! `dom bench plan|sim|loop`: benchmark figures, as a table or as
+//! `dom bench plan|sim|loop|soak`: benchmark figures, as a table or as
 //! `{"benchmarks": [{"name", "median_ms", "min_ms", "runs", …}]}` with `--json`.
 //!
 //! `plan` and `sim` run in this process on one thread (the figures are "one core of this
@@ -32,7 +32,13 @@ pub enum Suite {
     /// (loop_embedded: every service on one in-process session; loop_processes: every
     /// service a `dom serve` process over TCP loopback). Run from the workspace root.
     Loop,
+    /// Soak (module [`soak`]): `--runs` lockstep runs back to back in one process with the
+    /// process's memory after each (soak_lockstep), and `--minutes` of realtime runs with the
+    /// missed control deadlines counted (soak_realtime). Run from the workspace root.
+    Soak,
 }
+
+pub mod soak;
 
 #[derive(Args, Debug)]
 pub struct BenchArgs {
@@ -43,6 +49,15 @@ pub struct BenchArgs {
     /// Print the figures as JSON.
     #[arg(long)]
     pub json: bool,
+    /// soak: lockstep runs back to back.
+    #[arg(long, default_value_t = soak::DEFAULT_RUNS)]
+    pub runs: usize,
+    /// soak: wall minutes of realtime runs.
+    #[arg(long, default_value_t = soak::DEFAULT_MINUTES)]
+    pub minutes: f64,
+    /// soak: the scenario of both soaks.
+    #[arg(long, default_value = soak::SOAK_SCENARIO)]
+    pub scenario: PathBuf,
 }
 
 /// Runs one suite and returns its figures.
@@ -67,6 +82,7 @@ pub fn figures(suite: Suite, filter: Option<&str>) -> Vec<BenchFigure> {
             })
             .collect(),
         Suite::Loop => loop_figures(filter),
+        Suite::Soak => Vec::new(),
     }
 }
 
@@ -574,8 +590,97 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<ExitCode> {
     if cfg!(debug_assertions) {
         eprintln!("dom bench: this is a debug build; figures are only meaningful with --release");
     }
+    if a.suite == Suite::Soak {
+        return run_soak(a);
+    }
     let benchmarks = figures(a.suite, a.filter.as_deref());
+    print_figures(&benchmarks, a.json)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `dom bench soak`: the soaks `--filter` selects (soak_lockstep, soak_realtime), then their
+/// figures, and with `--json` the document `{"benchmarks": [...], "soak": {"lockstep": {...},
+/// "realtime": {...}}}`.
+fn run_soak(a: &BenchArgs) -> anyhow::Result<ExitCode> {
+    let wanted = |name: &str| a.filter.as_deref().is_none_or(|f| name.contains(f));
+    let lockstep = if wanted("soak_lockstep") && a.runs > 0 {
+        Some(soak::lockstep(&a.scenario, a.runs)?)
+    } else {
+        None
+    };
+    let realtime = if wanted("soak_realtime") && a.minutes > 0.0 {
+        Some(soak::realtime(&a.scenario, a.minutes)?)
+    } else {
+        None
+    };
+    let benchmarks = soak::figures(lockstep.as_ref(), realtime.as_ref());
     if a.json {
+        let doc = serde_json::json!({
+            "benchmarks": benchmarks,
+            "soak": { "lockstep": lockstep, "realtime": realtime },
+        });
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    print_figures(&benchmarks, false)?;
+    if let Some(l) = &lockstep {
+        let rss = |s: &Option<soak::SoakSample>| s.as_ref().map_or(0, |s| s.mem.rss_kib);
+        let hwm = |s: &Option<soak::SoakSample>| s.as_ref().map_or(0, |s| s.mem.hwm_kib);
+        println!(
+            "soak_lockstep: {} runs of {}, {} succeeded, {} identical to the first; VmRSS {} KiB \
+             after run {}, {} KiB after run {}, {} KiB after run {} (VmHWM {} / {} KiB at runs \
+             {} / {}); growth {} KiB from run {}, {} KiB over the second half ({:.2} KiB/run): \
+             memory {}",
+            l.runs,
+            l.scenario,
+            l.successes,
+            l.identical_to_first,
+            rss(&l.after_baseline),
+            soak::RSS_BASELINE_RUN.min(l.runs),
+            rss(&l.after_half),
+            (l.runs / 2).max(1),
+            rss(&l.after_last),
+            l.runs,
+            hwm(&l.after_baseline),
+            hwm(&l.after_last),
+            soak::RSS_BASELINE_RUN.min(l.runs),
+            l.runs,
+            l.rss_growth_kib,
+            soak::RSS_BASELINE_RUN.min(l.runs),
+            l.rss_growth_second_half_kib,
+            l.rss_slope_kib_per_run,
+            if l.memory_stable {
+                "stable"
+            } else {
+                "NOT stable"
+            },
+        );
+    }
+    if let Some(r) = &realtime {
+        println!(
+            "soak_realtime: {:.1} min, {} runs of {} ({} succeeded), {} frames, deadline {:.1} ms: \
+             {} missed ({} late, {} skipped; {} outside planning), {} watchdog trips, {} late \
+             commands refused by the arms",
+            r.run_wall_s / 60.0,
+            r.runs,
+            r.scenario,
+            r.successes,
+            r.frames,
+            r.deadline_ms,
+            r.missed,
+            r.late,
+            r.skipped,
+            r.missed_outside_planning,
+            r.watchdog_trips,
+            r.arm_late_refusals,
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn print_figures(benchmarks: &[BenchFigure], json: bool) -> anyhow::Result<()> {
+    let benchmarks = benchmarks.to_vec();
+    if json {
         println!(
             "{}",
             serde_json::to_string_pretty(&BenchReport { benchmarks })?
@@ -599,5 +704,5 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<ExitCode> {
             );
         }
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(())
 }
