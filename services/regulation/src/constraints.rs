@@ -134,8 +134,19 @@ pub fn c1_term(
     })
 }
 
-/// c₃ (active when a₃ = 1 and some h is outside [h̲, h̄]; inactive otherwise): the negative
-/// Table-I gradient ṙ_c3 = −k_c3 (J_H J_d)ᵀ (H − (h̲ + h̄)/2) and that direction as guard.
+/// Damping of the c₃ correction's pseudo-inverse, on rows normalised to unit norm (px).
+pub const C3_DAMPING: f64 = 0.1;
+
+/// c₃ (active when a₃ = 1 and some h is outside [h̲, h̄]; inactive otherwise).
+///
+/// Table I writes ṙ_c3 = −k_c3 (J_H J_d)ᵀ (H − (h̲ + h̄)/2). That gradient has the wrong units
+/// for a velocity: H is a ratio or an angle, so J_H is about 1/L per px, and with k_c3 ≈ 1 the
+/// "velocity" is a fraction of a px/s — c₃ never pulls a slack strip straight. We keep the
+/// paper's direction but take the resolved-rate (Gauss–Newton) step on the *violated* rows
+/// only: with A = (J_H J_d) restricted to them and each row scaled to unit norm (so the step
+/// is in px whatever H's unit), ṙ_c3 = −k_c3 Â⁺ ê, ê_i = (h_i − centre_i)/‖A_i‖, k_c3 in 1/s.
+/// Each violated row is also a guard: a lower-priority velocity may not move that h further
+/// from the centre of its bounds.
 ///
 /// `jh` is ∂H/∂S (h × 2K), `jd` is J_d (2K × 2A). Inactive when the sizes do not fit.
 pub fn c3_term(
@@ -147,23 +158,42 @@ pub fn c3_term(
     k_c3: f64,
 ) -> ConstraintTerm {
     let n = jd.ncols();
-    let violated = h
-        .iter()
-        .zip(lo.iter().zip(hi))
-        .any(|(&v, (&l, &u))| v < l || v > u);
-    if !violated || jh.nrows() != h.len() || jh.ncols() != jd.nrows() {
+    if jh.nrows() != h.len()
+        || jh.ncols() != jd.nrows()
+        || lo.len() != h.len()
+        || hi.len() != h.len()
+    {
         return ConstraintTerm::inactive(n);
     }
-    let centre = DVector::from_iterator(
-        h.len(),
-        h.iter()
-            .zip(lo.iter().zip(hi))
-            .map(|(&v, (&l, &u))| v - 0.5 * (l + u)),
-    );
-    let grad = (jh * jd).transpose() * centre;
+    let a = jh * jd;
+    let mut rows = Vec::new();
+    let mut err = Vec::new();
+    let mut guards = Vec::new();
+    for (i, (&v, (&l, &u))) in h.iter().zip(lo.iter().zip(hi)).enumerate() {
+        if v >= l && v <= u {
+            continue;
+        }
+        let row = a.row(i).transpose();
+        let norm = row.norm();
+        if !norm.is_finite() || norm < MIN_GUARD_NORM {
+            continue;
+        }
+        let e = v - 0.5 * (l + u);
+        rows.push(row.transpose() / norm);
+        err.push(e / norm);
+        // moving along +row raises h_i: forbid moving it further from the centre
+        guards.push(&row * (-e.signum()));
+    }
+    if rows.is_empty() {
+        return ConstraintTerm::inactive(n);
+    }
+    let m = DMatrix::from_rows(&rows);
+    let Some(pinv) = crate::jacobian::damped_pinv(&m, C3_DAMPING) else {
+        return ConstraintTerm::inactive(n);
+    };
     ConstraintTerm {
-        velocity: &grad * (-k_c3),
-        guards: vec![-grad],
+        velocity: pinv * DVector::from_vec(err) * (-k_c3),
+        guards,
     }
 }
 
@@ -343,7 +373,11 @@ mod tests {
         let jd = DMatrix::<f64>::identity(2, 2);
         let jh = DMatrix::from_row_slice(1, 2, &[1.0, 0.0]);
         let t = c3_term(&jd, &jh, &[5.0], &[0.0], &[2.0], 0.5);
-        assert!((t.velocity[0] + 2.0).abs() < 1e-12);
+        // Gauss–Newton on the violated row: −k (h − centre) = −0.5·4 = −2, damped by
+        // 1/(1 + λ²)
+        let want = -2.0 / (1.0 + C3_DAMPING * C3_DAMPING);
+        assert!((t.velocity[0] - want).abs() < 1e-12, "{}", t.velocity);
+        assert!(t.velocity[1].abs() < 1e-12);
         let inside = c3_term(&jd, &jh, &[1.5], &[0.0], &[2.0], 0.5);
         assert!(!inside.is_active());
         let v = combine(
@@ -352,7 +386,23 @@ mod tests {
             &t,
             &DVector::from_row_slice(&[4.0, 1.0]),
         );
-        assert!(v[0] <= -2.0 + 1e-12 && (v[1] - 1.0).abs() < 1e-12);
+        assert!(v[0] <= want + 1e-12 && (v[1] - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn c3_step_is_in_px_whatever_the_unit_of_h() {
+        // a length ratio h = ‖s₁ − s₂‖ / L with L = 110 px: ∂h/∂s is 1/L per px, so the
+        // paper's gradient would be a hundredth of a px/s; the step moves s₂ by the missing
+        // length (0.09 L ≈ 9.9 px) per second at k = 1
+        let l = 110.0;
+        let jd = DMatrix::<f64>::identity(2, 2);
+        let jh = DMatrix::from_row_slice(1, 2, &[-1.0 / l, 0.0]);
+        let t = c3_term(&jd, &jh, &[0.91], &[0.98], &[1.02], 1.0);
+        let want = -0.09 * l / (1.0 + C3_DAMPING * C3_DAMPING);
+        assert!((t.velocity[0] - want).abs() < 1e-9, "{}", t.velocity);
+        // the guard forbids shortening it further
+        let v = t.project(&DVector::from_row_slice(&[5.0, 1.0]));
+        assert!(v[0].abs() < 1e-12 && (v[1] - 1.0).abs() < 1e-12, "{v}");
     }
 
     #[test]

@@ -77,8 +77,9 @@ impl Grid {
 /// Plans σ_EE from `start` to `goal` keeping `clearance_px` from every obstacle, px.
 ///
 /// Grid A* (8-connected, cells of [`EE_GRID_PX`]) in the box around both points inflated by
-/// [`EE_PLAN_MARGIN_PX`], then greedy shortcutting with clearance-checked segments. The start
-/// cell is usable even when the end-effector is already inside the clearance band; a goal
+/// [`EE_PLAN_MARGIN_PX`], then greedy shortcutting with clearance-checked segments. When the
+/// end-effector is already inside the clearance band, the start cell and the cells near it
+/// that are at least as clear as the start are usable (the path climbs out); a goal
 /// inside it is replaced by the nearest free cell. Fails with [`RegulationError::EePath`]
 /// for non-finite points, a window too large, or when no free cell connects.
 pub fn plan_ee_path(
@@ -116,9 +117,19 @@ pub fn plan_ee_path(
         ny,
         free: Vec::with_capacity(nx * ny),
     };
+    // An end-effector already inside the clearance band (c₂ let it get that close while the
+    // object was stuck) may leave it: near the start, cells at least as clear as the start
+    // itself (less half a cell, the grid's resolution) are usable too, so the path can only
+    // climb out of the band, never go deeper.
+    let start_clearance = scene.clearance(start).0;
+    let escape_radius = clearance_px + 2.0 * EE_GRID_PX;
     for c in 0..nx * ny {
         let p = grid.center(c);
-        grid.free.push(scene.clearance(p).0 >= clearance_px);
+        let clr = scene.clearance(p).0;
+        let escape = p.dist(start) <= escape_radius
+            && clr >= start_clearance - 0.5 * EE_GRID_PX
+            && clr > 0.0;
+        grid.free.push(clr >= clearance_px || escape);
     }
     let s = grid.cell_of(start);
     grid.free[s] = true;
@@ -315,6 +326,35 @@ mod tests {
             assert!(scene.segment_clearance(&seg) >= 10.0 - 1e-6, "{seg:?}");
         }
         assert!(p.length() < 2.0 * 330.0);
+    }
+
+    #[test]
+    fn an_end_effector_inside_the_band_climbs_out_and_goes_around() {
+        // 4 px from the wall's left face, inside the 10 px band: every neighbour of the
+        // start cell is closer than 10 px, so without the escape cells there is no path
+        let scene = wall_scene();
+        let start = Point::new(176.0, 150.0);
+        let start_clr = scene.clearance(start).0;
+        assert!(start_clr < 10.0, "{start_clr}");
+        let p = plan_ee_path(&scene, start, Point::new(300.0, 150.0), 10.0).unwrap();
+        assert_eq!(p.start(), start);
+        // never deeper into the band than the start (less half a grid cell)
+        for q in p.points() {
+            assert!(
+                scene.clearance(*q).0 >= start_clr - 0.5 * EE_GRID_PX,
+                "{q:?}"
+            );
+        }
+        // and at full clearance once it is out
+        let far: Vec<&Point> = p
+            .points()
+            .iter()
+            .filter(|q| q.dist(start) > 10.0 + 2.0 * EE_GRID_PX)
+            .collect();
+        assert!(!far.is_empty());
+        for q in far {
+            assert!(scene.clearance(*q).0 >= 10.0, "{q:?}");
+        }
     }
 
     #[test]
