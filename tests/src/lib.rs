@@ -180,3 +180,267 @@ pub fn kinds(pairs: &[(&str, u64)]) -> Vec<(String, u64)> {
     v.sort();
     v
 }
+
+// --- fault tests --------------------------------------------------------------------------
+
+/// A service as the fault tests run it: a task that can be stopped cleanly or killed.
+type ServiceTask = tokio::task::JoinHandle<Result<(), String>>;
+
+/// The plant and every service of a closed loop on one session, each its own task, so that
+/// a test can kill one (abort its task mid-await, as a crash would: its subscribers, its
+/// queryables and its liveliness token go away) and start it again — what `dom run` does,
+/// without its driver.
+pub struct Stack {
+    pub session: zenoh::Session,
+    pub keys: Keys,
+    pub scenario: Scenario,
+    pub clock: dom_proto::scenario::ClockKind,
+    pub seed: u64,
+    tasks: Vec<(dom_proto::keys::Service, dom_runtime::Shutdown, ServiceTask)>,
+    errors: Vec<String>,
+}
+
+/// The services of a closed loop in the order `dom run` starts them (the plant last).
+pub const PIPELINE: [dom_proto::keys::Service; 7] = [
+    dom_proto::keys::Service::Perception,
+    dom_proto::keys::Service::Target,
+    dom_proto::keys::Service::Planner,
+    dom_proto::keys::Service::Transfer,
+    dom_proto::keys::Service::Regulation,
+    dom_proto::keys::Service::Actuation,
+    dom_proto::keys::Service::Plant,
+];
+
+impl Stack {
+    /// A stack of nothing yet on `session` (install faults on it first, if any).
+    pub fn new(
+        session: zenoh::Session,
+        keys: Keys,
+        scenario: Scenario,
+        clock: dom_proto::scenario::ClockKind,
+    ) -> Stack {
+        let seed = scenario.run.seed;
+        Stack {
+            session,
+            keys,
+            scenario,
+            clock,
+            seed,
+            tasks: Vec::new(),
+            errors: Vec::new(),
+        }
+    }
+
+    /// Starts every service of [`PIPELINE`] in order, each alive before the next.
+    pub async fn start_all(&mut self) {
+        for s in PIPELINE {
+            self.start(s).await;
+        }
+    }
+
+    /// Starts `service` (the real one) and waits until it is alive.
+    pub async fn start(&mut self, service: dom_proto::keys::Service) {
+        use dom_proto::keys::Service;
+        let node = dom_runtime::Node::on_session(self.session.clone(), self.keys.clone(), service)
+            .await
+            .expect("a node declares");
+        let (s, clock, seed) = (self.scenario.clone(), self.clock, self.seed);
+        let stop = dom_runtime::Shutdown::new();
+        let st = stop.clone();
+        let task = tokio::spawn(async move {
+            let e = |e: dom_runtime::ServeError| e.to_string();
+            match service {
+                Service::Perception => dom_perception::service::serve(&node, &s, st)
+                    .await
+                    .map_err(e),
+                Service::Target => dom_target::service::serve(&node, st)
+                    .await
+                    .map_err(|x| x.to_string()),
+                Service::Planner => dom_planner::service::serve(&node, st)
+                    .await
+                    .map_err(|x| x.to_string()),
+                Service::Transfer => dom_transfer::service::serve(&node, st)
+                    .await
+                    .map_err(|x| x.to_string()),
+                Service::Regulation => {
+                    let opts = dom_regulation::service::RegulationOptions {
+                        controller: None,
+                        clock,
+                    };
+                    dom_regulation::service::serve(&node, &s, opts, st)
+                        .await
+                        .map_err(e)
+                }
+                Service::Actuation => dom_actuation::service::serve(&node, &s, clock, st)
+                    .await
+                    .map_err(e),
+                Service::Plant => {
+                    let opts = dom_sim::service::PlantOptions::new(clock, seed);
+                    dom_sim::service::serve(&node, &s, opts, st)
+                        .await
+                        .map(|_| ())
+                        .map_err(e)
+                }
+                other => Err(format!("{other} is not part of a closed loop")),
+            }
+        });
+        self.tasks.push((service, stop, task));
+        assert!(
+            dom_runtime::wait_alive(
+                &self.session,
+                &self.keys,
+                service,
+                std::time::Duration::from_secs(30)
+            )
+            .await,
+            "{service} did not come up"
+        );
+    }
+
+    /// Starts a stand-in for `service` (e.g. a planner that reports when a request comes):
+    /// `run` gets the shutdown token it must stop on, and must announce itself alive.
+    pub async fn start_custom<F, Fut>(&mut self, service: dom_proto::keys::Service, run: F)
+    where
+        F: FnOnce(dom_runtime::Shutdown) -> Fut,
+        Fut: std::future::Future<Output = Result<(), String>> + Send + 'static,
+    {
+        let stop = dom_runtime::Shutdown::new();
+        let task = tokio::spawn(run(stop.clone()));
+        self.tasks.push((service, stop, task));
+        assert!(
+            dom_runtime::wait_alive(
+                &self.session,
+                &self.keys,
+                service,
+                std::time::Duration::from_secs(30)
+            )
+            .await,
+            "{service} did not come up"
+        );
+    }
+
+    /// Kills `service`: aborts its task and waits until it is gone (nothing of it is left on
+    /// the session). A task that had already ended with an error keeps that error.
+    pub async fn kill(&mut self, service: dom_proto::keys::Service) {
+        let mut keep = Vec::new();
+        for (s, stop, t) in std::mem::take(&mut self.tasks) {
+            if s == service {
+                t.abort();
+                match t.await {
+                    Ok(Err(e)) => self.errors.push(format!("{s}: {e}")),
+                    Err(e) if e.is_panic() => self.errors.push(format!("{s} panicked: {e}")),
+                    _ => {}
+                }
+            } else {
+                keep.push((s, stop, t));
+            }
+        }
+        self.tasks = keep;
+    }
+
+    /// Whether a service task has ended by itself (an error or a panic: services run until
+    /// told to stop).
+    pub fn ended(&self) -> Vec<dom_proto::keys::Service> {
+        self.tasks
+            .iter()
+            .filter(|(_, _, t)| t.is_finished())
+            .map(|(s, _, _)| *s)
+            .collect()
+    }
+
+    /// Stops every service (plant first) and returns what went wrong: errors, panics and
+    /// services that did not stop within 10 s.
+    pub async fn shutdown(mut self) -> Vec<String> {
+        let mut tasks = std::mem::take(&mut self.tasks);
+        tasks.reverse();
+        for (_, stop, _) in &tasks {
+            stop.trigger();
+        }
+        for (s, _, t) in tasks {
+            match tokio::time::timeout(std::time::Duration::from_secs(10), t).await {
+                Ok(Ok(Ok(()))) => {}
+                Ok(Ok(Err(e))) => self.errors.push(format!("{s}: {e}")),
+                Ok(Err(e)) => self.errors.push(format!("{s} panicked: {e}")),
+                Err(_) => self.errors.push(format!("{s} did not stop")),
+            }
+        }
+        self.errors
+    }
+}
+
+/// Queries a plant or regulation queryable; fails the test when it does not answer.
+pub async fn rpc<Req: dom_proto::wire::Message, Rep: dom_proto::wire::Message>(
+    session: &zenoh::Session,
+    key: &str,
+    req: &Req,
+) -> Rep {
+    dom_runtime::typed::query::<Req, Rep>(session, key, 0, req, std::time::Duration::from_secs(20))
+        .await
+        .unwrap_or_else(|e| panic!("{key}: {e}"))
+        .body
+}
+
+/// Engages or releases the e-stop; the arms as the plant reports them right after.
+pub async fn estop(
+    session: &zenoh::Session,
+    keys: &Keys,
+    engage: bool,
+) -> Vec<dom_proto::msg::ArmState> {
+    use dom_proto::msg::plant::{EstopRequest, PlantReply};
+    rpc::<EstopRequest, PlantReply>(session, &keys.estop_rpc(), &EstopRequest { engage })
+        .await
+        .arms
+}
+
+/// Clears the fault of `arm` and enables it (also after an e-stop release).
+pub async fn clear_fault(
+    session: &zenoh::Session,
+    keys: &Keys,
+    arm: dom_proto::scenario::ArmName,
+) -> Vec<dom_proto::msg::ArmState> {
+    use dom_proto::msg::plant::{ClearFaultRequest, PlantReply};
+    rpc::<ClearFaultRequest, PlantReply>(
+        session,
+        &keys.clear_fault_rpc(),
+        &ClearFaultRequest { arm },
+    )
+    .await
+    .arms
+}
+
+/// Asks regulation to pause, resume, stop or replan; its status after the request.
+pub async fn control(
+    session: &zenoh::Session,
+    keys: &Keys,
+    action: dom_proto::msg::ControlAction,
+) -> dom_proto::msg::RegulationStatus {
+    use dom_proto::msg::{ControlReply, ControlRequest};
+    rpc::<ControlRequest, ControlReply>(session, &keys.regulation_rpc(), &ControlRequest { action })
+        .await
+        .status
+}
+
+/// Speed of an arm as it reports it, m/s.
+pub fn speed(s: &dom_proto::msg::ArmState) -> f64 {
+    s.velocity_m_s[0].hypot(s.velocity_m_s[1])
+}
+
+/// Samples of `probe` until `cond` holds for one, within `timeout`; that sample, or `None`.
+pub async fn wait_for<T: dom_proto::wire::Message>(
+    probe: &Probe<T>,
+    timeout: std::time::Duration,
+    mut cond: impl FnMut(&dom_proto::wire::Envelope<T>) -> bool,
+) -> Option<dom_proto::wire::Envelope<T>> {
+    let deadline = tokio::time::Instant::now() + timeout;
+    loop {
+        let left = deadline.saturating_duration_since(tokio::time::Instant::now());
+        if left.is_zero() {
+            return None;
+        }
+        match probe.next_within(left).await {
+            Some(e) if cond(&e) => return Some(e),
+            Some(_) => {}
+            None => return None,
+        }
+    }
+}
