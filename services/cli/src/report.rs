@@ -5,7 +5,7 @@
 use crate::plan::{draw_obstacles, palette};
 use dom_proto::features::{ComponentKind, FeatureMap};
 use dom_proto::msg::{Phase, RegulationStatus, TaskPlan, Truth};
-use dom_proto::scenario::{ArmName, ControllerKind};
+use dom_proto::scenario::{ArmName, ControllerKind, FeatureSpec};
 use dom_proto::svg::{Style, Svg};
 use dom_proto::{Point, Scenario};
 use serde::Serialize;
@@ -55,7 +55,8 @@ pub struct RunReport {
     pub stuck_events: u32,
     /// Time with c₁ relaxed, s (regulation's count).
     pub relaxed_s: f64,
-    /// Smallest true bend angle during the run, degrees (tasks with an angle feature).
+    /// Smallest true bend angle of the task's angle features during the run, degrees
+    /// (`None` without angle features).
     pub min_bend_deg: Option<f64>,
     pub final_phase: Option<Phase>,
     pub message: String,
@@ -112,6 +113,8 @@ pub struct Recorder {
     max_strain: f64,
     max_pen: f64,
     min_bend: Option<f64>,
+    /// (vertex, a, b) of the task's angle features: the bends the report follows.
+    angles: Vec<(String, String, String)>,
     ee_touching: Vec<bool>,
     /// Only the grasping arms count: an idle arm parked at its base is not part of the task.
     arms: Vec<ArmName>,
@@ -146,6 +149,16 @@ impl Recorder {
             max_strain: 0.0,
             max_pen: 0.0,
             min_bend: None,
+            angles: task
+                .features
+                .iter()
+                .filter_map(|f| match f {
+                    FeatureSpec::Angle { vertex, a, b, .. } => {
+                        Some((vertex.clone(), a.clone(), b.clone()))
+                    }
+                    _ => None,
+                })
+                .collect(),
             ee_touching: vec![false; 2],
             arms: object.arms(),
             ee_contacts: 0,
@@ -213,7 +226,13 @@ impl Recorder {
         self.max_pen = self
             .max_pen
             .max(t.max_penetration_px.max(t.max_edge_penetration_px));
-        for b in &t.bend_deg {
+        // the plant also reports the bend at every interior point of the feedback order,
+        // which for a task whose vertex is not the middle point is not a bend of the task
+        for b in t.bend_deg.iter().filter(|b| {
+            self.angles.iter().any(|(v, a, c)| {
+                *v == b.vertex && ((*a == b.a && *c == b.b) || (*a == b.b && *c == b.a))
+            })
+        }) {
             self.min_bend = Some(self.min_bend.map_or(b.deg, |m: f64| m.min(b.deg)));
         }
         let mut ee_min = f64::INFINITY;
