@@ -58,6 +58,10 @@ pub const EE_TARGET_SCAN_PX: f64 = 2.0;
 /// this multiple of ‖target − s_p‖ (poor J_d,p) every arm is shifted by target − s_p instead.
 pub const EE_SHIFT_MAX_FACTOR: f64 = 2.0;
 
+/// An object closer than this to an obstacle while c₁ is relaxed counts as a violation for
+/// stuck detection (§V-C), px.
+pub const STUCK_CONTACT_PX: f64 = 1.0;
+
 /// The pivot has passed σ_EE's target when its projection on σ_p reaches the target τ and
 /// it lies within this distance of σ_p, px.
 pub const PIVOT_ON_PATH_PX: f64 = 10.0;
@@ -816,7 +820,16 @@ impl Regulator {
             c2_active = ?c2_active,
             "path-set control"
         );
-        let violation = c1_active || c2_active.iter().any(|&a| a);
+        // Inside a risky segment c₁ is relaxed, but an object pressed against an obstacle
+        // there (caught on a passage's edge) is still a violation for stuck detection: the
+        // arms may be stalled at the object's pull limit with τ frozen, which without this
+        // would go on until the time limit.
+        let caught = !a1
+            && state
+                .object_clearance
+                .as_ref()
+                .is_some_and(|oc| oc.distance_px <= STUCK_CONTACT_PX);
+        let violation = c1_active || c2_active.iter().any(|&a| a) || caught;
         let remaining = if fine {
             o.pivot_error_px
         } else {
