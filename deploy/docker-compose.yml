@@ -31,6 +31,12 @@ x-dom: &dom
     - ../sim/scenarios:/etc/dom/scenarios:ro
     - ${DOM_OUT:-./out}:/data
 
+# CPU weight (cgroup cpu.shares, default 1024) of the containers on the arms' realtime path:
+# the router, actuation and the plant (the simulated hardware) keep their 25-30 Hz streams
+# going when planning or recording load the host; the arms fault when their command stream
+# stalls for 100 ms.
+x-realtime-cpu: &realtime_cpu 4096
+
 x-health: &health
   interval: 2s
   timeout: 10s
@@ -41,6 +47,7 @@ services:
   router:
     <<: *dom
     command: ["serve", "router", "--zenoh", "/etc/dom/zenoh/router.json5"]
+    cpu_shares: *realtime_cpu
     ports:
       - "127.0.0.1:${DOM_ROUTER_PORT:-7447}:7447"
     healthcheck:
@@ -94,6 +101,7 @@ services:
 
   actuation:
     <<: *dom
+    cpu_shares: *realtime_cpu
     command: ["serve", "actuation", "--scenario", "/etc/dom/scenarios/${DOM_SCENARIO:-narrow-passage}.toml",
               "--clock", "${DOM_CLOCK:-lockstep}", "--zenoh", "/etc/dom/zenoh/client-actuation.json5"]
     depends_on: { router: { condition: service_healthy } }
@@ -137,6 +145,7 @@ services:
   plant:
     <<: *dom
     restart: on-failure
+    cpu_shares: *realtime_cpu
     command: ["serve", "plant", "--scenario", "/etc/dom/scenarios/${DOM_SCENARIO:-narrow-passage}.toml",
               "--clock", "${DOM_CLOCK:-lockstep}", "--zenoh", "/etc/dom/zenoh/client-plant.json5"]
     depends_on:
