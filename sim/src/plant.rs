@@ -283,10 +283,12 @@ impl Plant {
                     // Home of an arm that holds nothing: its base, inside the workspace box.
                     let [lo, hi] = spec.workspace_box_m(ws);
                     let b = spec.image_to_base(spec.base_px, ws.px_per_m);
-                    let inset = 1e-3;
+                    // 1 mm inside its edges, or its middle when it is narrower than that
+                    // (a workspace a pixel high); clamp panics when min > max
+                    let inset = |k: usize| 1e-3_f64.min(0.25 * (hi[k] - lo[k]).max(0.0));
                     let c = [
-                        b[0].clamp(lo[0] + inset, hi[0] - inset),
-                        b[1].clamp(lo[1] + inset, hi[1] - inset),
+                        b[0].clamp(lo[0] + inset(0), (hi[0] - inset(0)).max(lo[0] + inset(0))),
+                        b[1].clamp(lo[1] + inset(1), (hi[1] - inset(1)).max(lo[1] + inset(1))),
                     ];
                     spec.base_to_image(c, ws.px_per_m)
                 }

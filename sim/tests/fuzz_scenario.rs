@@ -636,6 +636,22 @@ fn regression_corpus() {
         assert_eq!(e.key(), Some(*key), "{what}: {e}");
         assert!(e.to_string().contains(value), "{what}: {e}");
     }
+    // found by scenario_text: an image 1 px high gives the idle arm a workspace box 1 mm
+    // high, and Plant::new clamped its home 1 mm inside both edges (clamp panicked, min > max)
+    let flat = base
+        .replacen("height = 480", "height = +1", 1)
+        .split("[task]")
+        .next()
+        .unwrap_or_default()
+        .to_string();
+    assert!(flat.contains("height = +1") && !flat.contains("[task]"));
+    check(flat.as_bytes()).unwrap_or_else(|e| panic!("flat image: {e}"));
+    let s = Scenario::from_toml_str(&flat).expect("a 1 px high image is a valid scenario");
+    // the grasping arm starts outside its 1 mm box: a typed refusal, not a panic
+    assert!(matches!(
+        Plant::new(&s, 1),
+        Err(dom_sim::SimError::ArmOutsideWorkspace { .. })
+    ));
     // the key oracle: one value of a valid file given another type names that value
     let text = format!(
         "{MARK}type object.size[1]\n{}",
