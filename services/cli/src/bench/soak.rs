@@ -16,9 +16,10 @@
 //!   (`regulation/command` with that `source_seq`) is not out within one control period
 //!   (1 / `control.rate_hz`) of the frame's observation — late, or never because regulation
 //!   was still busy with an earlier frame and went on with a newer one. Misses are counted
-//!   by the regulation phase they happened in (regulation plans inside its control loop, so
-//!   frames queued while it plans are missed by design); the watchdog trips of actuation and
-//!   the late commands the arms refused are reported alongside.
+//!   by the regulation phase they happened in; regulation plans inside its control loop, so
+//!   frames that wait for a plan (one is published between the frame and its answer) are
+//!   missed by design and counted as `planning`. The watchdog trips of actuation and the late
+//!   commands the arms refused are reported alongside.
 //!
 //! The figures are printed, never asserted: this is a benchmark, not a test.
 
@@ -26,7 +27,7 @@ use crate::run::{run_embedded, run_embedded_with, RunAttach, RunConfig};
 use dom_proto::bench::{percentile, BenchFigure};
 use dom_proto::keys::Keys;
 use dom_proto::msg::VelocityCommand;
-use dom_proto::msg::{ActuationReport, ArmState, Observation, Phase, RegulationStatus};
+use dom_proto::msg::{ActuationReport, ArmState, Observation, Phase, RegulationStatus, TaskPlan};
 use dom_proto::scenario::ClockKind;
 use dom_proto::wire::decode;
 use dom_proto::Scenario;
@@ -153,7 +154,8 @@ pub struct RealtimeSoak {
     pub skipped: u64,
     /// `late + skipped`.
     pub missed: u64,
-    /// Misses by the regulation phase when the frame was observed.
+    /// Misses by the regulation phase when the frame was observed (`planning` also for
+    /// frames that waited for a plan, see the module doc).
     pub missed_by_phase: BTreeMap<String, u64>,
     /// Misses outside planning (the phases in which regulation only tracks).
     pub missed_outside_planning: u64,
@@ -311,6 +313,8 @@ enum Heard {
     Observation(u64, Instant),
     Command(u64, Instant),
     Status(Phase),
+    /// A task plan was published (regulation planned or replanned).
+    Plan(Instant),
     Watchdog(u64),
     ArmLate(String, u64),
 }
@@ -323,6 +327,8 @@ struct DeadlineTally {
     /// frame → first command for it
     commanded: HashMap<u64, Instant>,
     phase: Option<Phase>,
+    /// When task plans were published.
+    plans: Vec<Instant>,
     watchdog_trips: u64,
     arm_late: BTreeMap<String, u64>,
 }
@@ -338,6 +344,7 @@ impl DeadlineTally {
                 self.commanded.entry(f).or_insert(at);
             }
             Heard::Status(p) => self.phase = Some(p),
+            Heard::Plan(at) => self.plans.push(at),
             Heard::Watchdog(n) => self.watchdog_trips = self.watchdog_trips.max(n),
             Heard::ArmLate(arm, n) => {
                 let e = self.arm_late.entry(arm).or_default();
@@ -348,9 +355,21 @@ impl DeadlineTally {
 
     /// Adds this run's counts to `out`. Frames after the last commanded one are not judged
     /// (the run ended before regulation could answer them).
+    ///
+    /// A missed frame counts as missed while planning when a task plan was published between
+    /// its observation and the command that answered it or, for a frame never answered, the
+    /// next command: regulation plans inside its loop and publishes the status saying so only
+    /// afterwards, so the last status seen still names the phase before planning.
     fn add_to(self, out: &mut RealtimeSoak, deadline: Duration) {
         let Some(&last) = self.commanded.keys().max() else {
             return;
+        };
+        let mut answers: Vec<(u64, Instant)> =
+            self.commanded.iter().map(|(&f, &t)| (f, t)).collect();
+        answers.sort_unstable_by_key(|&(f, _)| f);
+        let next_answer = |frame: u64| -> Option<Instant> {
+            let i = answers.partition_point(|&(f, _)| f <= frame);
+            answers[i..].iter().map(|&(_, t)| t).min()
         };
         for (frame, (at, phase)) in &self.observed {
             if *frame > last {
@@ -375,9 +394,20 @@ impl DeadlineTally {
                 }
             };
             if miss {
-                let name = format!("{phase:?}").to_lowercase();
+                let answered = self
+                    .commanded
+                    .get(frame)
+                    .copied()
+                    .or_else(|| next_answer(*frame));
+                let planning = *phase == Phase::Planning
+                    || answered.is_some_and(|a| self.plans.iter().any(|p| p >= at && *p <= a));
+                let name = if planning {
+                    "planning".to_string()
+                } else {
+                    format!("{phase:?}").to_lowercase()
+                };
                 *out.missed_by_phase.entry(name).or_default() += 1;
-                if *phase != Phase::Planning {
+                if !planning {
                     out.missed_outside_planning += 1;
                 }
             }
@@ -443,6 +473,16 @@ async fn deadline_probe(
         subscribe(session, keys.regulation_status(), move |s: Sample| {
             if let Ok(st) = decode::<RegulationStatus>(&s.payload().to_bytes()) {
                 f(Heard::Status(st.body.phase));
+            }
+        })
+        .await?,
+    );
+    let f = feed(tally);
+    subs.push(
+        subscribe(session, keys.regulation_plan(), move |s: Sample| {
+            let at = Instant::now();
+            if decode::<TaskPlan>(&s.payload().to_bytes()).is_ok() {
+                f(Heard::Plan(at));
             }
         })
         .await?,
