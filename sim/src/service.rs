@@ -11,9 +11,10 @@
 //!   command answering frame k (or [`PlantOptions::lockstep_timeout`] of wall time passes: a
 //!   *miss*, logged and counted, and the plant steps with what it has — the arms' own command
 //!   timeouts then act), applies them and steps one control period. Deterministic for a seed.
-//!   When nobody drives it — every needed command of a frame is zero and the grasping arms
-//!   are at rest (a finished task that regulation answers with holds, or no operational arm
-//!   at all) — for longer than [`LOCKSTEP_IDLE_PACING_S`] of plant time, it paces itself to
+//!   With [`PlantOptions::idle_pacing`] (the distributed `dom serve plant`), when nobody
+//!   drives it — every needed command of a frame is zero and the grasping arms are at rest
+//!   (a finished task that regulation answers with holds, or no operational arm at all) —
+//!   for longer than [`LOCKSTEP_IDLE_PACING_S`] of plant time, it paces itself to
 //!   the wall clock (one control period of wall time per frame) instead of spinning the
 //!   whole stack at full speed; it steps at full speed again as soon as a frame's commands
 //!   move an arm. Pacing only delays steps, so a run stays the same for a seed.
@@ -58,6 +59,11 @@ pub struct PlantOptions {
     pub seed: u64,
     /// Lockstep: how long to wait for the commands of a frame before stepping anyway.
     pub lockstep_timeout: Duration,
+    /// Lockstep: pace an undriven plant to the wall clock (module docs). On for `dom serve
+    /// plant`, where nobody ends the run; off for the embedded `dom run`, whose driver ends
+    /// it at the final phase or the time limit, and where a task paused on a fault must not
+    /// turn its remaining seconds into wall time.
+    pub idle_pacing: bool,
 }
 
 impl PlantOptions {
@@ -66,6 +72,7 @@ impl PlantOptions {
             clock,
             seed,
             lockstep_timeout: Duration::from_secs(30),
+            idle_pacing: false,
         }
     }
 }
@@ -295,7 +302,11 @@ pub async fn serve(
                     .iter()
                     .all(|&a| plant.arm_state(a).velocity_m_s == [0.0; 2]);
                 let due = last_step + Duration::from_secs_f64(dt);
-                if idle && idle_frames >= idle_frames_before_pacing && Instant::now() < due {
+                if opts.idle_pacing
+                    && idle
+                    && idle_frames >= idle_frames_before_pacing
+                    && Instant::now() < due
+                {
                     // nobody drives the plant: the step waits for the wall clock (above)
                     pace_at = Some(due);
                     continue;

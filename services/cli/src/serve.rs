@@ -127,10 +127,13 @@ pub async fn serve(a: &ServeArgs) -> anyhow::Result<()> {
         Service::Plant => {
             let s = need()?;
             spawn_scene_publisher(&node, s, shutdown.clone()).await?;
-            let opts = dom_sim::service::PlantOptions::new(
+            let mut opts = dom_sim::service::PlantOptions::new(
                 a.clock.unwrap_or(s.run.clock),
                 a.seed.unwrap_or(s.run.seed),
             );
+            // a distributed plant is not ended by a driver: once the task is over it must
+            // not spin the whole stack
+            opts.idle_pacing = true;
             dom_sim::service::serve(&node, s, opts, stop)
                 .await
                 .map(|c| {
