@@ -18,8 +18,7 @@ use crate::report::Recorder;
 use clap::Args;
 use dom_proto::keys::Service;
 use dom_proto::msg::{ArmState, RegulationStatus, TaskPlan, Truth};
-use dom_proto::scenario::{ClockKind, ControllerKind};
-use dom_proto::Scenario;
+use dom_proto::scenario::ClockKind;
 use dom_runtime::{CommonArgs, Node, Shutdown};
 use std::io::Write;
 use std::path::PathBuf;
@@ -28,17 +27,10 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 #[derive(Args, Debug)]
 pub struct MonitorArgs {
-    /// The scenario the stack runs.
-    pub scenario: PathBuf,
-    /// The controller regulation runs (for the report's label); default from the scenario.
-    #[arg(long)]
-    pub controller: Option<ControllerKind>,
-    /// The clock of the run (sets the wall-clock guard); default from the scenario.
-    #[arg(long)]
-    pub clock: Option<ClockKind>,
-    /// The plant's seed (for the report's label); default from the scenario.
-    #[arg(long)]
-    pub seed: Option<u64>,
+    /// The run the stack makes (the controller and seed label the report; the clock sets
+    /// the wall-clock guard).
+    #[command(flatten)]
+    pub task: crate::run::ScenarioArgs,
     /// Directory for report.json, report.svg and events.jsonl.
     #[arg(long, default_value = "out/monitor")]
     pub out: PathBuf,
@@ -58,13 +50,7 @@ fn wall_ns() -> u128 {
 }
 
 async fn monitor(a: &MonitorArgs) -> anyhow::Result<bool> {
-    let mut s = Scenario::load(&a.scenario)?;
-    s.closed_loop()?;
-    let controller = a.controller.unwrap_or(s.control.controller);
-    let clock = a.clock.unwrap_or(s.run.clock);
-    let seed = a.seed.unwrap_or(s.run.seed);
-    s.control.controller = controller;
-    s.run.clock = clock;
+    let (s, controller, clock, seed) = a.task.load()?;
     let dir = crate::ensure_dir(&a.out)?;
     let mut events = std::io::BufWriter::new(std::fs::File::create(dir.join("events.jsonl"))?);
 

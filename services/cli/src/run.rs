@@ -28,17 +28,8 @@ pub const STARTUP_TIMEOUT_S: f64 = 20.0;
 
 #[derive(Args, Debug, Clone)]
 pub struct RunArgs {
-    /// Scenario file (TOML) with an [object] and a [task].
-    pub scenario: PathBuf,
-    /// The controller: pathset (§V) or baseline (eq. 34).
-    #[arg(long)]
-    pub controller: Option<ControllerKind>,
-    /// lockstep (deterministic, faster than real time) or realtime.
-    #[arg(long)]
-    pub clock: Option<ClockKind>,
-    /// Seed of the plant (camera noise) and the planner.
-    #[arg(long)]
-    pub seed: Option<u64>,
+    #[command(flatten)]
+    pub task: ScenarioArgs,
     /// Directory for report.json and report.svg (default out/run-<scenario name>).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -55,6 +46,39 @@ pub struct RunArgs {
     /// No live progress line.
     #[arg(long)]
     pub quiet: bool,
+}
+
+/// The scenario of a closed-loop run and its overrides, shared by `dom run` and `dom monitor`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct ScenarioArgs {
+    /// Scenario file (TOML) with an [object] and a [task].
+    pub scenario: PathBuf,
+    /// The controller: pathset (§V) or baseline (eq. 34); default from the scenario.
+    #[arg(long)]
+    pub controller: Option<ControllerKind>,
+    /// lockstep (deterministic, faster than real time) or realtime; default from the scenario.
+    #[arg(long)]
+    pub clock: Option<ClockKind>,
+    /// Seed of the plant (camera noise) and the planner; default from the scenario.
+    #[arg(long)]
+    pub seed: Option<u64>,
+}
+
+impl ScenarioArgs {
+    /// Loads the scenario and applies the overrides (the seed goes to the plant and the
+    /// planner). Fails when the file does not load or has no [object] and [task].
+    pub fn load(&self) -> anyhow::Result<(Scenario, ControllerKind, ClockKind, u64)> {
+        let mut s = Scenario::load(&self.scenario)?;
+        s.closed_loop()?;
+        let seed = self.seed.unwrap_or(s.run.seed);
+        s.planner.seed = seed;
+        s.run.seed = seed;
+        let controller = self.controller.unwrap_or(s.control.controller);
+        let clock = self.clock.unwrap_or(s.run.clock);
+        s.control.controller = controller;
+        s.run.clock = clock;
+        Ok((s, controller, clock, seed))
+    }
 }
 
 /// What a run is asked to do, after command-line overrides.
@@ -74,15 +98,7 @@ pub struct RunConfig {
 impl RunConfig {
     /// The scenario with the overrides of `a` applied.
     pub fn from_args(a: &RunArgs) -> anyhow::Result<RunConfig> {
-        let mut s = Scenario::load(&a.scenario)?;
-        s.closed_loop()?;
-        let seed = a.seed.unwrap_or(s.run.seed);
-        s.planner.seed = seed;
-        s.run.seed = seed;
-        let controller = a.controller.unwrap_or(s.control.controller);
-        let clock = a.clock.unwrap_or(s.run.clock);
-        s.control.controller = controller;
-        s.run.clock = clock;
+        let (s, controller, clock, seed) = a.task.load()?;
         Ok(RunConfig {
             scenario: s,
             controller,
