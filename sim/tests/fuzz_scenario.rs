@@ -169,10 +169,12 @@ fn check_accepted(s: &Scenario) -> Result<String, String> {
             return Ok("plant-refused".into());
         }
     };
+    // three camera periods, or 50 substeps each when substeps are fast (a 10 000-node mesh
+    // at 10 kHz with 50 iterations would otherwise take seconds per case)
+    let substep_hz = s.object.as_ref().map_or(1000.0, |o| o.material.substep_hz);
+    let dt = (50.0 / substep_hz).min(1.0 / 30.0);
     for k in 0..3u64 {
-        plant
-            .step(1.0 / 30.0)
-            .map_err(|e| format!("step {k}: {e}"))?;
+        plant.step(dt).map_err(|e| format!("step {k}: {e}"))?;
         let o = plant.observe();
         decode::<Observation>(&encode(k, o.stamp_ns, &o))
             .map_err(|e| format!("step {k}: the plant's observation does not decode: {e}"))?;
