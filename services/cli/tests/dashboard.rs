@@ -380,7 +380,7 @@ async fn serve_plant_sends_the_scene_for_viewers() {
         .subscriber::<dom_proto::msg::SceneSpec>(keys.scene())
         .await
         .unwrap();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_dom"))
+    let mut child = Command::new(common::dom_bin())
         .current_dir(common::root())
         .args([
             "serve",
@@ -406,9 +406,7 @@ async fn serve_plant_sends_the_scene_for_viewers() {
     let want = dom_proto::msg::SceneSpec::of(&common::scenario("single-point"));
     assert_eq!(got.msg.body, want);
     assert!(!want.obstacles.is_empty());
-    let _ = Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status();
+    common::sigterm(&child);
     let status = wait_for("the plant to exit", Duration::from_secs(30), || {
         child.try_wait().unwrap()
     });

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{config, http, root, tmp_dir, wait_for};
+use common::{config, dom_bin, http, root, sigterm, tmp_dir, wait_for};
 use dom_cli::run::{run_embedded_with, RunAttach};
 use dom_proto::keys::{Keys, Service};
 use dom_proto::msg::ArmCommand;
@@ -256,19 +256,6 @@ async fn a_lockstep_recording_holds_every_published_message() {
     );
     stop.trigger();
     dash.await.unwrap().unwrap();
-}
-
-fn dom_bin() -> &'static str {
-    env!("CARGO_BIN_EXE_dom")
-}
-
-fn sigterm(child: &std::process::Child) {
-    let ok = Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .expect("kill runs")
-        .success();
-    assert!(ok, "kill -TERM failed");
 }
 
 fn assert_valid_mcap(path: &Path) -> (u64, Channels) {

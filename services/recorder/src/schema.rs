@@ -6,7 +6,9 @@
 //! arrays their item schema (merged over all items), numbers are `number`, and a `null`
 //! (an empty `Option`) or a mix of kinds allows any value. Nothing is `required` and extra
 //! properties are allowed, so every later message of the type conforms unless a field
-//! changes its JSON kind (e.g. an enum variant with data after a unit variant). [`conforms`]
+//! changes its JSON kind. A string may also be an object: serde writes an externally tagged
+//! enum's unit variant as a string and a variant with data as a one-key object (an arm's
+//! `mode` is `"operational"`, then `{"fault": "obstacle_collision"}`). [`conforms`]
 //! checks a value against such a schema; the tests use it on every message of a run.
 
 use serde_json::{json, Map, Value};
@@ -17,7 +19,7 @@ pub fn infer(value: &Value) -> Value {
         Value::Null => json!({}),
         Value::Bool(_) => json!({"type": "boolean"}),
         Value::Number(_) => json!({"type": "number"}),
-        Value::String(_) => json!({"type": "string"}),
+        Value::String(_) => json!({"type": ["string", "object"]}),
         Value::Array(items) => {
             let mut out = Map::new();
             out.insert("type".into(), json!("array"));
@@ -112,16 +114,32 @@ fn conforms_at(schema: &Value, value: &Value, path: &str) -> Result<(), String> 
             return Err(format!("{path}: {value} is not the constant {c}"));
         }
     }
-    let ok = match schema.get("type").and_then(Value::as_str) {
+    let is = |kind: &str| -> Result<bool, String> {
+        Ok(match kind {
+            "object" => value.is_object(),
+            "array" => value.is_array(),
+            "number" => value.is_number(),
+            "integer" => value.is_i64() || value.is_u64(),
+            "string" => value.is_string(),
+            "boolean" => value.is_boolean(),
+            "null" => value.is_null(),
+            other => return Err(format!("{path}: schema type {other:?} is not supported")),
+        })
+    };
+    let ok = match schema.get("type") {
         None => true,
-        Some("object") => value.is_object(),
-        Some("array") => value.is_array(),
-        Some("number") => value.is_number(),
-        Some("integer") => value.is_i64() || value.is_u64(),
-        Some("string") => value.is_string(),
-        Some("boolean") => value.is_boolean(),
-        Some("null") => value.is_null(),
-        Some(other) => return Err(format!("{path}: schema type {other:?} is not supported")),
+        Some(Value::String(k)) => is(k)?,
+        Some(Value::Array(kinds)) => {
+            let mut any = false;
+            for k in kinds {
+                let k = k
+                    .as_str()
+                    .ok_or_else(|| format!("{path}: schema type {k} is not a name"))?;
+                any |= is(k)?;
+            }
+            any
+        }
+        Some(other) => return Err(format!("{path}: schema type {other} is not supported")),
     };
     if !ok {
         return Err(format!("{path}: {value} is not of type {}", schema["type"]));
@@ -176,8 +194,17 @@ mod tests {
         // items merged over the array: both properties are known
         let pts = &s["properties"]["body"]["properties"]["pts"]["items"]["properties"];
         assert_eq!(pts["at"]["type"], "array");
-        assert_eq!(pts["id"]["type"], "string");
+        assert_eq!(pts["id"]["type"], json!(["string", "object"]));
         conforms(&s, &first).unwrap();
+        // an enum field: a unit variant first, a variant with data later
+        let unit = json!({"v": 1, "schema": "dom.X", "seq": 1, "stamp_ns": 0,
+            "body": {"mode": "operational"}});
+        let s2 = envelope_schema("dom.X", &unit);
+        let data = json!({"v": 1, "schema": "dom.X", "seq": 2, "stamp_ns": 1,
+            "body": {"mode": {"fault": "obstacle_collision"}}});
+        conforms(&s2, &data).unwrap();
+        let num = json!({"v": 1, "schema": "dom.X", "seq": 3, "stamp_ns": 2, "body": {"mode": 3}});
+        assert!(conforms(&s2, &num).unwrap_err().starts_with("$.body.mode"));
         // a later message: the Option is set, the empty list has items, numbers change
         let later = json!({"v": 1, "schema": "dom.X", "seq": 4, "stamp_ns": 5,
             "body": {"a": [], "o": {"x": 1}, "pts": [], "empty": ["z"], "ok": false}});

@@ -9,6 +9,21 @@ use std::net::{SocketAddr, TcpStream};
 use std::path::PathBuf;
 use std::time::Duration;
 
+/// The `dom` binary cargo built for these tests.
+pub fn dom_bin() -> &'static str {
+    env!("CARGO_BIN_EXE_dom")
+}
+
+/// Sends SIGTERM to `child` (a `dom` process under test); panics when `kill` fails.
+pub fn sigterm(child: &std::process::Child) {
+    let ok = std::process::Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .expect("kill runs")
+        .success();
+    assert!(ok, "kill -TERM failed");
+}
+
 /// The workspace root.
 pub fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
