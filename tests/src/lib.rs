@@ -58,6 +58,22 @@ impl<T: dom_proto::wire::Message> Probe<T> {
         }
     }
 
+    /// Subscribes to `key` with room for `capacity` unread samples. A [`Probe::new`] holds
+    /// 256; when its queue is full the publisher blocks (in-process delivery is a function
+    /// call), so a probe that is read only now and then during a run needs this.
+    pub async fn deep(session: &zenoh::Session, key: String, capacity: usize) -> Probe<T> {
+        let sub = session
+            .declare_subscriber(key.clone())
+            .with(zenoh::handlers::FifoChannel::new(capacity))
+            .await
+            .unwrap_or_else(|e| panic!("subscribing to {key}: {e}"));
+        Probe {
+            key,
+            sub,
+            _t: std::marker::PhantomData,
+        }
+    }
+
     fn check(&self, s: &zenoh::sample::Sample) -> dom_proto::wire::Envelope<T> {
         let expected = dom_runtime::typed::encoding_of::<T>();
         assert_eq!(

@@ -66,9 +66,9 @@ async fn start(prefix: &str, rules: impl FnOnce(&Keys, f64) -> Vec<Rule>) -> Rig
         },
     )
     .expect("the spec is valid");
-    let arms = Probe::<ArmState>::new(&session, keys.arm_state(ArmName::Right)).await;
-    let status = Probe::<RegulationStatus>::new(&session, keys.regulation_status()).await;
-    let act = Probe::<ActuationReport>::new(&session, keys.actuation_status()).await;
+    let arms = Probe::<ArmState>::deep(&session, keys.arm_state(ArmName::Right), 100_000).await;
+    let status = Probe::<RegulationStatus>::deep(&session, keys.regulation_status(), 100_000).await;
+    let act = Probe::<ActuationReport>::deep(&session, keys.actuation_status(), 100_000).await;
     let stop = Shutdown::new();
     let cfg = RunConfig {
         seed: s.run.seed,
@@ -298,7 +298,7 @@ async fn an_arm_fault_mid_task_pauses_and_the_task_resumes_after_clear_fault() {
 async fn estop_mid_task_stops_both_arms_until_released_and_resumed() {
     let _one = SERIAL.lock().await;
     let rig = start("estop", |_, _| Vec::new()).await;
-    let both = Probe::<ArmState>::new(&rig.session, rig.keys.arm_state_all()).await;
+    let both = Probe::<ArmState>::deep(&rig.session, rig.keys.arm_state_all(), 100_000).await;
     let engaged = estop(&rig.session, &rig.keys, true).await;
     // the plant answers after the substep that engaged it: both arms already at rest
     assert_eq!(engaged.len(), 2);
