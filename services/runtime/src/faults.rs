@@ -54,7 +54,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex, OnceLock, Weak};
+use std::sync::{Arc, Mutex, OnceLock};
 use std::time::Duration;
 use zenoh::key_expr::KeyExpr;
 
@@ -291,7 +291,7 @@ pub struct Injector {
     seed: u64,
     rules: Vec<CompiledRule>,
     counts: Mutex<BTreeMap<(String, Action), u64>>,
-    nodes: Mutex<Vec<(dom_proto::keys::Service, Weak<crate::Stats>)>>,
+    nodes: Mutex<Vec<(dom_proto::keys::Service, Arc<crate::Stats>)>>,
     announced: AtomicBool,
 }
 
@@ -557,19 +557,17 @@ impl Injector {
     }
 
     pub(crate) fn register(&self, service: dom_proto::keys::Service, stats: &Arc<crate::Stats>) {
-        let mut n = self.nodes.lock().unwrap_or_else(|e| e.into_inner());
-        n.retain(|(_, w)| w.strong_count() > 0);
-        n.push((service, Arc::downgrade(stats)));
-    }
-
-    /// The rejection counters of every node (still alive) declared with this injector.
-    pub fn node_stats(&self) -> Vec<(dom_proto::keys::Service, Arc<crate::Stats>)> {
         self.nodes
             .lock()
             .unwrap_or_else(|e| e.into_inner())
-            .iter()
-            .filter_map(|(s, w)| w.upgrade().map(|st| (*s, st)))
-            .collect()
+            .push((service, stats.clone()));
+    }
+
+    /// The rejection counters of every node declared with this injector, in the order they
+    /// were declared (kept after a node is gone, so a test can read them after its run; a
+    /// restarted service appears once per start).
+    pub fn node_stats(&self) -> Vec<(dom_proto::keys::Service, Arc<crate::Stats>)> {
+        self.nodes.lock().unwrap_or_else(|e| e.into_inner()).clone()
     }
 }
 
