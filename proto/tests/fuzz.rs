@@ -34,7 +34,7 @@ use dom_proto::scenario::{
 };
 use dom_proto::wire::{decode, encode, DecodeError, Message, SCHEMA_VERSION};
 use dom_proto::{Passage, PassageCrossing, Path, PathSet, Point, PointPath, Polygon, Rng, Segment};
-use fuzzkit::{choose, Verdict};
+use fuzzkit::{choose, mutate_list, Verdict};
 use serde_json::{json, Value};
 
 // --- one valid message of every type ---------------------------------------------------------
@@ -1011,27 +1011,11 @@ fn mutate_tree(rng: &mut Rng, v: &mut Value, donor: &Value) {
             3 => *s = choose(rng, &SCHEMAS).to_string(),
             _ => *node = other_value(rng),
         },
-        Value::Array(a) => match rng.below(8) {
-            0 => a.clear(),
-            1 if !a.is_empty() => {
-                let i = rng.below(a.len() as u64) as usize;
-                a.remove(i);
+        Value::Array(a) => {
+            if !mutate_list(rng, a, 300, other_value) {
+                *node = other_value(rng);
             }
-            2 if !a.is_empty() => {
-                let i = rng.below(a.len() as u64) as usize;
-                let x = a[i].clone();
-                a.insert(i, x);
-            }
-            3 if !a.is_empty() => {
-                let x = a[rng.below(a.len() as u64) as usize].clone();
-                let n = 1 + rng.below(300) as usize;
-                a.extend(std::iter::repeat_n(x, n));
-            }
-            4 => a.push(other_value(rng)),
-            5 => a.reverse(),
-            6 if a.len() > 1 => a.truncate(1),
-            _ => *node = other_value(rng),
-        },
+        }
         Value::Object(m) => match rng.below(5) {
             0 if !m.is_empty() => {
                 let keys: Vec<String> = m.keys().cloned().collect();

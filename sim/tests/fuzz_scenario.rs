@@ -29,7 +29,7 @@ use dom_proto::scenario::ArmName;
 use dom_proto::wire::{decode, encode};
 use dom_proto::{Rng, Scenario, ScenarioError};
 use dom_sim::Plant;
-use fuzzkit::{choose, Verdict};
+use fuzzkit::{choose, mutate_list, Verdict};
 use toml::Value;
 
 fn shipped() -> Vec<(String, String)> {
@@ -389,29 +389,9 @@ fn mutate_tree(rng: &mut Rng, root: &mut Value, donor: &Value) -> Option<(&'stat
             Some(("value", key))
         }
         Value::Array(a) => {
-            match rng.below(8) {
-                0 => a.clear(),
-                1 if !a.is_empty() => {
-                    let i = rng.below(a.len() as u64) as usize;
-                    a.remove(i);
-                }
-                2 if !a.is_empty() => {
-                    let i = rng.below(a.len() as u64) as usize;
-                    let x = a[i].clone();
-                    a.insert(i, x);
-                }
-                3 if !a.is_empty() => {
-                    let x = a[rng.below(a.len() as u64) as usize].clone();
-                    let n = 1 + rng.below(50) as usize;
-                    a.extend(std::iter::repeat_n(x, n));
-                }
-                4 => a.push(extreme(rng)),
-                5 => a.reverse(),
-                6 if a.len() > 1 => a.truncate(1),
-                _ => {
-                    *node = other_type(rng, &node.clone());
-                    return Some(("type", key));
-                }
+            if !mutate_list(rng, a, 50, extreme) {
+                *node = other_type(rng, &node.clone());
+                return Some(("type", key));
             }
             None
         }

@@ -300,17 +300,7 @@ impl Stack {
                 other => Err(format!("{other} is not part of a closed loop")),
             }
         });
-        self.tasks.push((service, stop, task));
-        assert!(
-            dom_runtime::wait_alive(
-                &self.session,
-                &self.keys,
-                service,
-                std::time::Duration::from_secs(30)
-            )
-            .await,
-            "{service} did not come up"
-        );
+        self.push_alive(service, stop, task).await;
     }
 
     /// Starts a stand-in for `service` (e.g. a planner that reports when a request comes):
@@ -322,6 +312,16 @@ impl Stack {
     {
         let stop = dom_runtime::Shutdown::new();
         let task = tokio::spawn(run(stop.clone()));
+        self.push_alive(service, stop, task).await;
+    }
+
+    /// Keeps `task` as `service` and waits (up to 30 s) for its liveliness token.
+    async fn push_alive(
+        &mut self,
+        service: dom_proto::keys::Service,
+        stop: dom_runtime::Shutdown,
+        task: ServiceTask,
+    ) {
         self.tasks.push((service, stop, task));
         assert!(
             dom_runtime::wait_alive(

@@ -14,14 +14,7 @@ async fn run(name: &str, controller: ControllerKind) -> RunReport {
 
 async fn run_seed(name: &str, controller: ControllerKind, seed: u64) -> RunReport {
     let s = scenario(name);
-    let cfg = RunConfig {
-        seed,
-        scenario: s,
-        controller,
-        clock: ClockKind::Lockstep,
-        progress: false,
-        probe_latency: false,
-    };
+    let cfg = RunConfig::new(s, controller, ClockKind::Lockstep, seed);
     let r = run_embedded(&cfg)
         .await
         .unwrap_or_else(|e| panic!("{name}: {e:#}"));
@@ -67,14 +60,7 @@ async fn same_seed_same_run() {
 async fn realtime_clock_runs_on_the_wall_clock() {
     let mut s = scenario("single-point");
     s.run.duration_s = 2.0;
-    let cfg = RunConfig {
-        seed: 1,
-        scenario: s,
-        controller: ControllerKind::Pathset,
-        clock: ClockKind::Realtime,
-        progress: false,
-        probe_latency: false,
-    };
+    let cfg = RunConfig::new(s, ControllerKind::Pathset, ClockKind::Realtime, 1);
     let r = run_embedded(&cfg).await.unwrap();
     assert!(r.service_errors.is_empty(), "{:?}", r.service_errors);
     // the camera runs at 30 Hz of wall time; the run ends on the time limit (the plant's

@@ -70,14 +70,8 @@ async fn start(prefix: &str, rules: impl FnOnce(&Keys, f64) -> Vec<Rule>) -> Rig
     let status = Probe::<RegulationStatus>::deep(&session, keys.regulation_status(), 100_000).await;
     let act = Probe::<ActuationReport>::deep(&session, keys.actuation_status(), 100_000).await;
     let stop = Shutdown::new();
-    let cfg = RunConfig {
-        seed: s.run.seed,
-        scenario: s,
-        controller: ControllerKind::Pathset,
-        clock: ClockKind::Realtime,
-        progress: false,
-        probe_latency: false,
-    };
+    let seed = s.run.seed;
+    let cfg = RunConfig::new(s, ControllerKind::Pathset, ClockKind::Realtime, seed);
     let attach = RunAttach {
         session: Some(session.clone()),
         keys: Some(keys.clone()),

@@ -52,14 +52,8 @@ async fn mangled_payloads_on_every_subscribed_key_are_refused_and_counted() {
         })
         .collect();
     let handle = faults::install(&session, FaultSpec { seed: 9, rules }).expect("valid spec");
-    let cfg = RunConfig {
-        seed: s.run.seed,
-        scenario: s,
-        controller: ControllerKind::Pathset,
-        clock: ClockKind::Realtime,
-        progress: false,
-        probe_latency: false,
-    };
+    let seed = s.run.seed;
+    let cfg = RunConfig::new(s, ControllerKind::Pathset, ClockKind::Realtime, seed);
     let attach = RunAttach {
         session: Some(session.clone()),
         keys: Some(keys.clone()),

@@ -39,14 +39,8 @@ async fn run_with_drops(name: &str, rig: &str, drop: f64, seed: u64) -> Outcome 
         },
     )
     .expect("the spec is valid");
-    let cfg = RunConfig {
-        seed: s.run.seed,
-        scenario: s,
-        controller: ControllerKind::Pathset,
-        clock: ClockKind::Lockstep,
-        progress: false,
-        probe_latency: false,
-    };
+    let seed = s.run.seed;
+    let cfg = RunConfig::new(s, ControllerKind::Pathset, ClockKind::Lockstep, seed);
     let arms = Probe::<ArmState>::deep(&session, keys.arm_state_all(), 100_000).await;
     let attach = RunAttach {
         session: Some(session.clone()),

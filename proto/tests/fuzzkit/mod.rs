@@ -292,6 +292,44 @@ pub fn choose<'a, T>(rng: &mut Rng, items: &'a [T]) -> &'a T {
     &items[rng.below(items.len() as u64) as usize]
 }
 
+/// One structural mutation of a list (a JSON or TOML array), drawn with `rng.below(8)`:
+/// clear it, remove an item, duplicate one in place, append 1..=`max_repeat` copies of one,
+/// push `fresh(rng)`, reverse it, or cut it to its first item. `false` when the draw fell on
+/// none of these (or on one that needs more items than there are): the caller then replaces
+/// the whole node.
+pub fn mutate_list<T: Clone>(
+    rng: &mut Rng,
+    a: &mut Vec<T>,
+    max_repeat: u64,
+    fresh: impl FnOnce(&mut Rng) -> T,
+) -> bool {
+    match rng.below(8) {
+        0 => a.clear(),
+        1 if !a.is_empty() => {
+            let i = rng.below(a.len() as u64) as usize;
+            a.remove(i);
+        }
+        2 if !a.is_empty() => {
+            let i = rng.below(a.len() as u64) as usize;
+            let x = a[i].clone();
+            a.insert(i, x);
+        }
+        3 if !a.is_empty() => {
+            let x = a[rng.below(a.len() as u64) as usize].clone();
+            let n = 1 + rng.below(max_repeat) as usize;
+            a.extend(std::iter::repeat_n(x, n));
+        }
+        4 => {
+            let x = fresh(rng);
+            a.push(x);
+        }
+        5 => a.reverse(),
+        6 if a.len() > 1 => a.truncate(1),
+        _ => return false,
+    }
+    true
+}
+
 /// Bytes that matter to JSON and TOML parsers.
 pub const INTERESTING_BYTES: &[u8] = &[
     0x00, 0xff, 0x80, 0xc0, 0xe0, 0xf0, b'"', b'\\', b'{', b'}', b'[', b']', b',', b':', b'=',

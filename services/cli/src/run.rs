@@ -96,6 +96,23 @@ pub struct RunConfig {
 }
 
 impl RunConfig {
+    /// A quiet run (no progress line, no latency probe) of `scenario` as it is.
+    pub fn new(
+        scenario: Scenario,
+        controller: ControllerKind,
+        clock: ClockKind,
+        seed: u64,
+    ) -> RunConfig {
+        RunConfig {
+            scenario,
+            controller,
+            clock,
+            seed,
+            progress: false,
+            probe_latency: false,
+        }
+    }
+
     /// The scenario with the overrides of `a` applied.
     pub fn from_args(a: &RunArgs) -> anyhow::Result<RunConfig> {
         let (s, controller, clock, seed) = a.task.load()?;

@@ -128,14 +128,7 @@ pub async fn suite(
         for &c in controllers {
             let mut reports = Vec::new();
             for seed in 1..=seeds {
-                let cfg = RunConfig {
-                    scenario: jittered(s, seed),
-                    controller: c,
-                    clock: ClockKind::Lockstep,
-                    seed,
-                    progress: false,
-                    probe_latency: false,
-                };
+                let cfg = RunConfig::new(jittered(s, seed), c, ClockKind::Lockstep, seed);
                 reports.push(run_embedded(&cfg).await?);
             }
             let n = reports.len().max(1) as f64;

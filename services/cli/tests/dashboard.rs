@@ -362,16 +362,7 @@ async fn the_dashboard_puts_nothing_on_zenoh_but_its_liveliness() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn serve_plant_sends_the_scene_for_viewers() {
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
-    let endpoint = format!("tcp/127.0.0.1:{port}");
-    let mut cfg = embedded_config().unwrap();
-    cfg.insert_json5("listen/endpoints", &format!("[\"{endpoint}\"]"))
-        .unwrap();
-    let session = zenoh::open(cfg).await.unwrap();
+    let (session, endpoint) = common::listening_session().await;
     let keys = Keys::new("scenetest").unwrap();
     let node = Node::on_session(session.clone(), keys.clone(), Service::Dashboard)
         .await

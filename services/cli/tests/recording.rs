@@ -314,17 +314,8 @@ async fn serve_recorder_finishes_its_file_on_sigterm() {
     let _g = SERIAL.lock().await;
     let dir = tmp_dir("rec-sigterm-serve");
     let file = dir.join("cell.mcap");
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
-    let endpoint = format!("tcp/127.0.0.1:{port}");
     // this test's session listens; the recorder process connects to it
-    let mut cfg = embedded_config().unwrap();
-    cfg.insert_json5("listen/endpoints", &format!("[\"{endpoint}\"]"))
-        .unwrap();
-    let session = zenoh::open(cfg).await.unwrap();
+    let (session, endpoint) = common::listening_session().await;
     let keys = Keys::new("sigterm").unwrap();
     let mut child = Command::new(dom_bin())
         .args([

@@ -176,14 +176,8 @@ fn load(scenario: &Path, clock: ClockKind) -> anyhow::Result<RunConfig> {
     let mut s = Scenario::load(scenario)?;
     s.closed_loop()?;
     s.run.clock = clock;
-    Ok(RunConfig {
-        controller: s.control.controller,
-        clock,
-        seed: s.run.seed,
-        scenario: s,
-        progress: false,
-        probe_latency: false,
-    })
+    let (controller, seed) = (s.control.controller, s.run.seed);
+    Ok(RunConfig::new(s, controller, clock, seed))
 }
 
 fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {

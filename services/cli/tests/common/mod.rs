@@ -24,6 +24,21 @@ pub fn sigterm(child: &std::process::Child) {
     assert!(ok, "kill -TERM failed");
 }
 
+/// An in-process Zenoh session listening on a free loopback TCP port, and the endpoint a
+/// `dom` child process connects to (`tcp/127.0.0.1:<port>`).
+pub async fn listening_session() -> (zenoh::Session, String) {
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let mut cfg = dom_runtime::embedded_config().unwrap();
+    cfg.insert_json5("listen/endpoints", &format!("[\"{endpoint}\"]"))
+        .unwrap();
+    (zenoh::open(cfg).await.unwrap(), endpoint)
+}
+
 /// The workspace root.
 pub fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -38,14 +53,8 @@ pub fn scenario(name: &str) -> Scenario {
 /// A run of `name` with the scenario's seed.
 pub fn config(name: &str, clock: ClockKind) -> RunConfig {
     let s = scenario(name);
-    RunConfig {
-        seed: s.run.seed,
-        scenario: s,
-        controller: ControllerKind::Pathset,
-        clock,
-        progress: false,
-        probe_latency: false,
-    }
+    let seed = s.run.seed;
+    RunConfig::new(s, ControllerKind::Pathset, clock, seed)
 }
 
 /// A fresh empty directory under the cargo target's tmp dir.
