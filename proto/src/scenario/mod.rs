@@ -413,6 +413,13 @@ pub struct PlannerParams {
     pub eps_open_px: Option<f64>,
     /// δ̲ of eq. (20): clearance kept by the repositioned pivot inside a passage, px.
     pub reposition_clearance_px: f64,
+    /// Straight run after a narrow passage, px (0: none, the paper's path set). Beyond the
+    /// crossing of a passage narrower than the object's chord, σ_p* goes on straight along the
+    /// passage's normal for this far (clipped by obstacles and by the goal) before it turns
+    /// towards the goal, and the other points keep their compressed offsets over that run, so
+    /// the part of the object trailing the feedback points is drawn straight through the
+    /// passage rather than wrapped round its exit corner (see dom-transfer's `exit`).
+    pub passage_exit_run_px: f64,
     /// Spacing of the smoothed, densified paths handed to tracking, px.
     pub densify_px: f64,
 }
@@ -451,6 +458,7 @@ impl Default for PlannerParams {
             eps_narrow: 1e-3,
             eps_open_px: None,
             reposition_clearance_px: 5.0,
+            passage_exit_run_px: 0.0,
             densify_px: 2.0,
         }
     }
@@ -942,6 +950,7 @@ impl Scenario {
             positive("planner.eps_open_px", e)?;
         }
         non_negative("planner.reposition_clearance_px", p.reposition_clearance_px)?;
+        non_negative("planner.passage_exit_run_px", p.passage_exit_run_px)?;
         positive("planner.densify_px", p.densify_px)?;
         Ok(())
     }

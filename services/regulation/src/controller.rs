@@ -276,7 +276,7 @@ impl Regulator {
         }
         let tracker = PathSetTracker::new(&plan)
             .ok_or_else(|| RegulationError::Plan("a feedback point has no path".into()))?;
-        self.risky = risky_segments(&plan);
+        self.risky = risky_segments(&plan, self.cfg.exit_run_px);
         self.pending.push(Event::PlanAccepted {
             risky_segments: self.risky.len(),
         });

@@ -32,9 +32,13 @@ impl RiskySegment {
 }
 
 /// W: for every crossing of σ_p whose passage is not wider than its chord (a narrow passage,
-/// ‖P_σp(1, i)‖ ≤ ‖Σ_t ∩ P_σp(1, i)‖), the τ-interval τ_c ± (width + [`RISKY_MARGIN_PX`]) /
-/// Len(σ_p), clamped to [0, 1]. Empty when the plan has no pivot path of positive length.
-pub fn risky_segments(plan: &TaskPlan) -> Vec<RiskySegment> {
+/// ‖P_σp(1, i)‖ ≤ ‖Σ_t ∩ P_σp(1, i)‖), the τ-interval from τ_c − (width + [`RISKY_MARGIN_PX`]) /
+/// Len(σ_p) to τ_c + max(width + [`RISKY_MARGIN_PX`], `exit_run_px`) / Len(σ_p), clamped to
+/// [0, 1]. `exit_run_px` is the straight run the path set makes from a narrow passage's
+/// crossing on (`planner.passage_exit_run_px`, sized to the object's part trailing the
+/// pivot): that part is in the passage until the run ends, so c₁ stays relaxed until then.
+/// Empty when the plan has no pivot path of positive length.
+pub fn risky_segments(plan: &TaskPlan, exit_run_px: f64) -> Vec<RiskySegment> {
     let len = plan.path_set.pivot_path().map_or(0.0, Path::length);
     if len <= 0.0 {
         return Vec::new();
@@ -46,9 +50,10 @@ pub fn risky_segments(plan: &TaskPlan) -> Vec<RiskySegment> {
         .filter(|(_, (c, &chord))| c.width <= chord)
         .map(|(k, (c, &chord))| {
             let half = (c.width + RISKY_MARGIN_PX) / len;
+            let after = half.max(exit_run_px / len);
             RiskySegment {
                 tau_lo: (c.tau - half).max(0.0),
-                tau_hi: (c.tau + half).min(1.0),
+                tau_hi: (c.tau + after).min(1.0),
                 crossing: k,
                 width_px: c.width,
                 chord_px: chord,
@@ -161,7 +166,7 @@ mod tests {
             feasible: true,
             strong_homotopic_like: true,
         };
-        let w = risky_segments(&plan);
+        let w = risky_segments(&plan, 0.0);
         assert_eq!(w.len(), 1);
         assert_eq!(w[0].crossing, 0);
         assert!((w[0].tau_lo - (0.25 - 40.0 / 400.0)).abs() < 1e-12);
@@ -170,5 +175,13 @@ mod tests {
         assert!(!a1(&w, 0.16));
         assert!(a1(&w, 0.1));
         assert!(a1(&w, 0.75));
+        // an exit run keeps c1 relaxed for that much longer after the passage only
+        let w = risky_segments(&plan, 80.0);
+        assert!((w[0].tau_lo - (0.25 - 40.0 / 400.0)).abs() < 1e-12);
+        assert!((w[0].tau_hi - (0.25 + 80.0 / 400.0)).abs() < 1e-12);
+        assert!(!a1(&w, 0.44));
+        assert!(a1(&w, 0.46));
+        // a run shorter than the passage neighbourhood changes nothing
+        assert_eq!(risky_segments(&plan, 10.0), risky_segments(&plan, 0.0));
     }
 }

@@ -286,6 +286,7 @@ pub fn regulator_config(
         features: task.features.clone(),
         jd_prior: jd_prior(object),
         grasp_rest_px: grasp_rest_px(object),
+        exit_run_px: s.planner.passage_exit_run_px,
     })
 }
 

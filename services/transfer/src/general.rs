@@ -102,6 +102,31 @@ pub fn passage_line_crossing(
     line: &Segment,
     tau_hint: f64,
 ) -> (f64, Point) {
+    let c = line_crossing(path, offset, line, tau_hint);
+    (c.tau, c.point)
+}
+
+/// A transferred path's crossing with a passage line.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LineCrossing {
+    /// τ on the path.
+    pub tau: f64,
+    /// The crossing point, px.
+    pub point: Point,
+    /// Whether the path really meets the line within the search window (false: the point
+    /// comes from the tangent-line linearisation of [`passage_line_crossing`]).
+    pub exact: bool,
+}
+
+/// [`passage_line_crossing`], saying whether the crossing is exact or linearised.
+///
+/// Repositioning and deformable transfer use only exact crossings of the transferred paths: a
+/// transferred path that never meets a passage line within the window goes beside that
+/// passage, not through it, so it takes no part in the passage's chord (eq. 19) or compression
+/// (eq. 22–23). Its tangent-line point can be arbitrarily far away — in the narrow-passage
+/// scenario s2's line through the (E2, wall) passage met it 500 px outside the workspace, and
+/// compressing that point folded s2's path back across the scene.
+pub fn line_crossing(path: &Path, offset: Point, line: &Segment, tau_hint: f64) -> LineCrossing {
     let len = path.length();
     let window_px =
         (CROSSING_WINDOW_FACTOR * (offset.norm() + line.length())).max(CROSSING_WINDOW_MIN_PX);
@@ -125,21 +150,30 @@ pub fn passage_line_crossing(
             best = Some((gap, tau, seg.a.lerp(seg.b, t)));
         }
     }
-    if let Some((_, tau, p)) = best {
-        return (tau, p);
+    if let Some((_, tau, point)) = best {
+        return LineCrossing {
+            tau,
+            point,
+            exact: true,
+        };
     }
     let tau = tau_hint.clamp(0.0, 1.0);
     let ph = path.point_at(tau) + offset;
+    let linearised = |point| LineCrossing {
+        tau,
+        point,
+        exact: false,
+    };
     let Some(u) = (line.b - line.a).normalized() else {
-        return (tau, ph);
+        return linearised(ph);
     };
     let proj = line.a + u * (ph - line.a).dot(u);
     match path.tangent_at(tau) {
         Some(tan) if tan.cross(u).abs() > 1e-6 => {
             let s = -(ph - line.a).cross(u) / tan.cross(u);
-            (tau, ph + tan * s)
+            linearised(ph + tan * s)
         }
-        _ => (tau, proj),
+        _ => linearised(proj),
     }
 }
 
@@ -278,8 +312,11 @@ pub fn reposition_pivot(
         let lam_p = frame.lambda(p);
         let (mut lo_c, mut hi_c) = (lam_p, lam_p);
         for &d in offsets {
-            let (_, q) = passage_line_crossing(pivot_path, d, &frame.line, tau_p);
-            let l = frame.lambda(q);
+            let c = line_crossing(pivot_path, d, &frame.line, tau_p);
+            if !c.exact {
+                continue;
+            }
+            let l = frame.lambda(c.point);
             lo_c = lo_c.min(l);
             hi_c = hi_c.max(l);
         }
@@ -363,6 +400,10 @@ pub struct StarCrossing {
     pub passage: usize,
     /// τ of the crossing on σ_p*.
     pub tau: f64,
+    /// τ-interval on σ_p* (around `tau`) over which a compression at this crossing is held:
+    /// the passage's span ([`crate::exit::passage_span`]) and any exit run after it.
+    /// `(tau, tau)` holds it at the line only, as in the paper.
+    pub hold: (f64, f64),
 }
 
 /// Deformable path transfer, Algorithm 4 lines 16–20 (eq. 17, 21, 22, 23).
@@ -415,18 +456,26 @@ pub fn deformable_transfer(
         };
         let (tau_p, p) = passage_line_crossing(pivot_star, Point::ZERO, &frame.line, sc.tau);
         let lam_p = frame.lambda(p);
-        let hits: Vec<(f64, Point)> = offsets
+        // the points whose transferred path really goes through this passage line (the
+        // others go beside the passage: see [`line_crossing`])
+        let hits: Vec<Option<(f64, Point)>> = offsets
             .iter()
-            .map(|&d| passage_line_crossing(pivot_star, d, &frame.line, tau_p))
+            .enumerate()
+            .map(|(i, &d)| {
+                let c = line_crossing(pivot_star, d, &frame.line, tau_p);
+                (i == pivot || c.exact).then_some((c.tau, c.point))
+            })
             .collect();
         let colliding: Vec<usize> = hits
             .iter()
             .enumerate()
+            .filter_map(|(i, h)| Some((i, (*h)?)))
             .filter(|&(i, h)| i != pivot && !point_free(scene, h.1, clearance))
             .map(|(i, _)| i)
             .collect();
         let (mut beta_a, mut beta_b) = (0.0f64, 0.0f64);
         for (i, h) in hits.iter().enumerate() {
+            let Some(h) = h else { continue };
             if i == pivot {
                 continue;
             }
@@ -455,15 +504,28 @@ pub fn deformable_transfer(
         }
         let ratio = ratio.clamp(0.0, 1.0);
         let applied = !colliding.is_empty() && ratio < 1.0;
-        for (i, &(eta, q)) in hits.iter().enumerate() {
+        for (i, (eta, q)) in hits
+            .iter()
+            .enumerate()
+            .filter_map(|(i, h)| Some((i, (*h)?)))
+        {
             let shift = if applied && i != pivot {
                 (p + (q - p) * ratio) - q
             } else {
                 Point::ZERO
             };
+            // a compression is held over the passage span and exit run (same τ offsets as
+            // on σ_p*: path i is σ_p* translated, so it shares its τ)
+            let at: Vec<f64> = if applied {
+                vec![eta + (sc.hold.0 - sc.tau), eta, eta + (sc.hold.1 - sc.tau)]
+            } else {
+                vec![eta]
+            };
             let ks = &mut knots[i];
-            if eta < 1.0 && ks.last().is_some_and(|kk| eta - kk.0 > MIN_KNOT_GAP_TAU) {
-                ks.push((eta, shift));
+            for t in at {
+                if t < 1.0 && ks.last().is_some_and(|kk| t - kk.0 > MIN_KNOT_GAP_TAU) {
+                    ks.push((t, shift));
+                }
             }
         }
         report.push(PassageCompression {

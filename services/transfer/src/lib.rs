@@ -7,6 +7,8 @@
 //! * [`forward`] — forward path transfer, Algorithm 3 (eq. 17–18), used when they hold;
 //! * [`general`] — Algorithm 4: pivot path repositioning (eq. 19–21) and deformable path
 //!   transfer (eq. 22–23);
+//! * [`exit`] — the passage spans a compression is held over, and the straight exit run
+//!   after a narrow passage (`passage_exit_run_px`);
 //! * [`resolve`] — the extra repositioning points that push what still collides near a
 //!   passage out of the obstacles, and the detour around an inflated obstacle (§VI-E);
 //! * [`homotopy`] — the strong homotopic-like check (eq. 14–15, Definition 1);
@@ -20,6 +22,7 @@ pub mod assumptions;
 pub mod bench;
 pub mod collide;
 mod error;
+pub mod exit;
 pub mod fixtures;
 pub mod forward;
 pub mod general;
@@ -144,6 +147,9 @@ pub struct TransferOutput {
     pub repositioning: Vec<PassageAdjustment>,
     /// The chord compression at each crossing (general only).
     pub compression: Vec<PassageCompression>,
+    /// The straight runs inserted after narrow passages (general only, with
+    /// `passage_exit_run_px` > 0).
+    pub exit_runs: Vec<ExitRunReport>,
     /// Feedback ids whose directly forward-transferred path collides.
     pub direct_transfer_colliding: Vec<String>,
     /// The raw path set (polylines).
@@ -272,6 +278,7 @@ struct General {
     paths: Vec<Path>,
     adjustments: Vec<PassageAdjustment>,
     compression: Vec<PassageCompression>,
+    exit_runs: Vec<ExitRunReport>,
     resolve: Vec<ResolveReport>,
     resolve_ms: f64,
 }
@@ -303,15 +310,7 @@ fn run_general(
     }
     resolve[pivot].free = path_is_free(scene, &pivot_star);
     let mut resolve_ms = ms_since(t_res);
-    let star: Vec<general::StarCrossing> = rep
-        .adjustments
-        .iter()
-        .map(|a| general::StarCrossing {
-            crossing: a.crossing,
-            passage: a.passage,
-            tau: a.tau_star,
-        })
-        .collect();
+    let (star, exit_runs) = hold_spans(input, &rep.adjustments, &mut pivot_star, clearance);
     let (mut paths, compression) = general::deformable_transfer(
         scene,
         &input.passages,
@@ -366,9 +365,78 @@ fn run_general(
         paths,
         adjustments: rep.adjustments,
         compression,
+        exit_runs,
         resolve,
         resolve_ms,
     })
+}
+
+/// The crossings of σ_p* for deformable transfer, each with the τ-interval its compression is
+/// held over: the passage's span ([`exit::passage_span`]) and, after a passage narrower than
+/// the chord (eq. 20's centred case) when `passage_exit_run_px` > 0, an exit run inserted into
+/// σ_p* from the crossing on ([`exit::exit_run`]; it starts at the crossing, where eq. 20 put
+/// the pivot δ̲ from both obstacles, not at the span's end, where σ_p* may already have
+/// turned towards an exit corner). A crossing the inserted run cuts out of σ_p* is dropped.
+fn hold_spans(
+    input: &TransferInput,
+    adjustments: &[PassageAdjustment],
+    pivot_star: &mut Path,
+    clearance: f64,
+) -> (Vec<general::StarCrossing>, Vec<ExitRunReport>) {
+    let run_px = input.params.passage_exit_run_px;
+    // the runs inserted so far, to map later crossings' τ through: (path before, path after)
+    let mut maps: Vec<(Path, Path, exit::ExitRun)> = Vec::new();
+    let mut star: Vec<general::StarCrossing> = Vec::with_capacity(adjustments.len());
+    let mut reports = Vec::new();
+    for a in adjustments {
+        let Some(passage) = input.passages.get(a.passage) else {
+            continue;
+        };
+        let tau = maps.iter().try_fold(a.tau_star, |t, (old, new, run)| {
+            exit::map_through_run(old, new, run, t)
+        });
+        let Some(tau) = tau else {
+            continue;
+        };
+        let (lo, hi) = exit::passage_span(&input.scene, passage, pivot_star, tau);
+        let mut hold = (lo, hi);
+        let mut tau = tau;
+        if a.action == RepositionAction::Centered {
+            if let Some((new, run)) =
+                exit::exit_run(&input.scene, pivot_star, passage, tau, run_px, clearance)
+            {
+                let old = std::mem::replace(pivot_star, new);
+                let remap = |t: f64| exit::map_through_run(&old, pivot_star, &run, t).unwrap_or(t);
+                for s in &mut star {
+                    s.tau = remap(s.tau);
+                    s.hold = (remap(s.hold.0), remap(s.hold.1));
+                }
+                tau = remap(tau);
+                hold = (remap(lo), run.tau_end);
+                reports.push(ExitRunReport {
+                    crossing: a.crossing,
+                    length_px: run.length_px,
+                });
+                maps.push((old, pivot_star.clone(), run));
+            }
+        }
+        star.push(general::StarCrossing {
+            crossing: a.crossing,
+            passage: a.passage,
+            tau,
+            hold,
+        });
+    }
+    (star, reports)
+}
+
+/// An exit run inserted after a narrow passage ([`exit::exit_run`]).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ExitRunReport {
+    /// Index of the crossing in the input crossing list.
+    pub crossing: usize,
+    /// Length of the straight run, px.
+    pub length_px: f64,
 }
 
 /// Generates the path set Σ_S (§IV): forward transfer (Algorithm 3) when the transfer
@@ -422,30 +490,30 @@ pub fn generate_path_set(input: &TransferInput) -> Result<TransferOutput, Transf
         }
     }
     let k = input.ids.len();
-    let (method, pivot_star, raw, adjustments, compression, resolve, resolve_ms) =
-        match forward_result {
-            Some((base, fwd)) => (
-                Method::Forward,
-                base,
-                fwd,
-                Vec::new(),
-                Vec::new(),
-                vec![ResolveReport::default(); k],
-                0.0,
-            ),
-            None => {
-                let g = run_general(input, pivot, &pivot_path)?;
-                (
-                    Method::General,
-                    g.pivot_star,
-                    g.paths,
-                    g.adjustments,
-                    g.compression,
-                    g.resolve,
-                    g.resolve_ms,
-                )
-            }
-        };
+    let (method, g) = match forward_result {
+        Some((base, fwd)) => (
+            Method::Forward,
+            General {
+                pivot_star: base,
+                paths: fwd,
+                adjustments: Vec::new(),
+                compression: Vec::new(),
+                exit_runs: Vec::new(),
+                resolve: vec![ResolveReport::default(); k],
+                resolve_ms: 0.0,
+            },
+        ),
+        None => (Method::General, run_general(input, pivot, &pivot_path)?),
+    };
+    let General {
+        pivot_star,
+        paths: raw,
+        adjustments,
+        compression,
+        exit_runs,
+        resolve,
+        resolve_ms,
+    } = g;
     let transfer_ms = ms_since(t0) - resolve_ms;
     let t_s = Instant::now();
     let mut smoothed = Vec::with_capacity(k);
@@ -502,6 +570,7 @@ pub fn generate_path_set(input: &TransferInput) -> Result<TransferOutput, Transf
         pivot_path_repositioned: pivot_star,
         repositioning: adjustments,
         compression,
+        exit_runs,
         raw: to_set(&raw),
         smoothed: to_set(&smoothed),
         paths,

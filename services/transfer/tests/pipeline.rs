@@ -232,6 +232,110 @@ fn narrow_passage_case_of_section_vi_f() {
     assert!(out.strong_homotopic_like, "{:?}", out.homotopy);
 }
 
+/// The narrow-passage scenario's pivot path as the planner gives it: through (E2, E3), then up
+/// across the line of the (E2, right wall) passage to the goal above E2's bottom.
+fn narrow_passage_turning_up(params: PlannerParams) -> (TransferInput, TransferOutput) {
+    let sc = scene(&[
+        ("E1", [300.0, 0.0, 360.0, 130.0]),
+        ("E2", [300.0, 210.0, 360.0, 290.0]),
+        ("E3", [300.0, 400.0, 360.0, 480.0]),
+    ]);
+    let s0 = vec![p(190.0, 175.0), p(190.0, 305.0)];
+    let sd = vec![p(555.0, 175.0), p(555.0, 305.0)];
+    let pivot = Path::new(vec![
+        s0[0],
+        p(290.0, 310.0),
+        p(370.0, 310.0),
+        p(436.0, 210.0),
+        sd[0],
+    ])
+    .unwrap();
+    assert!(path_is_free(&sc, &pivot));
+    let mut inp = input(sc, &["s1", "s2"], s0, sd, pivot, None);
+    inp.params = params;
+    let out = generate_path_set(&inp).unwrap();
+    (inp, out)
+}
+
+#[test]
+fn a_path_that_never_meets_a_passage_line_takes_no_part_in_it() {
+    let (inp, out) = narrow_passage_turning_up(PlannerParams {
+        reposition_clearance_px: 20.0,
+        ..PlannerParams::default()
+    });
+    assert_eq!(out.method, Method::General);
+    // σ_p crosses the (E2, right wall) line at y = 210 on its way up; s2's transferred path
+    // (130 px lower) never reaches that line, so nothing is compressed or moved there
+    let up = inp
+        .crossings
+        .iter()
+        .position(|c| c.obstacles == ["E2", "wall_right"])
+        .expect("σ_p crosses the (E2, right wall) line");
+    let comp = out.compression.iter().find(|c| c.crossing == up).unwrap();
+    assert!(!comp.applied, "{comp:?}");
+    assert!(comp.colliding.is_empty(), "{comp:?}");
+    let adj = out.repositioning.iter().find(|a| a.crossing == up).unwrap();
+    assert_eq!(adj.action, RepositionAction::Discarded, "{adj:?}");
+    // and s2's path goes forward all the way: it never folds back across the scene (it did,
+    // by 300 px, when its tangent-line point 500 px outside the image was compressed)
+    let s2 = out.raw.get("s2").unwrap();
+    let back = s2
+        .points()
+        .windows(2)
+        .map(|w| w[0].x - w[1].x)
+        .fold(0.0f64, f64::max);
+    assert!(back < 1.0, "s2 steps back {back} px: {:?}", s2.points());
+    // the compression is held across the blocks' 60 px thickness, not only at the line:
+    // s2 keeps δ̲ from E3 at the entry face (x = 300) as at the line (x = 360)
+    for x in [300.0, 330.0, 360.0] {
+        let y = y_at(s2, x);
+        assert!(y <= 400.0 - 20.0 + 1e-6, "s2 at x = {x}: y = {y}");
+    }
+    assert!(out.exit_runs.is_empty());
+    assert_ends(&out, &inp);
+    assert_all_free(&out, &inp);
+}
+
+/// y of the first point of `path` at abscissa `x` (the path crosses x once).
+fn y_at(path: &Path, x: f64) -> f64 {
+    let line = dom_proto::Segment::new(p(x, -1000.0), p(x, 1000.0));
+    path.segments()
+        .find_map(|s| {
+            s.intersection_params(&line)
+                .map(|(t, _)| s.a.lerp(s.b, t).y)
+        })
+        .unwrap_or_else(|| panic!("the path does not cross x = {x}"))
+}
+
+#[test]
+fn an_exit_run_draws_the_set_straight_through_before_it_turns() {
+    let (inp, out) = narrow_passage_turning_up(PlannerParams {
+        reposition_clearance_px: 20.0,
+        passage_exit_run_px: 160.0,
+        ..PlannerParams::default()
+    });
+    let through = inp
+        .crossings
+        .iter()
+        .position(|c| c.obstacles == ["E2", "E3"])
+        .unwrap();
+    assert_eq!(out.exit_runs.len(), 1, "{:?}", out.exit_runs);
+    assert_eq!(out.exit_runs[0].crossing, through);
+    assert!((out.exit_runs[0].length_px - 160.0).abs() < 1e-6);
+    // both points go straight on at their compressed heights from the line to the run's end
+    let s1 = out.raw.get("s1").unwrap();
+    let s2 = out.raw.get("s2").unwrap();
+    let (y1, y2) = (y_at(s1, 360.0), y_at(s2, 360.0));
+    assert!((y1 - 310.0).abs() < 1e-6, "eq. 20 puts s1 δ̲ below E2: {y1}");
+    for x in [400.0, 460.0, 515.0] {
+        assert!((y_at(s1, x) - y1).abs() < 1e-6, "s1 at x = {x}");
+        assert!((y_at(s2, x) - y2).abs() < 1e-6, "s2 at x = {x}");
+    }
+    assert!(y2 - y1 < 130.0, "s2 stays compressed over the run");
+    assert_ends(&out, &inp);
+    assert_all_free(&out, &inp);
+}
+
 #[test]
 fn foam_block_is_gone_round_on_the_pivot_side() {
     let sc = scene(&[("foam", [230.0, 170.0, 300.0, 230.0])]);

@@ -181,6 +181,7 @@ pub fn config(
         features: features.to_vec(),
         jd_prior: None,
         grasp_rest_px: None,
+        exit_run_px: 0.0,
     }
 }
 
