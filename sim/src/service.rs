@@ -7,10 +7,27 @@
 //!
 //! Two clocks (DESIGN.md "Time"):
 //! * **lockstep**: the camera runs at the control rate, so each frame gets one command per
-//!   arm. After publishing frame k the plant waits until every operational grasping arm has a
-//!   command answering frame k (or [`PlantOptions::lockstep_timeout`] of wall time passes: a
-//!   *miss*, logged and counted, and the plant steps with what it has — the arms' own command
-//!   timeouts then act), applies them and steps one control period. Deterministic for a seed.
+//!   arm. After publishing frame k the plant waits until every grasping arm actuation
+//!   commands — every grasping arm unless the e-stop is engaged (actuation never commands an
+//!   arm in e-stop) — has a command answering frame k (its `frame` = k), or
+//!   [`PlantOptions::lockstep_timeout`] of wall time passes: a *miss*, logged and counted,
+//!   and the plant steps with what it has. Waiting on faulted and idle arms too (actuation
+//!   answers each frame with zero for them) keeps the plant in lock with regulation when no
+//!   arm is operational: actuation answers a frame only once regulation has answered it, so
+//!   the plant never runs ahead of regulation, and a run with an arm fault is the same run
+//!   for a seed. Only during an e-stop, a wall-clock event by nature, does the plant wait
+//!   for nobody. Then it applies the commands and steps one control period. Deterministic
+//!   for a seed.
+//!   A frame whose observation the fault injector lost (the publisher says so) cannot be
+//!   answered by regulation. Right after a frame stepped on its commands, the plant steps
+//!   over it at once (the arms keep their last commands for that period); from the second
+//!   frame after the last one stepped on commands (its stamp more than 1.5 control periods
+//!   later) it waits instead for actuation's *own answer* (its lockstep watchdog's zeros,
+//!   stamped with the frame's stamp), provided every grasping arm's state of the frame went
+//!   out (actuation answers only a frame whose arm states it has). Actuation applies the same
+//!   rule to the same stamps (dom-actuation, "The lockstep watchdog"), so an arm stops two
+//!   periods after its last command instead of faulting on its own command timeout, and the
+//!   run stays the same for a seed and a fault spec.
 //!   With [`PlantOptions::idle_pacing`] (the distributed `dom serve plant`), when nobody
 //!   drives it — every needed command of a frame is zero and the grasping arms are at rest
 //!   (a finished task that regulation answers with holds, or no operational arm at all) —
@@ -86,8 +103,11 @@ pub struct PlantCounters {
     /// Commands the arms refused.
     pub refused: u64,
     /// Lockstep frames the fault injector (dom_runtime::faults) lost on the way out: stepped
-    /// over at once, without waiting for commands that cannot come (also counted as misses).
+    /// over at once, or on actuation's own answer, without waiting for commands that cannot
+    /// come (also counted as misses).
     pub lost: u64,
+    /// Lost lockstep frames stepped on actuation's own answer (module docs).
+    pub own_answers: u64,
 }
 
 struct Outputs {
@@ -109,22 +129,61 @@ impl Outputs {
         Ok((o, sent.fate == dom_runtime::Fate::Lost))
     }
 
-    /// Lockstep: publishes the frame and the wall deadline of its commands — now, when the
-    /// fault injector lost the frame (nobody can answer it; waiting would only cost time).
+    /// Lockstep: publishes the frame; what the plant waits for (module docs).
     async fn publish_lockstep(
         &self,
         plant: &Plant,
+        grasping: &[ArmName],
         timeout: Duration,
         counters: &mut PlantCounters,
-    ) -> Result<(u64, Instant), ServeError> {
-        let (o, lost) = self.publish(plant).await?;
-        counters.frames += 1;
-        if lost {
-            counters.lost += 1;
-            return Ok((o.seq, Instant::now()));
+    ) -> Result<Waiting, ServeError> {
+        let o = plant.observe();
+        let stamp = o.stamp_ns;
+        let mut states_out = true;
+        for (arm, p) in &self.arms {
+            let sent = p.put_traced(stamp, &plant.arm_state(*arm)).await?;
+            if grasping.contains(arm) && sent.fate == dom_runtime::Fate::Lost {
+                states_out = false;
+            }
         }
-        Ok((o.seq, Instant::now() + timeout))
+        self.truth.put(plant.time_ns(), &plant.truth()).await?;
+        let lost = self.obs.put_traced(stamp, &o).await?.fate == dom_runtime::Fate::Lost;
+        counters.frames += 1;
+        counters.lost += u64::from(lost);
+        Ok(Waiting {
+            frame: o.seq,
+            stamp_ns: stamp,
+            lost,
+            states_out,
+            // a lost frame nobody answers is stepped over now (set by the caller otherwise)
+            deadline: Instant::now() + timeout,
+            own_answer: false,
+        })
     }
+}
+
+/// Lockstep: the frame being answered.
+#[derive(Clone, Copy, Debug)]
+struct Waiting {
+    frame: u64,
+    stamp_ns: u64,
+    /// The fault injector lost its observation.
+    lost: bool,
+    /// Every grasping arm's state of the frame went out.
+    states_out: bool,
+    deadline: Instant,
+    /// Lost, and actuation answers it itself: the plant waits for that answer.
+    own_answer: bool,
+}
+
+/// Lockstep: whether actuation answers the frame stamped `stamp_ns` itself when no command
+/// does (dom-actuation, "The lockstep watchdog"): at least the second frame after the last
+/// one stepped on commands, stamped `last_answered_ns` (1.5 periods: stamps are rounded to
+/// the ns), and actuation has the frame's arm states.
+fn own_answer_due(w: &Waiting, last_answered_ns: Option<u64>, period_ns: u64) -> bool {
+    w.states_out
+        && last_answered_ns
+            .is_some_and(|c| w.stamp_ns.saturating_sub(c).saturating_mul(2) > 3 * period_ns)
 }
 
 /// The scenario as the plant runs it under `clock`: in lockstep the camera runs at the
@@ -204,9 +263,14 @@ pub async fn serve(
     let mut tick = tokio::time::interval(Duration::from_millis(REALTIME_TICK_MS));
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut last_frame = None;
-    // lockstep bookkeeping: the frame being answered, its wall deadline, who answered
-    let mut waiting: Option<(u64, Instant)> = None;
-    let mut answered: BTreeMap<ArmName, Received<ArmCommand>> = BTreeMap::new();
+    // lockstep bookkeeping: the frame being answered, who answered it
+    let mut ls = Lockstep {
+        waiting: None,
+        answered: BTreeMap::new(),
+        own: BTreeMap::new(),
+        last_answered_ns: None,
+        period_ns: (dt * 1e9).round() as u64,
+    };
     // lockstep idle pacing: idle frames in a row, when the last step was made, and while
     // pacing the wall instant the next step is due
     let idle_frames_before_pacing = (LOCKSTEP_IDLE_PACING_S / dt).ceil() as u64;
@@ -214,24 +278,24 @@ pub async fn serve(
     let mut last_step = Instant::now();
     let mut pace_at: Option<Instant> = None;
     if opts.clock == ClockKind::Lockstep {
-        waiting = Some(
-            out.publish_lockstep(&plant, opts.lockstep_timeout, &mut counters)
-                .await?,
-        );
+        ls.next_frame(&out, &plant, &grasping, &opts, &mut counters)
+            .await?;
     }
     loop {
-        let lockstep_deadline = waiting.map(|(_, d)| tokio::time::Instant::from_std(d));
+        let lockstep_deadline = ls
+            .waiting
+            .map(|w| tokio::time::Instant::from_std(w.deadline));
         let pace_deadline = pace_at.map(tokio::time::Instant::from_std);
         tokio::select! {
             biased;
             _ = shutdown.wait() => return Ok(counters),
             r = left.recv() => {
                 let Some(r) = r else { return Ok(counters) };
-                on_command(&mut plant, opts.clock, waiting, &mut answered, r, &mut counters);
+                on_command(&mut plant, opts.clock, &mut ls, r, &mut counters);
             }
             r = right.recv() => {
                 let Some(r) = r else { return Ok(counters) };
-                on_command(&mut plant, opts.clock, waiting, &mut answered, r, &mut counters);
+                on_command(&mut plant, opts.clock, &mut ls, r, &mut counters);
             }
             q = estop_q.recv_async() => {
                 let Ok(q) = q else { return Ok(counters) };
@@ -252,12 +316,24 @@ pub async fn serve(
             }
             _ = async { tokio::time::sleep_until(lockstep_deadline.unwrap_or_else(tokio::time::Instant::now)).await }, if lockstep_deadline.is_some() => {
                 counters.misses += 1;
-                tracing::warn!(frame = waiting.map(|w| w.0), "lockstep: commands missing, stepping without them");
-                answered.clear();
+                match ls.waiting {
+                    Some(w) if w.lost && !w.own_answer => {
+                        tracing::debug!(frame = w.frame, "lockstep: frame lost, stepped over");
+                    }
+                    w => {
+                        tracing::warn!(frame = w.map(|w| w.frame), "lockstep: commands missing, stepping without them");
+                    }
+                }
+                // actuation's own answer, if it gave one: it counts the frame as answered
+                // by it when no command came
+                for r in std::mem::take(&mut ls.own).values() {
+                    apply(&mut plant, r, &mut counters);
+                }
+                ls.answered.clear();
                 pace_at = None;
                 step(&mut plant, dt)?;
                 last_step = Instant::now();
-                waiting = Some(out.publish_lockstep(&plant, opts.lockstep_timeout, &mut counters).await?);
+                ls.next_frame(&out, &plant, &grasping, &opts, &mut counters).await?;
             }
             // lockstep, idle: the paced step is due (it is made below)
             _ = async { tokio::time::sleep_until(pace_deadline.unwrap_or_else(tokio::time::Instant::now)).await }, if pace_deadline.is_some() => {}
@@ -282,64 +358,114 @@ pub async fn serve(
                 }
             }
         }
-        if let Some((frame, _)) = waiting {
-            let needed: Vec<ArmName> = grasping
-                .iter()
-                .copied()
-                .filter(|&a| {
-                    matches!(
-                        plant.arm_state(a).mode,
-                        dom_proto::msg::ArmMode::Operational
-                    ) && !plant.estop()
-                })
-                .collect();
-            if needed.iter().all(|a| answered.contains_key(a)) {
-                let idle = needed.iter().all(|a| {
-                    answered
-                        .get(a)
-                        .is_some_and(|r| r.msg.body.vel_m_s == [0.0; 2])
-                }) && grasping
-                    .iter()
-                    .all(|&a| plant.arm_state(a).velocity_m_s == [0.0; 2]);
-                let due = last_step + Duration::from_secs_f64(dt);
-                if opts.idle_pacing
-                    && idle
-                    && idle_frames >= idle_frames_before_pacing
-                    && Instant::now() < due
-                {
-                    // nobody drives the plant: the step waits for the wall clock (above)
-                    pace_at = Some(due);
-                    continue;
-                }
-                pace_at = None;
-                idle_frames = if idle { idle_frames + 1 } else { 0 };
-                for r in std::mem::take(&mut answered).values() {
+        let Some(w) = ls.waiting else { continue };
+        // the arms actuation commands: all grasping arms, but none in e-stop
+        let needed: &[ArmName] = if plant.estop() { &[] } else { &grasping };
+        if w.lost {
+            if w.own_answer && needed.iter().all(|a| ls.own.contains_key(a)) {
+                counters.misses += 1;
+                counters.own_answers += 1;
+                for r in std::mem::take(&mut ls.own).values() {
                     apply(&mut plant, r, &mut counters);
                 }
+                ls.answered.clear();
+                pace_at = None;
                 step(&mut plant, dt)?;
                 last_step = Instant::now();
-                let next = out
-                    .publish_lockstep(&plant, opts.lockstep_timeout, &mut counters)
+                ls.next_frame(&out, &plant, &grasping, &opts, &mut counters)
                     .await?;
-                debug_assert!(next.0 > frame);
-                waiting = Some(next);
+            }
+            continue;
+        }
+        if !needed.iter().all(|a| ls.answered.contains_key(a)) {
+            continue;
+        }
+        let idle = needed.iter().all(|a| {
+            ls.answered
+                .get(a)
+                .is_some_and(|r| r.msg.body.vel_m_s == [0.0; 2])
+        }) && grasping
+            .iter()
+            .all(|&a| plant.arm_state(a).velocity_m_s == [0.0; 2]);
+        let due = last_step + Duration::from_secs_f64(dt);
+        if opts.idle_pacing
+            && idle
+            && idle_frames >= idle_frames_before_pacing
+            && Instant::now() < due
+        {
+            // nobody drives the plant: the step waits for the wall clock (above)
+            pace_at = Some(due);
+            continue;
+        }
+        pace_at = None;
+        idle_frames = if idle { idle_frames + 1 } else { 0 };
+        for r in std::mem::take(&mut ls.answered).values() {
+            apply(&mut plant, r, &mut counters);
+        }
+        ls.own.clear();
+        ls.last_answered_ns = Some(w.stamp_ns);
+        step(&mut plant, dt)?;
+        last_step = Instant::now();
+        ls.next_frame(&out, &plant, &grasping, &opts, &mut counters)
+            .await?;
+        debug_assert!(ls.waiting.is_some_and(|n| n.frame > w.frame));
+    }
+}
+
+/// Lockstep bookkeeping: the frame being answered and who answered it.
+struct Lockstep {
+    waiting: Option<Waiting>,
+    /// Command answers (`frame` = the frame), per arm.
+    answered: BTreeMap<ArmName, Received<ArmCommand>>,
+    /// Actuation's own answers (stamped with the frame's stamp, another `frame`), per arm.
+    own: BTreeMap<ArmName, Received<ArmCommand>>,
+    /// Stamp of the last frame stepped on its command answers.
+    last_answered_ns: Option<u64>,
+    period_ns: u64,
+}
+
+impl Lockstep {
+    /// Publishes the next frame and sets what it waits for (module docs).
+    async fn next_frame(
+        &mut self,
+        out: &Outputs,
+        plant: &Plant,
+        grasping: &[ArmName],
+        opts: &PlantOptions,
+        counters: &mut PlantCounters,
+    ) -> Result<(), ServeError> {
+        let mut w = out
+            .publish_lockstep(plant, grasping, opts.lockstep_timeout, counters)
+            .await?;
+        if w.lost {
+            w.own_answer =
+                !plant.estop() && own_answer_due(&w, self.last_answered_ns, self.period_ns);
+            if !w.own_answer {
+                // nobody can answer it: stepped over at once
+                w.deadline = Instant::now();
             }
         }
+        self.answered.clear();
+        self.own.clear();
+        self.waiting = Some(w);
+        Ok(())
     }
 }
 
 fn on_command(
     plant: &mut Plant,
     clock: ClockKind,
-    waiting: Option<(u64, Instant)>,
-    answered: &mut BTreeMap<ArmName, Received<ArmCommand>>,
+    ls: &mut Lockstep,
     r: Received<ArmCommand>,
     counters: &mut PlantCounters,
 ) {
-    match (clock, waiting) {
+    match (clock, ls.waiting) {
         (ClockKind::Realtime, _) => apply(plant, &r, counters),
-        (ClockKind::Lockstep, Some((frame, _))) if r.msg.body.frame == frame => {
-            answered.insert(r.msg.body.arm, r);
+        (ClockKind::Lockstep, Some(w)) if !w.lost && r.msg.body.frame == w.frame => {
+            ls.answered.insert(r.msg.body.arm, r);
+        }
+        (ClockKind::Lockstep, Some(w)) if r.msg.stamp_ns == w.stamp_ns => {
+            ls.own.insert(r.msg.body.arm, r);
         }
         (ClockKind::Lockstep, _) => {
             tracing::debug!(

@@ -212,6 +212,25 @@ pub struct ActuationStatus {
     pub pause_requested: bool,
 }
 
+/// What a tick changes in the actuator, from [`Actuator::preview`], for
+/// [`Actuator::commit`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct TickEffects {
+    at_ns: u64,
+    /// The watchdog tripped: the `received_ns` of the command it expired.
+    trip: Option<u64>,
+    /// Per actuated arm (the actuator's order), the velocity sent, m/s (zero for an arm in
+    /// e-stop, which gets none).
+    sent_m_s: Vec<[f64; 2]>,
+}
+
+impl TickEffects {
+    /// Whether the tick trips the watchdog.
+    pub fn trips(&self) -> bool {
+        self.trip.is_some()
+    }
+}
+
 /// The output of one tick.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TickOutput {
@@ -511,23 +530,50 @@ impl Actuator {
     /// documentation for the order of stops, guard and limits). Time going backwards counts
     /// as dt = 0 (the acceleration limit then keeps the previous velocity).
     pub fn tick(&mut self, now_ns: u64) -> TickOutput {
+        self.tick_for(now_ns, 0)
+    }
+
+    /// [`Actuator::tick`] for commands that hold for `horizon_ns` after `now_ns`: the
+    /// watchdog trips already when the running command runs out before `now_ns +
+    /// horizon_ns`. A lockstep service ticks with a horizon of one control period, since
+    /// the plant applies a tick's commands for the whole period that follows (plant time
+    /// jumps by one period), so a command that expires within it must not be sent for it.
+    /// A realtime service ticks at the instant itself (horizon 0).
+    pub fn tick_for(&mut self, now_ns: u64, horizon_ns: u64) -> TickOutput {
+        let (out, effects) = self.preview(now_ns, horizon_ns);
+        self.commit(&effects);
+        out
+    }
+
+    /// What [`Actuator::tick_for`] would send and report, without changing the actuator:
+    /// the output and the tick's effects on the state (the time of the last tick, the
+    /// velocities sent — the start of the next acceleration limit — and a watchdog trip),
+    /// to be applied with [`Actuator::commit`] once the commands are known to have been
+    /// used. A lockstep service sends such a *provisional* tick for a frame that may bring
+    /// no command (module docs of [`service`]) and commits it only when none came.
+    pub fn preview(&self, now_ns: u64, horizon_ns: u64) -> (TickOutput, TickEffects) {
         let dt_s = match self.last_tick_ns {
             Some(t) => now_ns.saturating_sub(t) as f64 * 1e-9,
             None => self.period_s,
         };
-        self.last_tick_ns = Some(self.last_tick_ns.map_or(now_ns, |t| t.max(now_ns)));
         let watchdog_ns = self.watchdog_ns();
-        if let Some(a) = &self.active {
-            if now_ns.saturating_sub(a.received_ns) > watchdog_ns {
-                self.active = None;
-                self.watchdog_tripped = true;
-                self.watchdog_trips += 1;
-            }
-        }
+        let until_ns = now_ns.saturating_add(horizon_ns);
+        let trip = self
+            .active
+            .as_ref()
+            .filter(|a| until_ns.saturating_sub(a.received_ns) > watchdog_ns)
+            .map(|a| a.received_ns);
+        let active = if trip.is_some() {
+            None
+        } else {
+            self.active.as_ref()
+        };
+        let watchdog_tripped = self.watchdog_tripped || trip.is_some();
         let state_max_ns = secs_to_ns(ARM_STATE_MAX_AGE_PERIODS * self.period_s);
-        let hold = self.active.as_ref().is_some_and(|a| a.hold);
+        let hold = active.is_some_and(|a| a.hold);
         let mut commands = Vec::with_capacity(self.arms.len());
         let mut statuses = Vec::with_capacity(self.arms.len());
+        let mut sent = Vec::with_capacity(self.arms.len());
         for i in 0..self.arms.len() {
             let slot = &self.arms[i];
             let name = slot.spec.name;
@@ -546,16 +592,16 @@ impl Actuator {
                 vel_m_s: None,
                 limited: false,
                 guard_active: false,
-                watchdog_tripped: self.watchdog_tripped,
+                watchdog_tripped,
                 ee_clearance_px: ee.map(|p| self.scene.clearance(p).0),
             };
             if mode == Some(ArmMode::Estop) {
                 // never command an arm in e-stop
-                self.arms[i].prev_m_s = [0.0; 2];
+                sent.push([0.0; 2]);
                 statuses.push(status);
                 continue;
             }
-            let run = match (&self.active, ee) {
+            let run = match (active, ee) {
                 (Some(a), Some(p))
                     if !self.paused && !a.hold && !stale && mode == Some(ArmMode::Operational) =>
                 {
@@ -577,27 +623,58 @@ impl Actuator {
             } else {
                 [0.0; 2]
             };
-            self.arms[i].prev_m_s = v;
+            sent.push(v);
             status.vel_m_s = Some(v);
             commands.push(ArmCommand {
                 arm: name,
                 vel_m_s: v,
-                frame: self.active.as_ref().map_or(0, |a| a.frame),
+                frame: active.map_or(0, |a| a.frame),
             });
             statuses.push(status);
         }
-        TickOutput {
+        let out = TickOutput {
             commands,
             status: ActuationStatus {
                 arms: statuses,
                 accepted: self.accepted,
                 rejected: self.rejected.clone(),
                 bad_arm_states: self.bad_arm_states,
-                watchdog_trips: self.watchdog_trips,
+                watchdog_trips: self.watchdog_trips + u64::from(trip.is_some()),
                 source_losses: self.source_losses,
                 hold,
                 pause_requested: self.paused,
             },
+        };
+        let effects = TickEffects {
+            at_ns: now_ns,
+            trip,
+            sent_m_s: sent,
+        };
+        (out, effects)
+    }
+
+    /// Applies the effects of a [`Actuator::preview`]: the tick becomes the last one, its
+    /// velocities the start of the next acceleration limit, and its watchdog trip (if any)
+    /// is counted and ends the command it expired — unless that command is no longer the
+    /// running one (a fresh command was accepted, or it was dropped since).
+    pub fn commit(&mut self, effects: &TickEffects) {
+        self.last_tick_ns = Some(
+            self.last_tick_ns
+                .map_or(effects.at_ns, |t| t.max(effects.at_ns)),
+        );
+        if let Some(received_ns) = effects.trip {
+            if self
+                .active
+                .as_ref()
+                .is_some_and(|a| a.received_ns == received_ns)
+            {
+                self.active = None;
+                self.watchdog_tripped = true;
+                self.watchdog_trips += 1;
+            }
+        }
+        for (slot, v) in self.arms.iter_mut().zip(&effects.sent_m_s) {
+            slot.prev_m_s = *v;
         }
     }
 

@@ -268,6 +268,84 @@ fn watchdog_trips_after_two_periods_and_counts() {
     assert_eq!(vel(&out, ArmName::Left), Some([0.0, 0.0]));
 }
 
+/// Lockstep: a tick's commands hold for the period after it, so with a horizon of one period
+/// the watchdog trips at the frame two periods after the command (the command would run out
+/// within the period), not one frame later.
+#[test]
+fn a_tick_with_a_horizon_trips_when_the_command_runs_out_within_it() {
+    let s = scenario(1.0, 1000.0);
+    let mut a = Actuator::new(&s, &[ArmName::Left]).unwrap();
+    let go = cmd(&[(ArmName::Left, Point::new(50.0, 0.0))], false);
+    a.on_arm_state(0, ArmName::Left, &operational(FREE))
+        .unwrap();
+    a.on_command(0, 1, 0, &go).unwrap();
+    let out = a.tick_for(0, PERIOD);
+    assert!(close(vel(&out, ArmName::Left).unwrap(), [0.05, 0.0]));
+    let out = a.tick_for(PERIOD, PERIOD);
+    assert!(close(vel(&out, ArmName::Left).unwrap(), [0.05, 0.0]));
+    assert_eq!(out.status.watchdog_trips, 0);
+    // at two periods the command would run out 1 ns later: zero for the coming period
+    let out = a.tick_for(2 * PERIOD, PERIOD);
+    assert_eq!(vel(&out, ArmName::Left), Some([0.0, 0.0]));
+    assert!(out.status.arms[0].watchdog_tripped);
+    assert_eq!(out.status.watchdog_trips, 1);
+    // without a horizon (realtime) the same instant does not trip it
+    let mut b = Actuator::new(&s, &[ArmName::Left]).unwrap();
+    b.on_arm_state(0, ArmName::Left, &operational(FREE))
+        .unwrap();
+    b.on_command(0, 1, 0, &go).unwrap();
+    assert_eq!(b.tick(2 * PERIOD).status.watchdog_trips, 0);
+}
+
+/// A preview changes nothing; committing it is the tick; a trip whose command was replaced
+/// in between (a fresh command came) is not counted.
+#[test]
+fn preview_then_commit_is_a_tick() {
+    let s = scenario(1.0, 1.0); // 1 m/s²: 0.04 m/s per period
+    let go = cmd(&[(ArmName::Left, Point::new(50.0, 0.0))], false);
+    let start = || {
+        let mut a = Actuator::new(&s, &[ArmName::Left]).unwrap();
+        a.on_arm_state(0, ArmName::Left, &operational(FREE))
+            .unwrap();
+        a.on_command(0, 1, 0, &go).unwrap();
+        a.tick(0);
+        a
+    };
+    let mut a = start();
+    let mut b = start();
+    let (p1, e) = a.preview(PERIOD, 0);
+    let (p2, _) = a.preview(PERIOD, 0);
+    assert_eq!(p1, p2, "a preview does not change the actuator");
+    a.commit(&e);
+    let t = b.tick(PERIOD);
+    assert_eq!(p1, t);
+    assert_eq!(
+        a.tick(2 * PERIOD),
+        b.tick(2 * PERIOD),
+        "the same state after"
+    );
+
+    // a provisional trip, then a fresh command before it is committed: not counted, and the
+    // fresh command runs
+    let mut a = start();
+    let (out, e) = a.preview(2 * PERIOD, PERIOD);
+    assert!(e.trips() && out.status.watchdog_trips == 1);
+    a.on_command(2 * PERIOD, 2, 2 * PERIOD, &go).unwrap();
+    a.commit(&e);
+    let out = a.tick(3 * PERIOD);
+    assert_eq!(out.status.watchdog_trips, 0);
+    assert!(!out.status.arms[0].watchdog_tripped);
+    assert!(vel(&out, ArmName::Left).unwrap()[0] > 0.0);
+    // committed with its command still running: counted once, the arm at zero after
+    let mut a = start();
+    let (_, e) = a.preview(2 * PERIOD, PERIOD);
+    a.commit(&e);
+    a.commit(&e);
+    let out = a.tick(3 * PERIOD);
+    assert_eq!(out.status.watchdog_trips, 1);
+    assert_eq!(vel(&out, ArmName::Left), Some([0.0, 0.0]));
+}
+
 #[test]
 fn watchdog_deadline_is_the_first_instant_a_tick_trips_it() {
     let s = scenario(1.0, 1000.0);
