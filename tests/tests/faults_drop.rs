@@ -93,8 +93,8 @@ async fn run_with_drops(s: Scenario, rig: &str, drop: f64, seed: u64) -> Outcome
     let watchdog_trips = status
         .drain()
         .iter()
-        .filter(|s| s.stamp_ns <= end_ns)
-        .last()
+        .rev()
+        .find(|s| s.stamp_ns <= end_ns)
         .map_or(0, |s| s.body.watchdog_trips);
     let seqs: Vec<u64> = frames
         .drain()
