@@ -1,47 +1,50 @@
-//! Corrupted and truncated payloads on every subscribed key of a running closed loop
-//! (realtime single-point, `dom run`'s embedded stack): the fault injector mangles a few
-//! percent of the samples of every key a service subscribes to — observations, arm states,
-//! perception states, velocity commands, actuation status, arm commands, regulation status
-//! and plan. Every mangled sample must be refused and counted by every subscriber of its key
-//! (and nothing else refused as undecodable), no service may fail or panic, the arm may move
-//! only on intact commands (the plant refused every mangled one), and the run ends with a
-//! clear status and no end-effector contact.
+//! Corrupted and truncated payloads on the subscribed keys of a running closed loop
+//! (single-point, `dom run`'s embedded stack): the fault injector mangles a few percent of
+//! the samples of each key. Every mangled sample must be refused and counted by every
+//! subscriber of its key (and nothing else refused as undecodable), no service may fail or
+//! panic, the arm may move only on intact commands, and the run ends with a clear status and
+//! no end-effector contact.
 //!
-//! Realtime only: in lockstep a refused perception state or command leaves its frame
-//! unanswered and the plant waits out its lockstep timeout for each (the plant steps over
-//! its own lost frames at once; tests/tests/faults_drop.rs).
+//! * **realtime**: every key some service subscribes to — observations, arm states,
+//!   perception states, velocity commands, actuation status, arm commands, regulation
+//!   status and plan;
+//! * **lockstep**: the keys whose loss lockstep answers by itself, deterministically —
+//!   the plant's own observations (its publisher says a mangled frame is lost, so it steps
+//!   over it as over a dropped one: tests/tests/faults_drop.rs) and the right arm's states
+//!   (the plant knows those went out mangled; actuation and regulation keep the state they
+//!   had), and the keys off the frame's chain (actuation status, regulation status and
+//!   plan); the same seed and spec must give the same run. The chain from a frame to its
+//!   answer does not apply: a mangled perception state, velocity command or arm command
+//!   leaves a frame that went out unanswered, and nothing but the plant's wall-clock
+//!   lockstep timeout (30 s by default) can step over it — neither deterministic nor quick.
+//!   The left arm's state stays intact too: actuation's plant clock moves on the arm
+//!   states, and a frame with every arm state lost would leave it one frame behind, so the
+//!   frame's command would be refused as from the future and the frame left unanswered in
+//!   the same way.
 
+use dom_cli::report::RunReport;
 use dom_cli::run::{run_embedded_with, RunAttach, RunConfig};
-use dom_proto::keys::Service;
+use dom_proto::keys::{Keys, Service};
 use dom_proto::scenario::{ArmName, ClockKind, ControllerKind};
 use dom_runtime::faults::{self, Action, FaultSpec, Rule};
 use dom_tests::{fresh_keys, scenario, session};
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn mangled_payloads_on_every_subscribed_key_are_refused_and_counted() {
+/// Keys with their subscribers.
+type Subscribed = Vec<(String, Vec<Service>)>;
+
+/// A run of single-point on `keys` with 3 % + 3 % of the samples of every key of
+/// `subscribed` mangled; checks that each was refused and counted by each subscriber, and
+/// that the first `at_frame_rate` keys (streams at the frame rate) were hit at all; returns
+/// the report.
+async fn run_mangled(
+    clock: ClockKind,
+    keys: Keys,
+    subscribed: &Subscribed,
+    at_frame_rate: usize,
+) -> RunReport {
     let mut s = scenario("single-point");
     s.run.duration_s = 12.0;
     let session = session().await;
-    let keys = fresh_keys("corrupt");
-    // every key some service subscribes to, with its subscribers (truth, which only the
-    // run's report reads, stays clean: it is the measurement)
-    let subscribed: Vec<(String, Vec<Service>)> = vec![
-        (keys.observation(), vec![Service::Perception]),
-        (
-            keys.arm_state(ArmName::Right),
-            vec![Service::Regulation, Service::Actuation],
-        ),
-        (
-            keys.arm_state(ArmName::Left),
-            vec![Service::Regulation, Service::Actuation],
-        ),
-        (keys.perception_state(), vec![Service::Regulation]),
-        (keys.velocity_command(), vec![Service::Actuation]),
-        (keys.actuation_status(), vec![Service::Regulation]),
-        (keys.arm_command(ArmName::Right), vec![Service::Plant]),
-        (keys.regulation_status(), vec![Service::Cli]),
-        (keys.regulation_plan(), vec![Service::Cli]),
-    ];
     let rules = subscribed
         .iter()
         .map(|(k, _)| {
@@ -53,7 +56,7 @@ async fn mangled_payloads_on_every_subscribed_key_are_refused_and_counted() {
         .collect();
     let handle = faults::install(&session, FaultSpec { seed: 9, rules }).expect("valid spec");
     let seed = s.run.seed;
-    let cfg = RunConfig::new(s, ControllerKind::Pathset, ClockKind::Realtime, seed);
+    let cfg = RunConfig::new(s, ControllerKind::Pathset, clock, seed);
     let attach = RunAttach {
         session: Some(session.clone()),
         keys: Some(keys.clone()),
@@ -63,7 +66,7 @@ async fn mangled_payloads_on_every_subscribed_key_are_refused_and_counted() {
         .await
         .unwrap_or_else(|e| panic!("{e:#}"));
     let r = out.report;
-    eprintln!("{}", r.summary());
+    eprintln!("{clock:?}: {}", r.summary());
     // the nodes are gone with the run; their counters are still held here
     let stats = handle.node_stats();
     faults::uninstall(&session);
@@ -74,7 +77,7 @@ async fn mangled_payloads_on_every_subscribed_key_are_refused_and_counted() {
     assert!(r.frames > 100, "the loop hardly ran: {} frames", r.frames);
 
     let mut total = 0;
-    for (key, subs) in &subscribed {
+    for (key, subs) in subscribed {
         let mangled =
             handle.count_of(key, Action::Corrupt) + handle.count_of(key, Action::Truncate);
         total += mangled;
@@ -93,10 +96,59 @@ async fn mangled_payloads_on_every_subscribed_key_are_refused_and_counted() {
             );
         }
     }
-    // every stream that runs at the frame rate was hit
-    for (key, _) in subscribed.iter().take(8) {
+    for (key, _) in subscribed.iter().take(at_frame_rate) {
         let n = handle.count_of(key, Action::Corrupt) + handle.count_of(key, Action::Truncate);
         assert!(n > 0, "{key}: nothing was mangled");
     }
     eprintln!("{total} samples mangled in all");
+    r
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn mangled_payloads_on_every_subscribed_key_are_refused_and_counted() {
+    let keys = fresh_keys("corrupt");
+    // every key some service subscribes to, with its subscribers (truth, which only the
+    // run's report reads, stays clean: it is the measurement)
+    let subscribed: Subscribed = vec![
+        (keys.observation(), vec![Service::Perception]),
+        (
+            keys.arm_state(ArmName::Right),
+            vec![Service::Regulation, Service::Actuation],
+        ),
+        (
+            keys.arm_state(ArmName::Left),
+            vec![Service::Regulation, Service::Actuation],
+        ),
+        (keys.perception_state(), vec![Service::Regulation]),
+        (keys.velocity_command(), vec![Service::Actuation]),
+        (keys.actuation_status(), vec![Service::Regulation]),
+        (keys.arm_command(ArmName::Right), vec![Service::Plant]),
+        (keys.regulation_status(), vec![Service::Cli]),
+        (keys.regulation_plan(), vec![Service::Cli]),
+    ];
+    run_mangled(ClockKind::Realtime, keys, &subscribed, 8).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn lockstep_mangled_frames_and_states_are_refused_counted_and_the_run_is_the_same() {
+    // the rig name is part of every key and so of every decision: both runs use the same
+    let keys = Keys::new("corrupt-lockstep").expect("a valid rig name");
+    let subscribed: Subscribed = vec![
+        (keys.observation(), vec![Service::Perception]),
+        (
+            keys.arm_state(ArmName::Right),
+            vec![Service::Regulation, Service::Actuation],
+        ),
+        (keys.actuation_status(), vec![Service::Regulation]),
+        (keys.regulation_status(), vec![Service::Cli]),
+        (keys.regulation_plan(), vec![Service::Cli]),
+    ];
+    let a = run_mangled(ClockKind::Lockstep, keys.clone(), &subscribed, 4).await;
+    let b = run_mangled(ClockKind::Lockstep, keys, &subscribed, 4).await;
+    assert_eq!(a.frames, b.frames);
+    assert_eq!(a.duration_s, b.duration_s);
+    assert_eq!(a.final_feature_error, b.final_feature_error);
+    assert_eq!(a.feedback_paths, b.feedback_paths);
+    assert_eq!(a.ee_paths, b.ee_paths);
+    assert_eq!(a.final_phase, b.final_phase);
 }
