@@ -212,6 +212,10 @@ pub struct Stack {
     pub scenario: Scenario,
     pub clock: dom_proto::scenario::ClockKind,
     pub seed: u64,
+    /// Lockstep: how long the plant waits for the commands of a frame
+    /// ([`dom_sim::service::PlantOptions::lockstep_timeout`]; the plant's default unless set
+    /// before the plant starts).
+    pub lockstep_timeout: std::time::Duration,
     tasks: Vec<(dom_proto::keys::Service, dom_runtime::Shutdown, ServiceTask)>,
     errors: Vec<String>,
 }
@@ -236,12 +240,14 @@ impl Stack {
         clock: dom_proto::scenario::ClockKind,
     ) -> Stack {
         let seed = scenario.run.seed;
+        let lockstep_timeout = dom_sim::service::PlantOptions::new(clock, seed).lockstep_timeout;
         Stack {
             session,
             keys,
             scenario,
             clock,
             seed,
+            lockstep_timeout,
             tasks: Vec::new(),
             errors: Vec::new(),
         }
@@ -261,6 +267,7 @@ impl Stack {
             .await
             .expect("a node declares");
         let (s, clock, seed) = (self.scenario.clone(), self.clock, self.seed);
+        let lockstep_timeout = self.lockstep_timeout;
         let stop = dom_runtime::Shutdown::new();
         let st = stop.clone();
         let task = tokio::spawn(async move {
@@ -291,7 +298,8 @@ impl Stack {
                     .await
                     .map_err(e),
                 Service::Plant => {
-                    let opts = dom_sim::service::PlantOptions::new(clock, seed);
+                    let mut opts = dom_sim::service::PlantOptions::new(clock, seed);
+                    opts.lockstep_timeout = lockstep_timeout;
                     dom_sim::service::serve(&node, &s, opts, st)
                         .await
                         .map(|_| ())

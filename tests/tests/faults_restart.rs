@@ -1,13 +1,25 @@
-//! Services killed and started again in-process, in realtime: the plant and every service
-//! run as their own tasks on one session ([`dom_tests::Stack`]); a kill aborts a service's
-//! task mid-await, as a crash would, so its subscribers, queryables and liveliness token go.
+//! Services killed and started again in-process, in realtime and in lockstep: the plant and
+//! every service run as their own tasks on one session ([`dom_tests::Stack`]); a kill aborts
+//! a service's task mid-await, as a crash would, so its subscribers, queryables and
+//! liveliness token go.
 //!
-//! * perception killed mid-run: regulation gets no state, sends no command, and actuation's
-//!   watchdog brings the arm to rest — nothing moves on the last (stale) data; perception
-//!   started again, the task goes on and ends with a clear status, no end-effector contact;
-//! * the planner killed while it answers a replan: regulation keeps the plan it had
-//!   ("replanning failed; tracking the old plan"), the arm rests while regulation waits for
-//!   the planning services; the planner started again, the next replan gives a new plan.
+//! * perception killed mid-run, realtime: regulation gets no state, sends no command, and
+//!   actuation's watchdog brings the arm to rest — nothing moves on the last (stale) data;
+//!   perception started again, the task goes on and ends with a clear status, no
+//!   end-effector contact;
+//! * perception killed mid-run, lockstep: the frame being answered gets no answer, so the
+//!   plant waits — plant time stands still, nothing moves at all; started again, perception
+//!   never sees that frame (it went out while perception was gone), so the plant steps over
+//!   it on its lockstep timeout (a miss; shortened to 3 s here, 30 s by default) and the task
+//!   goes on to a clear end, no end-effector contact;
+//! * the planner killed while it answers a replan (both clocks): regulation keeps the plan
+//!   it had ("replanning failed; tracking the old plan"); the arm rests while regulation
+//!   waits for the planning services (realtime: actuation's watchdog; lockstep: the plant
+//!   waits for the frame's answer); the planner started again, the next replan gives a new
+//!   plan. In lockstep the task runs at full speed between the test's steps and could end
+//!   before the second replan, so regulation is paused around the replans there (a paused
+//!   regulation still answers every frame, with holds, so the plant keeps stepping, and it
+//!   still replans on request) and resumed after.
 
 use dom_cli::report::Recorder;
 use dom_proto::keys::Service;
@@ -124,15 +136,119 @@ async fn perception_killed_mid_run_nothing_moves_on_stale_data_then_it_recovers(
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn planner_killed_during_a_replan_the_old_plan_is_kept_then_replanning_works() {
+async fn lockstep_perception_killed_the_plant_waits_then_steps_over_the_unanswered_frame() {
     let _one = SERIAL.lock().await;
     let s = scenario("single-point");
+    let session = session().await;
+    let keys = fresh_keys("kill-perception-lockstep");
+    let arms = Probe::<ArmState>::deep(&session, keys.arm_state(ArmName::Right), 100_000).await;
+    let status = Probe::<RegulationStatus>::deep(&session, keys.regulation_status(), 100_000).await;
+    let truth = Probe::<Truth>::deep(&session, keys.truth(), 100_000).await;
+    let mut stack = Stack::new(
+        session.clone(),
+        keys.clone(),
+        s.clone(),
+        ClockKind::Lockstep,
+    );
+    let timeout = Duration::from_secs(3);
+    stack.lockstep_timeout = timeout;
+    stack.start_all().await;
+    assert!(
+        wait_for(&arms, Duration::from_secs(60), |a| speed(&a.body)
+            > MOVING_M_S)
+        .await
+        .is_some(),
+        "the arm never moved"
+    );
+    stack.kill(Service::Perception).await;
+    let t0 = std::time::Instant::now();
+    // a frame already answered may still be stepped; then plant time stands still
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    arms.drain();
+    let mut seen: Vec<Truth> = truth.drain().into_iter().map(|t| t.body).collect();
+    let last = seen.last().cloned().expect("frames before the kill");
+    assert!(
+        truth
+            .next_within(timeout - Duration::from_millis(700))
+            .await
+            .is_none(),
+        "the plant stepped without an answer"
+    );
+    assert!(arms.drain().is_empty(), "the arm states went on");
+    eprintln!(
+        "perception killed: plant time stands at {:.2} s",
+        last.stamp_ns as f64 * 1e-9
+    );
+    // started again: the unanswered frame is stepped over on the lockstep timeout, then the
+    // frames are answered again and the arm moves
+    stack.start(Service::Perception).await;
+    let next = truth.next(Duration::from_secs(10)).await.body;
+    let waited = t0.elapsed();
+    seen.push(next.clone());
+    eprintln!(
+        "the plant stepped again {:.0} ms after the kill, at {:.2} s",
+        waited.as_secs_f64() * 1e3,
+        next.stamp_ns as f64 * 1e-9
+    );
+    assert!(next.stamp_ns > last.stamp_ns);
+    assert!(
+        waited >= timeout - Duration::from_millis(300),
+        "stepped after {waited:?}, before the lockstep timeout"
+    );
+    assert!(
+        wait_for(&arms, Duration::from_secs(20), |a| speed(&a.body)
+            > MOVING_M_S)
+        .await
+        .is_some(),
+        "the arm did not move again with perception back"
+    );
+    let end = wait_for(&status, Duration::from_secs(120), |st| {
+        st.body.phase.is_final()
+    })
+    .await
+    .expect("the task did not end");
+    eprintln!("ended {:?}: {}", end.body.phase, end.body.message);
+    assert!(!end.body.message.is_empty());
+    let errors = stack.shutdown().await;
+    assert!(errors.is_empty(), "{errors:?}");
+    let mut rec = Recorder::new(&s, ControllerKind::Pathset, s.run.seed).unwrap();
+    seen.extend(truth.drain().into_iter().map(|t| t.body));
+    for t in &seen {
+        rec.on_truth(t);
+    }
+    let r = rec.finish(Some(&end.body));
+    eprintln!("{}", r.summary());
+    assert_eq!(r.ee_obstacle_contacts, 0, "{}", r.summary());
+    assert!(arms
+        .drain()
+        .iter()
+        .all(|a| a.body.mode == ArmMode::Operational));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn planner_killed_during_a_replan_the_old_plan_is_kept_then_replanning_works() {
+    planner_killed_during_a_replan(ClockKind::Realtime).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn lockstep_planner_killed_during_a_replan_the_old_plan_is_kept_then_replanning_works() {
+    planner_killed_during_a_replan(ClockKind::Lockstep).await;
+}
+
+async fn planner_killed_during_a_replan(clock: ClockKind) {
+    let _one = SERIAL.lock().await;
+    let lockstep = clock == ClockKind::Lockstep;
+    let mut s = scenario("single-point");
+    if lockstep {
+        // paused, the plant steps at full speed: room for the test's steps (module docs)
+        s.run.duration_s = 600.0;
+    }
     let session = session().await;
     let keys = fresh_keys("kill-planner");
     let arms = Probe::<ArmState>::deep(&session, keys.arm_state(ArmName::Right), 100_000).await;
     let status = Probe::<RegulationStatus>::deep(&session, keys.regulation_status(), 100_000).await;
     let plans = Probe::<TaskPlan>::deep(&session, keys.regulation_plan(), 100_000).await;
-    let mut stack = Stack::new(session.clone(), keys.clone(), s, ClockKind::Realtime);
+    let mut stack = Stack::new(session.clone(), keys.clone(), s, clock);
     // the planner is the real one, behind a handler that says when a request has come
     let (seen_tx, mut seen) = tokio::sync::mpsc::unbounded_channel::<()>();
     for service in PIPELINE {
@@ -168,6 +284,9 @@ async fn planner_killed_during_a_replan_the_old_plan_is_kept_then_replanning_wor
         .is_some(),
         "the arm never moved"
     );
+    if lockstep {
+        control(&session, &keys, ControlAction::Pause).await;
+    }
     while seen.try_recv().is_ok() {}
     let before = control(&session, &keys, ControlAction::Replan).await;
     assert!(!before.phase.is_final(), "{:?}", before.phase);
@@ -182,7 +301,7 @@ async fn planner_killed_during_a_replan_the_old_plan_is_kept_then_replanning_wor
     status.drain();
     let next = status.next(Duration::from_secs(45)).await;
     eprintln!(
-        "planner killed; regulation back after {:.0} ms in {:?}: {}",
+        "{clock:?}: planner killed; regulation back after {:.0} ms in {:?}: {}",
         t0.elapsed().as_secs_f64() * 1e3,
         next.body.phase,
         next.body.message
@@ -199,6 +318,9 @@ async fn planner_killed_during_a_replan_the_old_plan_is_kept_then_replanning_wor
     control(&session, &keys, ControlAction::Replan).await;
     let second_plan = plans.next(Duration::from_secs(60)).await;
     assert!(second_plan.stamp_ns > first_plan.stamp_ns);
+    if lockstep {
+        control(&session, &keys, ControlAction::Resume).await;
+    }
     assert!(
         wait_for(&arms, Duration::from_secs(20), |a| speed(&a.body)
             > MOVING_M_S)
