@@ -130,22 +130,21 @@ fn final_errors(name: &str, r: &RunReport) -> Vec<(String, dom_proto::Point, f64
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn narrow_passage_sheet_is_squeezed_through_the_wider_gap_where_the_baseline_stops() {
     // §VI-F: the pivot path takes the 110 px gap (E2, E3); the 160 px sheet is squeezed through
-    // it with the compression held over the gap and the exit run, and is drawn straight out
-    // before it turns up to S_d. Success within the 4 px tolerance is not reached yet: the
-    // sheet, sheared by its drag across the table, ends 10–12 px from S_d with the left arm at
-    // its pull limit (issue 4, open). What is asserted here is the passage itself.
+    // it with the compression held over the gap and the exit run, and drawn straight out
+    // before it turns up to S_d
     let r = run("narrow-passage", ControllerKind::Pathset).await;
-    assert_eq!(r.ee_obstacle_contacts, 0, "{}", r.summary());
+    assert_clean_success(&r);
     for (id, end, err) in final_errors("narrow-passage", &r) {
         assert!(end.x > 360.0 + 150.0, "{id} did not get through: {end:?}");
-        assert!(err < 20.0, "{id} ends {err:.1} px from its target");
+        assert!(err <= 5.0, "{id} ends {err:.1} px from its target");
     }
-    assert!(r.final_feature_error < 20.0, "{}", r.summary());
-    // the pure deformation controller pulls straight at the targets, into E2, and stays there
+    // the pure deformation controller pulls straight at the targets, into the obstacles,
+    // and stays there
     let b = run("narrow-passage", ControllerKind::Baseline).await;
     assert_eq!(b.ee_obstacle_contacts, 0, "{}", b.summary());
+    assert!(!b.success, "{}", b.summary());
     for (id, end, _) in final_errors("narrow-passage", &b) {
-        assert!(end.x < 300.0, "the baseline's {id} got past E2: {end:?}");
+        assert!(end.x < 360.0, "the baseline's {id} got through: {end:?}");
     }
     assert!(b.do_obstacle_contact_s > 10.0, "{}", b.summary());
 }
