@@ -154,7 +154,12 @@ async fn plant_service_contract() {
     assert_eq!(f0.obs.seq, 0);
     let ids: Vec<&str> = f0.obs.feedback.iter().map(|f| f.id.as_str()).collect();
     assert_eq!(ids, ["s1", "s2"]);
-    let rest = [Point::new(190.0, 175.0), Point::new(190.0, 305.0)];
+    let (object, _) = s.closed_loop().expect("a closed-loop scenario");
+    let rest: Vec<Point> = object
+        .feedback
+        .iter()
+        .map(|f| object.rest_to_image(f.at))
+        .collect();
     for (i, r) in rest.iter().enumerate() {
         assert!(
             f0.truth.feedback[i].px.dist(*r) < 0.5,
