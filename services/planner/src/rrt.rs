@@ -418,6 +418,10 @@ pub fn validate(scene: &Scene, params: &PlannerParams, clearance: f64) -> Result
 }
 
 /// The exact clearance of an end point, or why it cannot be planned from/to.
+/// Slack taken off a start or goal's own clearance when it is the clearance its edges must
+/// keep, px (see [`RrtStar::run`]).
+pub const ENDPOINT_CLEARANCE_SLACK_PX: f64 = 1e-6;
+
 fn endpoint_clearance(scene: &Scene, which: Endpoint, p: Point) -> Result<f64, PlanError> {
     if !p.is_finite() {
         return Err(PlanError::NotFinite {
@@ -568,8 +572,16 @@ impl<'s> RrtStar<'s> {
     pub fn run(&self, start: Point, goal: Point) -> Result<RrtRun, PlanError> {
         let t0 = Instant::now();
         let delta = self.map.delta();
-        let start_req = endpoint_clearance(self.scene, Endpoint::Start, start)?.min(delta);
-        let goal_req = endpoint_clearance(self.scene, Endpoint::Goal, goal)?.min(delta);
+        // An end point's own clearance less a hair: every edge at it contains it, and the
+        // exact segment query recomputes that distance another way, so with the clearance
+        // itself as the requirement a rounding tie refused every edge at the end point (a
+        // replan from s1 = (283.47, 291.07), 16.57 px from a corner, grew no tree at all).
+        let start_req = (endpoint_clearance(self.scene, Endpoint::Start, start)?
+            - ENDPOINT_CLEARANCE_SLACK_PX)
+            .min(delta);
+        let goal_req = (endpoint_clearance(self.scene, Endpoint::Goal, goal)?
+            - ENDPOINT_CLEARANCE_SLACK_PX)
+            .min(delta);
         let p = &self.params;
         let model = self.model;
         let mut rng = Rng::derive(p.seed, PLANNER_RNG_STREAM);
@@ -1206,6 +1218,49 @@ mod tests {
             .unwrap();
         let best = run.best.expect("reaches the goal");
         assert_eq!(best.path.start(), Point::new(3.0, 60.0));
-        assert_eq!(run.tree.nodes()[0].required_clearance, 3.0);
+        let req = run.tree.nodes()[0].required_clearance;
+        assert!(
+            (req - (3.0 - ENDPOINT_CLEARANCE_SLACK_PX)).abs() < 1e-12,
+            "{req}"
+        );
+    }
+
+    #[test]
+    fn a_start_whose_clearance_ties_with_its_edges_grows_a_tree() {
+        // A realtime replan of the narrow-passage task from s1 = (283.47, 291.07), 16.57 px
+        // from E2's corner with δ = 18, grew no tree: with the start's own clearance as its
+        // edges' requirement, the exact segment query refused every edge by a rounding tie.
+        let rect = |x0: f64, y0: f64, x1: f64, y1: f64| {
+            Polygon::rect(Point::new(x0, y0), Point::new(x1 - x0, y1 - y0))
+        };
+        let scene = Scene::new(
+            640.0,
+            480.0,
+            vec![
+                Obstacle {
+                    name: "E1".into(),
+                    polygon: rect(300.0, 0.0, 360.0, 130.0),
+                },
+                Obstacle {
+                    name: "E2".into(),
+                    polygon: rect(300.0, 210.0, 360.0, 290.0),
+                },
+                Obstacle {
+                    name: "E3".into(),
+                    polygon: rect(300.0, 400.0, 360.0, 480.0),
+                },
+            ],
+        );
+        let params = PlannerParams::default();
+        let planner = RrtStar::new(&scene, &params, CostKind::Length, 18.0).unwrap();
+        let start = Point::new(283.4652487436741, 291.0688827542177);
+        let run = planner.run(start, Point::new(555.0, 175.0)).unwrap();
+        assert!(
+            run.tree.nodes().len() > 1000,
+            "{} nodes",
+            run.tree.nodes().len()
+        );
+        let best = run.best.expect("reaches the goal");
+        assert_eq!(best.path.start(), start);
     }
 }
