@@ -74,6 +74,15 @@ fn close(a: [f64; 2], b: [f64; 2]) -> bool {
 
 const FREE: Point = Point::new(100.0, 300.0);
 
+/// The left arm alone, operational at [`FREE`], running `go` (accepted at 0 ns).
+fn left_running(s: &Scenario, go: &VelocityCommand) -> Actuator {
+    let mut a = Actuator::new(s, &[ArmName::Left]).unwrap();
+    a.on_arm_state(0, ArmName::Left, &operational(FREE))
+        .unwrap();
+    a.on_command(0, 1, 0, go).unwrap();
+    a
+}
+
 #[test]
 fn construction_errors() {
     let s = scenario(1.0, 10.0);
@@ -231,11 +240,8 @@ fn c2_guard_stops_approach_allows_retreat_and_sliding() {
 #[test]
 fn watchdog_trips_after_two_periods_and_counts() {
     let s = scenario(1.0, 1000.0);
-    let mut a = Actuator::new(&s, &[ArmName::Left]).unwrap();
     let go = cmd(&[(ArmName::Left, Point::new(50.0, 0.0))], false);
-    a.on_arm_state(0, ArmName::Left, &operational(FREE))
-        .unwrap();
-    a.on_command(0, 1, 0, &go).unwrap();
+    let mut a = left_running(&s, &go);
     for t in [0, PERIOD, 2 * PERIOD] {
         a.on_arm_state(t, ArmName::Left, &operational(FREE))
             .unwrap();
@@ -274,11 +280,8 @@ fn watchdog_trips_after_two_periods_and_counts() {
 #[test]
 fn a_tick_with_a_horizon_trips_when_the_command_runs_out_within_it() {
     let s = scenario(1.0, 1000.0);
-    let mut a = Actuator::new(&s, &[ArmName::Left]).unwrap();
     let go = cmd(&[(ArmName::Left, Point::new(50.0, 0.0))], false);
-    a.on_arm_state(0, ArmName::Left, &operational(FREE))
-        .unwrap();
-    a.on_command(0, 1, 0, &go).unwrap();
+    let mut a = left_running(&s, &go);
     let out = a.tick_for(0, PERIOD);
     assert!(close(vel(&out, ArmName::Left).unwrap(), [0.05, 0.0]));
     let out = a.tick_for(PERIOD, PERIOD);
@@ -290,10 +293,7 @@ fn a_tick_with_a_horizon_trips_when_the_command_runs_out_within_it() {
     assert!(out.status.arms[0].watchdog_tripped);
     assert_eq!(out.status.watchdog_trips, 1);
     // without a horizon (realtime) the same instant does not trip it
-    let mut b = Actuator::new(&s, &[ArmName::Left]).unwrap();
-    b.on_arm_state(0, ArmName::Left, &operational(FREE))
-        .unwrap();
-    b.on_command(0, 1, 0, &go).unwrap();
+    let mut b = left_running(&s, &go);
     assert_eq!(b.tick(2 * PERIOD).status.watchdog_trips, 0);
 }
 
@@ -304,10 +304,7 @@ fn preview_then_commit_is_a_tick() {
     let s = scenario(1.0, 1.0); // 1 m/s²: 0.04 m/s per period
     let go = cmd(&[(ArmName::Left, Point::new(50.0, 0.0))], false);
     let start = || {
-        let mut a = Actuator::new(&s, &[ArmName::Left]).unwrap();
-        a.on_arm_state(0, ArmName::Left, &operational(FREE))
-            .unwrap();
-        a.on_command(0, 1, 0, &go).unwrap();
+        let mut a = left_running(&s, &go);
         a.tick(0);
         a
     };
