@@ -22,8 +22,9 @@
 # 4. the router is restarted; every service's liveliness token must be back within 10 s of
 #    the router being up, without the service containers restarting.
 # Everything is torn down at the end, also on failure or interruption. Env:
-# DOM_TEST_REQUIRE_SUCCESS=1 also requires the narrow-passage task to succeed (off by default:
-# the controller is being fixed); DOM_TEST_STOP_MS (default 100) is the stop-latency limit of
+# the lockstep run of step 1 must succeed (it is deterministic); DOM_TEST_REQUIRE_SUCCESS=1 also
+# requires the realtime run of step 3, after regulation's two restarts, to succeed (off by
+# default: it depends on timing, a clear final phase is required); DOM_TEST_STOP_MS (default 100) is the stop-latency limit of
 # step 3; DOM_ROUTER_PORT / DOM_DASHBOARD_PORT (default 17447 / 18090) the host ports.
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -76,8 +77,8 @@ wait_monitor() { # wait_monitor TIMEOUT_S: the monitor container's exit code
   timeout "$1" docker wait "$id" || fail "the monitor did not end within $1 s"
 }
 
-check_report() { # check_report DIR
-  python3 - "$1" "${DOM_TEST_REQUIRE_SUCCESS:-0}" <<'PY'
+check_report() { # check_report DIR REQUIRE_SUCCESS(0|1)
+  python3 - "$1" "$2" <<'PY'
 import json, sys
 d, require = sys.argv[1], sys.argv[2] == "1"
 r = json.load(open(f"{d}/report.json"))
@@ -93,7 +94,7 @@ assert r["success"] == (r["final_phase"] == "succeeded"), "success disagrees wit
 if r["final_phase"] not in final:
     print(f"note: the run was ended by the monitor's time limit while regulation was {r['final_phase']}")
 if require:
-    assert r["success"], "the task did not succeed (DOM_TEST_REQUIRE_SUCCESS=1)"
+    assert r["success"], "the task did not succeed"
 PY
 }
 
@@ -107,7 +108,7 @@ compose up -d >/dev/null 2>&1 || { compose ps; fail "compose up"; }
 step "stack up in $(( $(date +%s) - t0 )) s"
 rc=$(wait_monitor 600)
 step "monitor exited $rc"
-check_report "$DOM_OUT/$DOM_RUN" || fail "lockstep report"
+check_report "$DOM_OUT/$DOM_RUN" 1 || fail "lockstep report"
 compose logs --no-log-prefix monitor | grep "phase\|\[pathset\]\|\[baseline\]" || true
 # the task has ended and regulation answers every frame with a hold: the lockstep plant must
 # pace itself (a frame per control period of wall time), not spin the stack at full speed
@@ -286,7 +287,7 @@ for (arm, code), e in sorted(faults.items(), key=lambda x: x[1]["wall_ns"]):
           + (f", {(e['wall_ns'] - near[0]) / 1e6:.0f} ms after a stop of regulation" if near else ""))
 assert not bad, "stopping regulation broke the arms' command stream (a fault)"
 PY
-check_report "$DOM_OUT/$DOM_RUN" || fail "realtime report"
+check_report "$DOM_OUT/$DOM_RUN" "${DOM_TEST_REQUIRE_SUCCESS:-0}" || fail "realtime report"
 
 # ---------------------------------------------------------------------------------------
 step "4. router restart: every service reconnects"

@@ -5,8 +5,8 @@
 # This is the test command named in README.md and run by .ci/run.
 #
 # Env: DOM_SKIP_DEPLOY_TEST=1 skips the deployment test (for a machine without Docker; CI
-# never sets it); DOM_TEST_REQUIRE_SUCCESS=1 makes it require the narrow-passage task to
-# succeed (off by default while the controller is being fixed).
+# never sets it); DOM_TEST_REQUIRE_SUCCESS=1 makes it also require the realtime run, after
+# regulation's two restarts, to succeed (the lockstep run must always succeed).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
