@@ -5,11 +5,11 @@
 //! real object, both seen in the narrow-passage scenario (a 200 × 160 px sheet through a 110 px
 //! gap between two 60 px thick blocks):
 //!
-//! * the passage is not a line but has a length (the blocks' thickness). With the compression
-//!   interpolated linearly from the start to the line, s2 entered the passage uncompressed and
-//!   the sheet's edge ran into the entry corner. [`passage_span`] finds the τ-interval over which
-//!   the pivot is between the passage's two obstacles, and the compression is held over all of
-//!   it;
+//! * the passage is not a line but has a length (the blocks' thickness). [`passage_span`] finds
+//!   the τ-interval over which the pivot is between the passage's two obstacles; the
+//!   compression is held from the line to the span's exit. (Not from its entry: the
+//!   compression still ramps up to the line as in the paper, because holding it from the entry
+//!   face squeezed feedback points that trail their grasps before the grasps were in the gap.)
 //! * the object trails its feedback points (150 px of sheet behind s1). When the pivot turned up
 //!   right after the gap, the arms pulled the trailing cloth diagonally across the exit corner:
 //!   the sheet wrapped round it and friction held it (the arms stalled at their pull limit).

@@ -400,8 +400,8 @@ pub struct StarCrossing {
     pub passage: usize,
     /// τ of the crossing on σ_p*.
     pub tau: f64,
-    /// τ-interval on σ_p* (around `tau`) over which a compression at this crossing is held:
-    /// the passage's span ([`crate::exit::passage_span`]) and any exit run after it.
+    /// τ-interval on σ_p* (from `tau` on) over which a compression at this crossing is held:
+    /// to the passage's exit ([`crate::exit::passage_span`]) and over any exit run after it.
     /// `(tau, tau)` holds it at the line only, as in the paper.
     pub hold: (f64, f64),
 }

@@ -372,7 +372,7 @@ fn run_general(
 }
 
 /// The crossings of σ_p* for deformable transfer, each with the τ-interval its compression is
-/// held over: the passage's span ([`exit::passage_span`]) and, after a passage narrower than
+/// held over: from the crossing to the passage's exit ([`exit::passage_span`]) and, after a passage narrower than
 /// the chord (eq. 20's centred case) when `passage_exit_run_px` > 0, an exit run inserted into
 /// σ_p* from the crossing on ([`exit::exit_run`]; it starts at the crossing, where eq. 20 put
 /// the pivot δ̲ from both obstacles, not at the span's end, where σ_p* may already have
@@ -398,8 +398,11 @@ fn hold_spans(
         let Some(tau) = tau else {
             continue;
         };
-        let (lo, hi) = exit::passage_span(&input.scene, passage, pivot_star, tau);
-        let mut hold = (lo, hi);
+        let (_, hi) = exit::passage_span(&input.scene, passage, pivot_star, tau);
+        // held from the crossing on, not from the passage's entry face: holding it from the
+        // entry compressed feedback points that trail their grasps (squeeze-sheet's tail)
+        // before the grasps were in the gap, and squeeze-sheet went from 3 of 3 seeds to 1
+        let mut hold = (tau, hi);
         let mut tau = tau;
         if a.action == RepositionAction::Centered {
             if let Some((new, run)) =
@@ -412,7 +415,7 @@ fn hold_spans(
                     s.hold = (remap(s.hold.0), remap(s.hold.1));
                 }
                 tau = remap(tau);
-                hold = (remap(lo), run.tau_end);
+                hold = (remap(tau), run.tau_end);
                 reports.push(ExitRunReport {
                     crossing: a.crossing,
                     length_px: run.length_px,

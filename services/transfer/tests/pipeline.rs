@@ -285,12 +285,22 @@ fn a_path_that_never_meets_a_passage_line_takes_no_part_in_it() {
         .map(|w| w[0].x - w[1].x)
         .fold(0.0f64, f64::max);
     assert!(back < 1.0, "s2 steps back {back} px: {:?}", s2.points());
-    // the compression is held across the blocks' 60 px thickness, not only at the line:
-    // s2 keeps δ̲ from E3 at the entry face (x = 300) as at the line (x = 360)
-    for x in [300.0, 330.0, 360.0] {
-        let y = y_at(s2, x);
-        assert!(y <= 400.0 - 20.0 + 1e-6, "s2 at x = {x}: y = {y}");
-    }
+    // s2 keeps δ̲ from E3 at the passage line (x = 360) and the compression is held on to the
+    // passage's exit (x ≈ 362–368, where σ_p turns up), not released at once after the line
+    let at_line = y_at(s2, 360.0);
+    assert!(
+        at_line <= 400.0 - 20.0 + 1e-6,
+        "s2 at the line: y = {at_line}"
+    );
+    let after = y_at(s2, 364.0);
+    let pivot_after = y_at(out.raw.get("s1").unwrap(), 364.0);
+    let at_line_pivot = y_at(out.raw.get("s1").unwrap(), 360.0);
+    assert!(
+        ((after - pivot_after) - (at_line - at_line_pivot)).abs() < 0.5,
+        "the offset changes within the passage: {} → {}",
+        at_line - at_line_pivot,
+        after - pivot_after
+    );
     assert!(out.exit_runs.is_empty());
     assert_ends(&out, &inp);
     assert_all_free(&out, &inp);
