@@ -402,7 +402,8 @@ enum Heard {
 }
 
 /// Per observation frame, the wall time from the observation's arrival to the arrival of the
-/// last grasping arm's command for that frame (what `dom run`'s probe measures embedded).
+/// last grasping arm's command for that frame: the one loop-latency probe, of both
+/// `loop_embedded` and `loop_processes`.
 ///
 /// Each sample is stamped in a Zenoh callback subscriber, i.e. in Zenoh's receiving task the
 /// moment the sample reaches this session, before it is decoded: a stamp taken where an

@@ -90,13 +90,10 @@ pub struct RunConfig {
     pub seed: u64,
     /// Print a live progress line on stderr.
     pub progress: bool,
-    /// Measure the loop latency (observation published → arm command received) of every
-    /// frame into `RunReport::loop_latency_ms` (for `dom bench loop`).
-    pub probe_latency: bool,
 }
 
 impl RunConfig {
-    /// A quiet run (no progress line, no latency probe) of `scenario` as it is.
+    /// A quiet run (no progress line) of `scenario` as it is.
     pub fn new(
         scenario: Scenario,
         controller: ControllerKind,
@@ -109,7 +106,6 @@ impl RunConfig {
             clock,
             seed,
             progress: false,
-            probe_latency: false,
         }
     }
 
@@ -122,7 +118,6 @@ impl RunConfig {
             clock,
             seed,
             progress: !a.quiet && !a.json,
-            probe_latency: false,
         })
     }
 }
@@ -300,11 +295,6 @@ pub async fn run_embedded_with(
     let mut plans = monitor
         .subscriber::<TaskPlan>(keys.regulation_plan())
         .await?;
-    let probe = if cfg.probe_latency {
-        Some(spawn_latency_probe(&monitor, &keys, &cfg.scenario, shutdown.clone()).await?)
-    } else {
-        None
-    };
     // the scene, for the viewers (the plant service itself does not publish it)
     monitor
         .publisher::<SceneSpec>(keys.scene(), dom_runtime::Qos::Command)
@@ -408,9 +398,6 @@ pub async fn run_embedded_with(
         }
     }
     let mut report = rec.finish(last_status.as_ref());
-    if let Some(p) = probe {
-        report.loop_latency_ms = p.await.unwrap_or_default();
-    }
     report.wall_s = wall.elapsed().as_secs_f64();
     // the viewers stop last, so the recording holds everything the services published
     if let (Some(_), Some(keep)) = (&dashboard, &attach.keep_dashboard) {
@@ -440,57 +427,6 @@ pub async fn run_embedded_with(
     }
     report.service_errors = failures;
     Ok(RunOutcome { report, recording })
-}
-
-/// Records, per observation frame, the wall time from the observation's arrival to the
-/// arrival of the last grasping arm's command for that frame.
-async fn spawn_latency_probe(
-    monitor: &Node,
-    keys: &Keys,
-    s: &Scenario,
-    shutdown: Shutdown,
-) -> anyhow::Result<tokio::task::JoinHandle<Vec<f64>>> {
-    use dom_proto::msg::{ArmCommand, Observation};
-    use std::collections::HashMap;
-    let mut obs = monitor
-        .subscriber::<Observation>(keys.observation())
-        .await?;
-    let arms = s.object.as_ref().map(|o| o.arms()).unwrap_or_default();
-    let mut cmds = Vec::new();
-    for &a in &arms {
-        cmds.push(
-            monitor
-                .subscriber::<ArmCommand>(keys.arm_command(a))
-                .await?,
-        );
-    }
-    Ok(tokio::spawn(async move {
-        let mut seen: HashMap<u64, (Instant, usize)> = HashMap::new();
-        let mut out = Vec::new();
-        let (mut c0, mut rest) = (cmds.remove(0), cmds);
-        loop {
-            let cmd = tokio::select! {
-                _ = shutdown.wait() => break,
-                r = obs.recv() => {
-                    match r {
-                        Some(r) => { seen.insert(r.msg.body.seq, (Instant::now(), 0)); }
-                        None => break,
-                    }
-                    continue;
-                }
-                r = c0.recv() => r,
-                r = async { match rest.first_mut() { Some(s) => s.recv().await, None => std::future::pending().await } } => r,
-            };
-            let Some(c) = cmd else { break };
-            if let Some((t, n)) = seen.get_mut(&c.msg.body.frame) {
-                *n += 1;
-                if *n == arms.len() {
-                    out.push(t.elapsed().as_secs_f64() * 1e3);
-                }
-            }
-        }
-        out
-    }))
 }
 
 fn progress_line(st: &RegulationStatus, stamp_ns: u64, min_do: f64) {
