@@ -35,43 +35,159 @@ pub fn scenario_toml(text: &str) -> Scenario {
     Scenario::from_toml_str(text).unwrap_or_else(|e| panic!("test scenario: {e}"))
 }
 
+/// A fresh embedded session and the keys of a rig of its own: where a contract test starts.
+pub async fn rig(prefix: &str) -> (zenoh::Session, Keys) {
+    (session().await, fresh_keys(prefix))
+}
+
+/// How long [`start_service`] waits for a service's liveliness token.
+pub const STARTUP_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(30);
+
+/// A service under test, alive, as [`start_service`] started it: the stats of its node, its
+/// shutdown token and its task (what its serve function returns).
+pub struct Served<R> {
+    pub stats: std::sync::Arc<dom_runtime::Stats>,
+    pub shutdown: dom_runtime::Shutdown,
+    task: tokio::task::JoinHandle<R>,
+}
+
+impl<R> Served<R> {
+    /// Triggers the shutdown and returns what the service's task returned (fails the test
+    /// when it panicked).
+    pub async fn stop(self) -> R {
+        self.shutdown.trigger();
+        self.task
+            .await
+            .unwrap_or_else(|e| panic!("a service task panicked: {e}"))
+    }
+}
+
+/// Declares a node of `service` on `session` for the rig `keys`, spawns `run(node, stop)` (a
+/// service's serve function; it must stop on `stop`) and waits until the service is alive
+/// (failing the test after [`STARTUP_TIMEOUT`]). Probes that must see the service's first
+/// samples are declared before this.
+pub async fn start_service<F, Fut>(
+    session: &zenoh::Session,
+    keys: &Keys,
+    service: dom_proto::keys::Service,
+    run: F,
+) -> Served<Fut::Output>
+where
+    F: FnOnce(dom_runtime::Node, dom_runtime::Shutdown) -> Fut,
+    Fut: std::future::Future + Send + 'static,
+    Fut::Output: Send + 'static,
+{
+    let node = dom_runtime::Node::on_session(session.clone(), keys.clone(), service)
+        .await
+        .unwrap_or_else(|e| panic!("a {service} node declares: {e}"));
+    let stats = node.stats().clone();
+    let shutdown = dom_runtime::Shutdown::new();
+    let task = tokio::spawn(run(node, shutdown.clone()));
+    assert!(
+        dom_runtime::wait_alive(session, keys, service, STARTUP_TIMEOUT).await,
+        "{service} did not come up"
+    );
+    Served {
+        stats,
+        shutdown,
+        task,
+    }
+}
+
+/// How many unread samples a [`Probe::new`] keeps.
+pub const PROBE_CAPACITY: usize = 256;
+
+/// The unread samples of a [`Probe`]: filled by its Zenoh callback, the oldest dropped (and
+/// counted) when full.
+struct ProbeQueue {
+    samples: std::sync::Mutex<std::collections::VecDeque<zenoh::sample::Sample>>,
+    capacity: usize,
+    dropped: AtomicU64,
+    ready: tokio::sync::Notify,
+}
+
+impl ProbeQueue {
+    fn push(&self, s: zenoh::sample::Sample) {
+        {
+            let mut q = self.samples.lock().unwrap_or_else(|e| e.into_inner());
+            if q.len() >= self.capacity {
+                q.pop_front();
+                self.dropped.fetch_add(1, Ordering::Relaxed);
+            }
+            q.push_back(s);
+        }
+        self.ready.notify_one();
+    }
+
+    fn pop(&self) -> Option<zenoh::sample::Sample> {
+        self.samples
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .pop_front()
+    }
+
+    async fn recv(&self) -> zenoh::sample::Sample {
+        loop {
+            if let Some(s) = self.pop() {
+                return s;
+            }
+            // a push between the pop and here leaves a permit: this returns at once
+            self.ready.notified().await;
+        }
+    }
+}
+
 /// A raw subscriber of one key that checks every sample as any client would: its Zenoh
 /// encoding is `application/json;<schema>` and its payload decodes, with the one decoder of
 /// dom-proto, as a valid `T`. A sample that fails either check fails the test.
+///
+/// A probe never blocks the publisher. In-process delivery is a function call in the
+/// publisher's `put`, so a bounded queue that blocks when full (Zenoh's default FIFO) would
+/// stall the publishing service, and with it the stack on the shared session, as soon as a
+/// test that reads this probe only now and then let it fill up. Instead, when its queue is
+/// full the oldest unread sample is dropped and counted ([`Probe::dropped`]).
 pub struct Probe<T> {
     key: String,
-    sub: zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    queue: std::sync::Arc<ProbeQueue>,
+    /// Declared callback subscriber; dropping it undeclares it.
+    _sub: zenoh::pubsub::Subscriber<()>,
     _t: std::marker::PhantomData<fn() -> T>,
 }
 
 impl<T: dom_proto::wire::Message> Probe<T> {
-    /// Subscribes to `key` (wildcards allowed).
+    /// Subscribes to `key` (wildcards allowed), keeping the newest [`PROBE_CAPACITY`] unread
+    /// samples.
     pub async fn new(session: &zenoh::Session, key: String) -> Probe<T> {
+        Probe::deep(session, key, PROBE_CAPACITY).await
+    }
+
+    /// Subscribes to `key` keeping the newest `capacity` unread samples: for a probe that is
+    /// read only now and then during a run and must still see (nearly) every sample.
+    pub async fn deep(session: &zenoh::Session, key: String, capacity: usize) -> Probe<T> {
+        assert!(capacity > 0, "{key}: a probe keeps at least one sample");
+        let queue = std::sync::Arc::new(ProbeQueue {
+            samples: std::sync::Mutex::new(std::collections::VecDeque::new()),
+            capacity,
+            dropped: AtomicU64::new(0),
+            ready: tokio::sync::Notify::new(),
+        });
+        let q = queue.clone();
         let sub = session
             .declare_subscriber(key.clone())
+            .callback(move |s| q.push(s))
             .await
             .unwrap_or_else(|e| panic!("subscribing to {key}: {e}"));
         Probe {
             key,
-            sub,
+            queue,
+            _sub: sub,
             _t: std::marker::PhantomData,
         }
     }
 
-    /// Subscribes to `key` with room for `capacity` unread samples. A [`Probe::new`] holds
-    /// 256; when its queue is full the publisher blocks (in-process delivery is a function
-    /// call), so a probe that is read only now and then during a run needs this.
-    pub async fn deep(session: &zenoh::Session, key: String, capacity: usize) -> Probe<T> {
-        let sub = session
-            .declare_subscriber(key.clone())
-            .with(zenoh::handlers::FifoChannel::new(capacity))
-            .await
-            .unwrap_or_else(|e| panic!("subscribing to {key}: {e}"));
-        Probe {
-            key,
-            sub,
-            _t: std::marker::PhantomData,
-        }
+    /// How many samples were dropped unread because the queue was full.
+    pub fn dropped(&self) -> u64 {
+        self.queue.dropped.load(Ordering::Relaxed)
     }
 
     fn check(&self, s: &zenoh::sample::Sample) -> dom_proto::wire::Envelope<T> {
@@ -100,11 +216,10 @@ impl<T: dom_proto::wire::Message> Probe<T> {
         &self,
         timeout: std::time::Duration,
     ) -> Option<dom_proto::wire::Envelope<T>> {
-        match tokio::time::timeout(timeout, self.sub.recv_async()).await {
-            Ok(Ok(s)) => Some(self.check(&s)),
-            Ok(Err(e)) => panic!("{}: subscriber closed: {e}", self.key),
-            Err(_) => None,
-        }
+        tokio::time::timeout(timeout, self.queue.recv())
+            .await
+            .ok()
+            .map(|s| self.check(&s))
     }
 
     /// The next sample, failing the test when none comes within `timeout`.
@@ -119,9 +234,8 @@ impl<T: dom_proto::wire::Message> Probe<T> {
         &self,
         timeout: std::time::Duration,
     ) -> (String, dom_proto::wire::Envelope<T>) {
-        match tokio::time::timeout(timeout, self.sub.recv_async()).await {
-            Ok(Ok(s)) => (s.key_expr().as_str().to_string(), self.check(&s)),
-            Ok(Err(e)) => panic!("{}: subscriber closed: {e}", self.key),
+        match tokio::time::timeout(timeout, self.queue.recv()).await {
+            Ok(s) => (s.key_expr().as_str().to_string(), self.check(&s)),
             Err(_) => panic!("{}: no {} within {timeout:?}", self.key, T::SCHEMA),
         }
     }
@@ -129,7 +243,7 @@ impl<T: dom_proto::wire::Message> Probe<T> {
     /// Every sample already queued.
     pub fn drain(&self) -> Vec<dom_proto::wire::Envelope<T>> {
         let mut out = Vec::new();
-        while let Ok(Some(s)) = self.sub.try_recv() {
+        while let Some(s) = self.queue.pop() {
             out.push(self.check(&s));
         }
         out
@@ -466,5 +580,80 @@ pub async fn wait_for<T: dom_proto::wire::Message>(
             Some(_) => {}
             None => return None,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use dom_proto::msg::VelocityCommand;
+    use std::time::Duration;
+
+    /// A probe nobody reads does not block its publisher: past its capacity the oldest
+    /// samples go (counted), the newest stay, in order, and it keeps working.
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn a_full_probe_drops_the_oldest_and_never_blocks_the_publisher() {
+        let (session, keys) = rig("probe").await;
+        let key = keys.velocity_command();
+        let probe = Probe::<VelocityCommand>::deep(&session, key.clone(), 10).await;
+        let c = VelocityCommand::zero(&[]);
+        // on a thread of its own, so that a blocked publisher fails the test instead of
+        // hanging it (a blocked worker would also hang the runtime's shutdown)
+        let (done, finished) = tokio::sync::oneshot::channel();
+        {
+            let (session, key, c) = (session.clone(), key.clone(), c.clone());
+            std::thread::spawn(move || {
+                let rt = tokio::runtime::Builder::new_current_thread()
+                    .enable_all()
+                    .build()
+                    .expect("a runtime for the publisher");
+                rt.block_on(async {
+                    for seq in 1..=25 {
+                        put_msg(&session, &key, seq, 0, &c).await;
+                    }
+                });
+                let _ = done.send(());
+            });
+        }
+        tokio::time::timeout(Duration::from_secs(10), finished)
+            .await
+            .expect("the publisher is not blocked by a full probe")
+            .expect("the publisher thread ends");
+        assert_eq!(probe.dropped(), 15);
+        let seqs: Vec<u64> = probe.drain().iter().map(|e| e.seq).collect();
+        assert_eq!(
+            seqs,
+            (16..=25).collect::<Vec<u64>>(),
+            "the newest, in order"
+        );
+        assert!(probe.next_within(Duration::from_millis(50)).await.is_none());
+        put_msg(&session, &key, 26, 0, &c).await;
+        assert_eq!(probe.next(Duration::from_secs(5)).await.seq, 26);
+        assert_eq!(probe.dropped(), 15);
+    }
+
+    /// A [`Probe::new`] keeps [`PROBE_CAPACITY`] samples; a waiting `next` gets one published
+    /// after it began waiting.
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn a_probe_keeps_its_capacity_and_wakes_a_waiting_reader() {
+        let (session, keys) = rig("probe-new").await;
+        let key = keys.velocity_command();
+        let probe = Probe::<VelocityCommand>::new(&session, key.clone()).await;
+        let c = VelocityCommand::zero(&[]);
+        let n = PROBE_CAPACITY as u64;
+        for seq in 1..=n + 1 {
+            put_msg(&session, &key, seq, 0, &c).await;
+        }
+        assert_eq!(probe.dropped(), 1);
+        assert_eq!(probe.drain().len(), PROBE_CAPACITY);
+        let late = {
+            let (session, key, c) = (session.clone(), key.clone(), c.clone());
+            tokio::spawn(async move {
+                tokio::time::sleep(Duration::from_millis(100)).await;
+                put_msg(&session, &key, n + 2, 0, &c).await;
+            })
+        };
+        assert_eq!(probe.next(Duration::from_secs(5)).await.seq, n + 2);
+        late.await.unwrap();
     }
 }

@@ -11,12 +11,12 @@ use dom_proto::msg::{
 use dom_proto::scenario::{ArmName, ClockKind};
 use dom_proto::wire::encode;
 use dom_proto::{Point, Scenario};
-use dom_runtime::{wait_alive, Node, Shutdown, Stats};
+use dom_runtime::{wait_alive, ServeError, Shutdown};
 use dom_tests::{
-    fresh_keys, kinds, put_msg, put_raw, rejects, scenario_toml, session, with_version, Probe,
+    fresh_keys, kinds, put_msg, put_raw, rejects, rig, scenario_toml, session, start_service,
+    with_version, Probe, Served,
 };
 use std::collections::HashMap;
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 const T: Duration = Duration::from_secs(20);
@@ -188,34 +188,23 @@ impl Wire {
     }
 }
 
-struct Served {
-    stats: Arc<Stats>,
-    shutdown: Shutdown,
-    task: tokio::task::JoinHandle<Result<(), dom_runtime::ServeError>>,
-}
-
-async fn serve(session: &zenoh::Session, keys: &Keys, s: &Scenario, clock: ClockKind) -> Served {
-    let node = Node::on_session(session.clone(), keys.clone(), Service::Actuation)
-        .await
-        .unwrap();
-    let stats = node.stats().clone();
-    let shutdown = Shutdown::new();
-    let stop = shutdown.clone();
+/// The actuation service on `keys`, alive.
+async fn serve(
+    session: &zenoh::Session,
+    keys: &Keys,
+    s: &Scenario,
+    clock: ClockKind,
+) -> Served<Result<(), ServeError>> {
     let s = s.clone();
-    let task =
-        tokio::spawn(async move { dom_actuation::service::serve(&node, &s, clock, stop).await });
-    assert!(wait_alive(session, keys, Service::Actuation, T).await);
-    Served {
-        stats,
-        shutdown,
-        task,
-    }
+    start_service(session, keys, Service::Actuation, move |node, stop| async move {
+        dom_actuation::service::serve(&node, &s, clock, stop).await
+    })
+    .await
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn actuation_service_contract_lockstep() {
-    let session = session().await;
-    let keys = fresh_keys("actuation");
+    let (session, keys) = rig("actuation").await;
     let s = scenario_toml(SCENE);
     let mut w = Wire::new(&session, &keys).await;
     let served = serve(&session, &keys, &s, ClockKind::Lockstep).await;
@@ -431,8 +420,7 @@ async fn actuation_service_contract_lockstep() {
     assert!(close(cl.vel_m_s, [0.0, -0.1]), "{:?}", cl.vel_m_s);
     assert_eq!(served.stats.rejected_total(), 11);
 
-    served.shutdown.trigger();
-    served.task.await.unwrap().unwrap();
+    served.stop().await.unwrap();
 }
 
 /// A command stamped in the future (beyond the 1 ms skew the actuator tolerates) is refused
@@ -476,8 +464,7 @@ async fn actuation_refuses_commands_from_the_future() {
     if rejects(&served.stats) != kinds(&[("command", 1)]) {
         failures.push(format!("lockstep: rejects {:?}", rejects(&served.stats)));
     }
-    served.shutdown.trigger();
-    served.task.await.unwrap().unwrap();
+    served.stop().await.unwrap();
 
     // realtime
     let keys = fresh_keys("actuation-future-rt");
@@ -505,8 +492,7 @@ async fn actuation_refuses_commands_from_the_future() {
     }
     stop_states.trigger();
     plant.await.unwrap();
-    served.shutdown.trigger();
-    served.task.await.unwrap().unwrap();
+    served.stop().await.unwrap();
 
     assert!(failures.is_empty(), "{failures:#?}");
 }
@@ -516,8 +502,7 @@ async fn actuation_refuses_commands_from_the_future() {
 /// and NaN commands do not restart it.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn actuation_watchdog_realtime() {
-    let session = session().await;
-    let keys = fresh_keys("actuation-rt");
+    let (session, keys) = rig("actuation-rt").await;
     let s = scenario_toml(SCENE);
     let mut w = Wire::new(&session, &keys).await;
     let served = serve(&session, &keys, &s, ClockKind::Realtime).await;
@@ -601,8 +586,7 @@ async fn actuation_watchdog_realtime() {
 
     stop_states.trigger();
     plant.await.unwrap();
-    served.shutdown.trigger();
-    served.task.await.unwrap().unwrap();
+    served.stop().await.unwrap();
 }
 
 /// The plant of a realtime test: both arms' states every 10 ms, operational, far from the

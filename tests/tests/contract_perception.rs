@@ -9,9 +9,9 @@ use dom_proto::msg::{Observation, PerceptionState, VelocityCommand};
 use dom_proto::scenario::ArmName;
 use dom_proto::wire::encode;
 use dom_proto::Point;
-use dom_runtime::{wait_alive, Node, Shutdown};
+use dom_runtime::wait_alive;
 use dom_tests::{
-    fresh_keys, kinds, put_msg, put_raw, rejects, scenario_toml, session, with_version, Probe,
+    kinds, put_msg, put_raw, rejects, rig, scenario_toml, start_service, with_version, Probe,
 };
 use std::time::Duration;
 
@@ -101,22 +101,17 @@ fn close_all(a: &[f64], b: &[f64]) -> bool {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn perception_service_contract() {
-    let session = session().await;
-    let keys = fresh_keys("perception");
+    let (session, keys) = rig("perception").await;
     let s = scenario_toml(SCENE);
-    let node = Node::on_session(session.clone(), keys.clone(), Service::Perception)
-        .await
-        .unwrap();
-    let stats = node.stats().clone();
     let states = Probe::<PerceptionState>::new(&session, keys.perception_state()).await;
-    let shutdown = Shutdown::new();
-    let stop = shutdown.clone();
-    let server = tokio::spawn(async move {
-        dom_perception::service::serve(&node, &s, stop)
-            .await
-            .map(|_| node)
-    });
-    assert!(wait_alive(&session, &keys, Service::Perception, T).await);
+    let served = start_service(
+        &session,
+        &keys,
+        Service::Perception,
+        |node, stop| async move { dom_perception::service::serve(&node, &s, stop).await },
+    )
+    .await;
+    let stats = served.stats.clone();
     let obs_key = keys.observation();
     let mut seq = 100u64; // the sender's envelope seq
 
@@ -294,6 +289,5 @@ async fn perception_service_contract() {
     .await;
     assert_eq!(states.next(T).await.body.frame, 3);
 
-    shutdown.trigger();
-    server.await.unwrap().unwrap();
+    served.stop().await.unwrap();
 }

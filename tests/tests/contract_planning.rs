@@ -10,8 +10,8 @@ use dom_proto::msg::{
 use dom_proto::wire::{encode, Message};
 use dom_proto::{Path, Point};
 use dom_runtime::typed::query;
-use dom_runtime::{wait_alive, Node, QueryError, Shutdown};
-use dom_tests::{fresh_keys, scenario, session};
+use dom_runtime::QueryError;
+use dom_tests::{raw_query, rig, scenario, start_service};
 use std::time::Duration;
 
 const T: Duration = Duration::from_secs(20);
@@ -31,27 +31,13 @@ fn target_request(name: &str) -> TargetRequest {
     }
 }
 
-async fn raw_query(session: &zenoh::Session, key: &str, payload: Vec<u8>) -> bool {
-    let replies = session.get(key).payload(payload).timeout(T).await.unwrap();
-    let reply = replies
-        .recv_async()
-        .await
-        .expect("the service answers even bad requests");
-    reply.result().is_ok()
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn target_service_contract() {
-    let session = session().await;
-    let keys = fresh_keys("target");
-    let node = Node::on_session(session.clone(), keys.clone(), Service::Target)
-        .await
-        .unwrap();
-    let shutdown = Shutdown::new();
-    let stop = shutdown.clone();
-    let server =
-        tokio::spawn(async move { dom_target::service::serve(&node, stop).await.map(|_| node) });
-    assert!(wait_alive(&session, &keys, Service::Target, T).await);
+    let (session, keys) = rig("target").await;
+    let served = start_service(&session, &keys, Service::Target, |node, stop| async move {
+        dom_target::service::serve(&node, stop).await
+    })
+    .await;
 
     let req = target_request("bending-move");
     let rep = query::<TargetRequest, TargetReply>(&session, &keys.target_rpc(), 5, &req, T)
@@ -86,31 +72,21 @@ async fn target_service_contract() {
         .unwrap();
     assert_eq!(again.body, rep.body, "deterministic answers");
 
-    shutdown.trigger();
-    let node = server.await.unwrap().unwrap();
-    assert_eq!(
-        node.stats().rejected_total(),
-        3,
-        "{:?}",
-        node.stats().rejected_by_kind()
-    );
+    let stats = served.stats.clone();
+    served.stop().await.unwrap();
+    assert_eq!(stats.rejected_total(), 3, "{:?}", stats.rejected_by_kind());
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn transfer_service_contract() {
-    let session = session().await;
-    let keys = fresh_keys("transfer");
-    let node = Node::on_session(session.clone(), keys.clone(), Service::Transfer)
-        .await
-        .unwrap();
-    let shutdown = Shutdown::new();
-    let stop = shutdown.clone();
-    let server = tokio::spawn(async move {
-        dom_transfer::service::serve(&node, stop)
-            .await
-            .map(|_| node)
-    });
-    assert!(wait_alive(&session, &keys, Service::Transfer, T).await);
+    let (session, keys) = rig("transfer").await;
+    let served = start_service(
+        &session,
+        &keys,
+        Service::Transfer,
+        |node, stop| async move { dom_transfer::service::serve(&node, stop).await },
+    )
+    .await;
 
     // an open scene: two points, a straight pivot path, no passages
     let s = scenario("narrow-passage");
@@ -175,9 +151,9 @@ async fn transfer_service_contract() {
             .await
             .is_ok()
     );
-    shutdown.trigger();
-    let node = server.await.unwrap().unwrap();
-    assert_eq!(node.stats().rejected_total(), 1);
+    let stats = served.stats.clone();
+    served.stop().await.unwrap();
+    assert_eq!(stats.rejected_total(), 1);
 }
 
 /// The bare pivot problem of Fig. 12(b) as a planner request.
@@ -195,16 +171,11 @@ fn pivot_request(name: &str) -> PivotPlanRequest {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn planner_service_contract() {
-    let session = session().await;
-    let keys = fresh_keys("planner");
-    let node = Node::on_session(session.clone(), keys.clone(), Service::Planner)
-        .await
-        .unwrap();
-    let shutdown = Shutdown::new();
-    let stop = shutdown.clone();
-    let server =
-        tokio::spawn(async move { dom_planner::service::serve(&node, stop).await.map(|_| node) });
-    assert!(wait_alive(&session, &keys, Service::Planner, T).await);
+    let (session, keys) = rig("planner").await;
+    let served = start_service(&session, &keys, Service::Planner, |node, stop| async move {
+        dom_planner::service::serve(&node, stop).await
+    })
+    .await;
 
     // Fig. 12(b), composite cost: through the wide (100 px) passages E1–E2 and E4–E5
     let req = pivot_request("fig12b");
@@ -268,12 +239,7 @@ async fn planner_service_contract() {
         assert_eq!(again.body.path, plan.path, "deterministic answers");
     }
 
-    shutdown.trigger();
-    let node = server.await.unwrap().unwrap();
-    assert_eq!(
-        node.stats().rejected_total(),
-        2,
-        "{:?}",
-        node.stats().rejected_by_kind()
-    );
+    let stats = served.stats.clone();
+    served.stop().await.unwrap();
+    assert_eq!(stats.rejected_total(), 2, "{:?}", stats.rejected_by_kind());
 }

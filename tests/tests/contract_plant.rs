@@ -12,10 +12,10 @@ use dom_proto::scenario::{ArmName, ClockKind};
 use dom_proto::wire::encode;
 use dom_proto::Point;
 use dom_runtime::typed::query;
-use dom_runtime::{wait_alive, Node, QueryError, Shutdown};
+use dom_runtime::{wait_alive, QueryError};
 use dom_sim::service::PlantOptions;
 use dom_tests::{
-    fresh_keys, kinds, put_msg, put_raw, raw_query, rejects, scenario, session, with_version, Probe,
+    kinds, put_msg, put_raw, raw_query, rejects, rig, scenario, start_service, with_version, Probe,
 };
 use std::collections::HashMap;
 use std::time::Duration;
@@ -124,8 +124,7 @@ fn at_rest(s: &ArmState) -> bool {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn plant_service_contract() {
-    let session = session().await;
-    let keys = fresh_keys("plant");
+    let (session, keys) = rig("plant").await;
     let s = scenario("narrow-passage");
     let mut w = Wire {
         session: session.clone(),
@@ -135,19 +134,16 @@ async fn plant_service_contract() {
         arms: Probe::new(&session, keys.arm_state_all()).await,
         truth: Probe::new(&session, keys.truth()).await,
     };
-    let node = Node::on_session(session.clone(), keys.clone(), Service::Plant)
-        .await
-        .unwrap();
-    let stats = node.stats().clone();
-    let shutdown = Shutdown::new();
-    let stop = shutdown.clone();
     let mut opts = PlantOptions::new(ClockKind::Lockstep, 3);
     opts.lockstep_timeout = LOCKSTEP_TIMEOUT;
-    let server = {
+    let served = {
         let s = s.clone();
-        tokio::spawn(async move { dom_sim::service::serve(&node, &s, opts, stop).await })
+        start_service(&session, &keys, Service::Plant, |node, stop| async move {
+            dom_sim::service::serve(&node, &s, opts, stop).await
+        })
+        .await
     };
-    assert!(wait_alive(&session, &keys, Service::Plant, T).await);
+    let stats = served.stats.clone();
 
     // frame 0, at rest: the feedback points where the scenario puts them
     let f0 = w.frame().await;
@@ -406,8 +402,7 @@ async fn plant_service_contract() {
         ])
     );
 
-    shutdown.trigger();
-    let counters = server.await.unwrap().unwrap();
+    let counters = served.stop().await.unwrap();
     assert_eq!(counters.misses, 1, "{counters:?}");
     assert_eq!(
         counters.refused, 2,

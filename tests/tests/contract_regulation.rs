@@ -25,9 +25,10 @@ use dom_proto::wire::{encode, Envelope, Message};
 use dom_proto::{Point, Polygon, Scenario};
 use dom_regulation::service::RegulationOptions;
 use dom_runtime::typed::{query, serve_rpc};
-use dom_runtime::{wait_alive, Node, RpcFailure, Shutdown, Stats};
+use dom_runtime::{wait_alive, RpcFailure, ServeError, Shutdown};
 use dom_tests::{
-    fresh_keys, kinds, put_msg, put_raw, raw_query, rejects, scenario, session, with_version, Probe,
+    kinds, put_msg, put_raw, raw_query, rejects, rig, scenario, start_service, with_version, Probe,
+    Served,
 };
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -51,20 +52,18 @@ where
     Req: Message + Clone + Send + Sync + 'static,
     Rep: Message + Send + 'static,
 {
-    let node = Node::on_session(session.clone(), keys.clone(), service)
-        .await
-        .unwrap();
     let log: Log<Req> = Arc::default();
     let seen = log.clone();
+    // stops on the test's `shutdown`, with regulation
     let stop = shutdown.clone();
-    tokio::spawn(async move {
+    start_service(session, keys, service, |node, _| async move {
         serve_rpc::<Req, Rep, _>(&node, key, stop, move |req: Envelope<Req>| {
             seen.lock().unwrap().push(req.body.clone());
             handler(&req.body)
         })
         .await
-    });
-    assert!(wait_alive(session, keys, service, T).await);
+    })
+    .await;
     log
 }
 
@@ -231,14 +230,35 @@ impl Wire {
     }
 }
 
+/// The regulation service on `keys` (lockstep, the scenario's controller), alive.
+async fn serve_regulation(
+    session: &zenoh::Session,
+    keys: &Keys,
+    s: &Scenario,
+) -> Served<Result<(), ServeError>> {
+    let s = s.clone();
+    start_service(
+        session,
+        keys,
+        Service::Regulation,
+        |node, stop| async move {
+            let opts = RegulationOptions {
+                controller: None,
+                clock: ClockKind::Lockstep,
+            };
+            dom_regulation::service::serve(&node, &s, opts, stop).await
+        },
+    )
+    .await
+}
+
 fn moving(phase: Phase) -> bool {
     matches!(phase, Phase::Tracking | Phase::EePath | Phase::Fine)
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn regulation_service_contract() {
-    let session = session().await;
-    let keys = fresh_keys("regulation");
+    let (session, keys) = rig("regulation").await;
     let s = scenario("single-point");
     let shutdown = Shutdown::new();
     let targets = fake_service::<TargetRequest, TargetReply>(
@@ -281,21 +301,8 @@ async fn regulation_service_contract() {
         status: Probe::new(&session, keys.regulation_status()).await,
         plans: Probe::new(&session, keys.regulation_plan()).await,
     };
-    let node = Node::on_session(session.clone(), keys.clone(), Service::Regulation)
-        .await
-        .unwrap();
-    let stats: Arc<Stats> = node.stats().clone();
-    let server = {
-        let (s, stop) = (s.clone(), shutdown.clone());
-        tokio::spawn(async move {
-            let opts = RegulationOptions {
-                controller: None,
-                clock: ClockKind::Lockstep,
-            };
-            dom_regulation::service::serve(&node, &s, opts, stop).await
-        })
-    };
-    assert!(wait_alive(&session, &keys, Service::Regulation, T).await);
+    let served = serve_regulation(&session, &keys, &s).await;
+    let stats = served.stats.clone();
     assert_eq!(w.control(ControlAction::Status).await.phase, Phase::Idle);
 
     // exploration: small moves of the end-effector, no planning yet
@@ -501,31 +508,16 @@ async fn regulation_service_contract() {
     assert_eq!(targets.lock().unwrap().len(), 1, "planned once");
 
     shutdown.trigger();
-    server.await.unwrap().unwrap();
+    served.stop().await.unwrap();
 }
 
 /// The control queryable answers with regulation's status *after* the request
 /// (`ControlReply`), so a client sees its pause, resume or stop take effect.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn regulation_control_reply_is_the_status_after_the_request() {
-    let session = session().await;
-    let keys = fresh_keys("regulation-control");
+    let (session, keys) = rig("regulation-control").await;
     let s = scenario("single-point");
-    let node = Node::on_session(session.clone(), keys.clone(), Service::Regulation)
-        .await
-        .unwrap();
-    let shutdown = Shutdown::new();
-    let server = {
-        let stop = shutdown.clone();
-        tokio::spawn(async move {
-            let opts = RegulationOptions {
-                controller: None,
-                clock: ClockKind::Lockstep,
-            };
-            dom_regulation::service::serve(&node, &s, opts, stop).await
-        })
-    };
-    assert!(wait_alive(&session, &keys, Service::Regulation, T).await);
+    let served = serve_regulation(&session, &keys, &s).await;
     let control = |action| {
         let (session, key) = (session.clone(), keys.regulation_rpc());
         async move {
@@ -543,8 +535,7 @@ async fn regulation_control_reply_is_the_status_after_the_request() {
     let resumed = control(ControlAction::Resume).await;
     let stopped = control(ControlAction::Stop).await;
     let after = control(ControlAction::Status).await;
-    shutdown.trigger();
-    server.await.unwrap().unwrap();
+    served.stop().await.unwrap();
     assert_eq!(
         [paused, status, resumed, stopped, after],
         [
