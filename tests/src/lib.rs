@@ -137,6 +137,29 @@ impl ProbeQueue {
     }
 }
 
+/// The state of `arm` as the plant would report it: at rest, nothing accepted yet.
+pub fn arm_state(
+    arm: dom_proto::scenario::ArmName,
+    ee_px: dom_proto::Point,
+    mode: dom_proto::msg::ArmMode,
+    estop: bool,
+) -> dom_proto::msg::ArmState {
+    dom_proto::msg::ArmState {
+        arm,
+        mode,
+        estop,
+        ee_px,
+        ee_base_m: [0.0; 2],
+        velocity_m_s: [0.0; 2],
+        commanded_m_s: [0.0; 2],
+        pull_limited: false,
+        last_seq: None,
+        accepted: 0,
+        rejects: Default::default(),
+        last_reject: None,
+    }
+}
+
 /// A raw subscriber of one key that checks every sample as any client would: its Zenoh
 /// encoding is `application/json;<schema>` and its payload decodes, with the one decoder of
 /// dom-proto, as a valid `T`. A sample that fails either check fails the test.

@@ -13,8 +13,8 @@ use dom_proto::wire::encode;
 use dom_proto::{Point, Scenario};
 use dom_runtime::{wait_alive, ServeError, Shutdown};
 use dom_tests::{
-    fresh_keys, kinds, put_msg, put_raw, rejects, rig, scenario_toml, session, start_service,
-    with_version, Probe, Served,
+    arm_state, fresh_keys, kinds, put_msg, put_raw, rejects, rig, scenario_toml, session,
+    start_service, with_version, Probe, Served,
 };
 use std::collections::HashMap;
 use std::time::{Duration, Instant};
@@ -73,23 +73,6 @@ max_accel_m_s2 = 1000
 /// Far from every obstacle and wall.
 const LEFT_FREE: Point = Point { x: 150.0, y: 300.0 };
 const RIGHT_FREE: Point = Point { x: 450.0, y: 300.0 };
-
-fn arm_state(arm: ArmName, ee: Point, mode: ArmMode, estop: bool) -> ArmState {
-    ArmState {
-        arm,
-        mode,
-        estop,
-        ee_px: ee,
-        ee_base_m: [0.0; 2],
-        velocity_m_s: [0.0; 2],
-        commanded_m_s: [0.0; 2],
-        pull_limited: false,
-        last_seq: None,
-        accepted: 0,
-        rejects: Default::default(),
-        last_reject: None,
-    }
-}
 
 fn command(frame: u64, arms: &[(ArmName, Point)], hold: bool) -> VelocityCommand {
     VelocityCommand {

@@ -16,7 +16,7 @@
 use dom_perception::Perception;
 use dom_proto::keys::{Keys, Service};
 use dom_proto::msg::{
-    ActuationReport, ArmMode, ArmState, ControlAction, ControlReply, ControlRequest, Observation,
+    ActuationReport, ArmMode, ControlAction, ControlReply, ControlRequest, Observation,
     PathSetRequest, PerceptionState, Phase, PivotPlanReply, PivotPlanRequest, RegulationStatus,
     TargetReply, TargetRequest, TaskPlan, VelocityCommand,
 };
@@ -27,8 +27,8 @@ use dom_regulation::service::RegulationOptions;
 use dom_runtime::typed::{query, serve_rpc};
 use dom_runtime::{wait_alive, RpcFailure, ServeError, Shutdown};
 use dom_tests::{
-    kinds, put_msg, put_raw, raw_query, rejects, rig, scenario, start_service, with_version, Probe,
-    Served,
+    arm_state, kinds, put_msg, put_raw, raw_query, rejects, rig, scenario, start_service,
+    with_version, Probe, Served,
 };
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -192,20 +192,7 @@ impl Wire {
     }
     async fn arm(&mut self, estop: bool) {
         self.arm_seq += 1;
-        let s = ArmState {
-            arm: ArmName::Right,
-            mode: ArmMode::Operational,
-            estop,
-            ee_px: self.world.r,
-            ee_base_m: [0.0; 2],
-            velocity_m_s: [0.0; 2],
-            commanded_m_s: [0.0; 2],
-            pull_limited: false,
-            last_seq: None,
-            accepted: 0,
-            rejects: Default::default(),
-            last_reject: None,
-        };
+        let s = arm_state(ArmName::Right, self.world.r, ArmMode::Operational, estop);
         put_msg(
             &self.session,
             &self.keys.arm_state(ArmName::Right),
