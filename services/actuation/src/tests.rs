@@ -74,6 +74,11 @@ fn close(a: [f64; 2], b: [f64; 2]) -> bool {
 
 const FREE: Point = Point::new(100.0, 300.0);
 
+/// The left arm at 50 px/s along image x (0.05 m/s at px_per_m 1000), no hold.
+fn go_left() -> VelocityCommand {
+    cmd(&[(ArmName::Left, Point::new(50.0, 0.0))], false)
+}
+
 /// The left arm alone, operational at [`FREE`], running `go` (accepted at 0 ns).
 fn left_running(s: &Scenario, go: &VelocityCommand) -> Actuator {
     let mut a = Actuator::new(s, &[ArmName::Left]).unwrap();
@@ -240,7 +245,7 @@ fn c2_guard_stops_approach_allows_retreat_and_sliding() {
 #[test]
 fn watchdog_trips_after_two_periods_and_counts() {
     let s = scenario(1.0, 1000.0);
-    let go = cmd(&[(ArmName::Left, Point::new(50.0, 0.0))], false);
+    let go = go_left();
     let mut a = left_running(&s, &go);
     for t in [0, PERIOD, 2 * PERIOD] {
         a.on_arm_state(t, ArmName::Left, &operational(FREE))
@@ -280,7 +285,7 @@ fn watchdog_trips_after_two_periods_and_counts() {
 #[test]
 fn a_tick_with_a_horizon_trips_when_the_command_runs_out_within_it() {
     let s = scenario(1.0, 1000.0);
-    let go = cmd(&[(ArmName::Left, Point::new(50.0, 0.0))], false);
+    let go = go_left();
     let mut a = left_running(&s, &go);
     let out = a.tick_for(0, PERIOD);
     assert!(close(vel(&out, ArmName::Left).unwrap(), [0.05, 0.0]));
@@ -302,7 +307,7 @@ fn a_tick_with_a_horizon_trips_when_the_command_runs_out_within_it() {
 #[test]
 fn preview_then_commit_is_a_tick() {
     let s = scenario(1.0, 1.0); // 1 m/s²: 0.04 m/s per period
-    let go = cmd(&[(ArmName::Left, Point::new(50.0, 0.0))], false);
+    let go = go_left();
     let start = || {
         let mut a = left_running(&s, &go);
         a.tick(0);
@@ -352,7 +357,7 @@ fn watchdog_deadline_is_the_first_instant_a_tick_trips_it() {
         None,
         "nothing runs: nothing to expire"
     );
-    let go = cmd(&[(ArmName::Left, Point::new(50.0, 0.0))], false);
+    let go = go_left();
     a.on_arm_state(0, ArmName::Left, &operational(FREE))
         .unwrap();
     let t0 = 7 * MS;
@@ -436,7 +441,7 @@ fn bad_commands_are_rejected_and_change_nothing() {
     let mut a = Actuator::new(&s, &[ArmName::Left]).unwrap();
     a.on_arm_state(0, ArmName::Left, &operational(FREE))
         .unwrap();
-    let good = cmd(&[(ArmName::Left, Point::new(50.0, 0.0))], false);
+    let good = go_left();
     a.on_command(0, 10, 0, &good).unwrap();
     let reference = a.tick(0);
     let t = PERIOD;
@@ -581,7 +586,7 @@ fn fault_or_estop_hold_every_arm_and_request_a_pause() {
 fn hold_idle_and_unknown_state_give_zero() {
     let s = scenario(1.0, 1000.0);
     let mut a = Actuator::new(&s, &[ArmName::Left]).unwrap();
-    let go = cmd(&[(ArmName::Left, Point::new(50.0, 0.0))], false);
+    let go = go_left();
     // no arm state yet
     a.on_command(0, 1, 0, &go).unwrap();
     let out = a.tick(0);
