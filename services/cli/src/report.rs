@@ -70,9 +70,6 @@ pub struct RunReport {
     pub ee_paths: Vec<(ArmName, Vec<Point>)>,
     /// The planned path set that was tracked (if any).
     pub plan: Option<TaskPlan>,
-    /// Observation → command latency per frame, ms (only when probed).
-    #[serde(skip_serializing_if = "Vec::is_empty")]
-    pub loop_latency_ms: Vec<f64>,
 }
 
 impl RunReport {
@@ -315,7 +312,6 @@ impl Recorder {
             feedback_paths: self.fb_paths,
             ee_paths: self.ee_paths,
             plan: self.plan,
-            loop_latency_ms: Vec::new(),
         }
     }
 }
