@@ -118,6 +118,18 @@ pub struct LineCrossing {
     pub exact: bool,
 }
 
+/// Which transferred crossings take part in repositioning and compression.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CrossingUse {
+    /// Only a path that really meets the passage line (see [`line_crossing`]); the default.
+    #[default]
+    Exact,
+    /// Also the tangent-line estimate of a path that does not meet it (the first version's
+    /// rule): tried when the exact rule leaves a path that collision resolution cannot free.
+    Linearised,
+}
+
 /// [`passage_line_crossing`], saying whether the crossing is exact or linearised.
 ///
 /// Repositioning and deformable transfer use only exact crossings of the transferred paths: a
@@ -294,6 +306,7 @@ pub fn reposition_pivot(
     pivot_path: &Path,
     offsets: &[Point],
     clearance: f64,
+    use_: CrossingUse,
 ) -> Result<Repositioned, TransferError> {
     let mut adjustments = Vec::with_capacity(crossings.len());
     let mut knots: Vec<(f64, Point)> = vec![(0.0, Point::ZERO)];
@@ -313,7 +326,7 @@ pub fn reposition_pivot(
         let (mut lo_c, mut hi_c) = (lam_p, lam_p);
         for &d in offsets {
             let c = line_crossing(pivot_path, d, &frame.line, tau_p);
-            if !c.exact {
+            if !c.exact && use_ == CrossingUse::Exact {
                 continue;
             }
             let l = frame.lambda(c.point);
@@ -427,6 +440,7 @@ pub fn deformable_transfer(
     pivot_star: &Path,
     fb: Feedback<'_>,
     clearance: f64,
+    use_: CrossingUse,
 ) -> Result<(Vec<Path>, Vec<PassageCompression>), TransferError> {
     let Feedback { s0, sd, pivot } = fb;
     if sd.len() != s0.len() {
@@ -463,7 +477,8 @@ pub fn deformable_transfer(
             .enumerate()
             .map(|(i, &d)| {
                 let c = line_crossing(pivot_star, d, &frame.line, tau_p);
-                (i == pivot || c.exact).then_some((c.tau, c.point))
+                (i == pivot || c.exact || use_ == CrossingUse::Linearised)
+                    .then_some((c.tau, c.point))
             })
             .collect();
         let colliding: Vec<usize> = hits

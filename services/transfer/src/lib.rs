@@ -34,7 +34,7 @@ pub mod smooth;
 pub use assumptions::{check_assumptions, delta_p, AssumptionReport};
 pub use bench::{bench_pathset, bench_transfer, BenchFigure};
 pub use error::TransferError;
-pub use general::{PassageAdjustment, PassageCompression, RepositionAction};
+pub use general::{CrossingUse, PassageAdjustment, PassageCompression, RepositionAction};
 pub use homotopy::PairReport;
 pub use resolve::ResolveReport;
 
@@ -150,6 +150,8 @@ pub struct TransferOutput {
     /// The straight runs inserted after narrow passages (general only, with
     /// `passage_exit_run_px` > 0).
     pub exit_runs: Vec<ExitRunReport>,
+    /// Which transferred crossings the general procedure used ([`CrossingUse`]).
+    pub crossing_use: CrossingUse,
     /// Feedback ids whose directly forward-transferred path collides.
     pub direct_transfer_colliding: Vec<String>,
     /// The raw path set (polylines).
@@ -279,6 +281,7 @@ struct General {
     adjustments: Vec<PassageAdjustment>,
     compression: Vec<PassageCompression>,
     exit_runs: Vec<ExitRunReport>,
+    crossing_use: CrossingUse,
     resolve: Vec<ResolveReport>,
     resolve_ms: f64,
 }
@@ -287,6 +290,7 @@ fn run_general(
     input: &TransferInput,
     pivot: usize,
     pivot_path: &Path,
+    use_: CrossingUse,
 ) -> Result<General, TransferError> {
     let scene = &input.scene;
     let clearance = input.params.reposition_clearance_px;
@@ -294,8 +298,14 @@ fn run_general(
     let offsets: Vec<Point> = input.s0.iter().map(|&p| p - s0p).collect();
     let mut crossings = input.crossings.clone();
     crossings.sort_by(|a, b| a.tau.total_cmp(&b.tau));
-    let rep =
-        general::reposition_pivot(&input.passages, &crossings, pivot_path, &offsets, clearance)?;
+    let rep = general::reposition_pivot(
+        &input.passages,
+        &crossings,
+        pivot_path,
+        &offsets,
+        clearance,
+        use_,
+    )?;
     let t_res = Instant::now();
     let mut resolve = vec![ResolveReport::default(); input.ids.len()];
     let mut pivot_star = rep.path.clone();
@@ -322,6 +332,7 @@ fn run_general(
             pivot,
         },
         clearance,
+        use_,
     )?;
     let t_res = Instant::now();
     let passage_obstacles: BTreeSet<usize> = crossings
@@ -366,6 +377,7 @@ fn run_general(
         adjustments: rep.adjustments,
         compression,
         exit_runs,
+        crossing_use: use_,
         resolve,
         resolve_ms,
     })
@@ -502,11 +514,27 @@ pub fn generate_path_set(input: &TransferInput) -> Result<TransferOutput, Transf
                 adjustments: Vec::new(),
                 compression: Vec::new(),
                 exit_runs: Vec::new(),
+                crossing_use: CrossingUse::Exact,
                 resolve: vec![ResolveReport::default(); k],
                 resolve_ms: 0.0,
             },
         ),
-        None => (Method::General, run_general(input, pivot, &pivot_path)?),
+        None => {
+            // exact crossings first; if that leaves a path collision resolution cannot free,
+            // the tangent-line rule, and whichever frees every path is kept (exact on a tie)
+            let exact = run_general(input, pivot, &pivot_path, CrossingUse::Exact)?;
+            let g = if exact.resolve.iter().all(|r| r.free) {
+                exact
+            } else {
+                let lin = run_general(input, pivot, &pivot_path, CrossingUse::Linearised)?;
+                if lin.resolve.iter().all(|r| r.free) {
+                    lin
+                } else {
+                    exact
+                }
+            };
+            (Method::General, g)
+        }
     };
     let General {
         pivot_star,
@@ -514,6 +542,7 @@ pub fn generate_path_set(input: &TransferInput) -> Result<TransferOutput, Transf
         adjustments,
         compression,
         exit_runs,
+        crossing_use,
         resolve,
         resolve_ms,
     } = g;
@@ -574,6 +603,7 @@ pub fn generate_path_set(input: &TransferInput) -> Result<TransferOutput, Transf
         repositioning: adjustments,
         compression,
         exit_runs,
+        crossing_use,
         raw: to_set(&raw),
         smoothed: to_set(&smoothed),
         paths,
