@@ -27,7 +27,7 @@ use dom_proto::msg::{
     ArmMode, ArmState, ControlAction, Phase, PivotPlanReply, PivotPlanRequest, RegulationStatus,
     TaskPlan, Truth, VelocityCommand,
 };
-use dom_proto::scenario::{ArmName, ClockKind, ControllerKind};
+use dom_proto::scenario::{ArmName, ClockKind, ControllerKind, Scenario};
 use dom_proto::wire::Envelope;
 use dom_runtime::typed::serve_rpc;
 use dom_runtime::Node;
@@ -106,33 +106,7 @@ async fn perception_killed_mid_run_nothing_moves_on_stale_data_then_it_recovers(
     );
     // started again: the task goes on to a clear end
     stack.start(Service::Perception).await;
-    assert!(
-        wait_for(&arms, Duration::from_secs(10), |a| speed(&a.body)
-            > MOVING_M_S)
-        .await
-        .is_some(),
-        "the arm did not move again with perception back"
-    );
-    let end = wait_for(&status, Duration::from_secs(120), |st| {
-        st.body.phase.is_final()
-    })
-    .await
-    .expect("the task did not end");
-    eprintln!("ended {:?}: {}", end.body.phase, end.body.message);
-    assert!(!end.body.message.is_empty());
-    let errors = stack.shutdown().await;
-    assert!(errors.is_empty(), "{errors:?}");
-    let mut rec = Recorder::new(&s, ControllerKind::Pathset, s.run.seed).unwrap();
-    for t in truth.drain() {
-        rec.on_truth(&t.body);
-    }
-    let r = rec.finish(Some(&end.body));
-    eprintln!("{}", r.summary());
-    assert_eq!(r.ee_obstacle_contacts, 0, "{}", r.summary());
-    assert!(arms
-        .drain()
-        .iter()
-        .all(|a| a.body.mode == ArmMode::Operational));
+    moves_again_then_ends_clean(stack, &s, &arms, &status, &truth, Vec::new(), 10).await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -195,14 +169,29 @@ async fn lockstep_perception_killed_the_plant_waits_then_steps_over_the_unanswer
         waited >= timeout - Duration::from_millis(300),
         "stepped after {waited:?}, before the lockstep timeout"
     );
+    moves_again_then_ends_clean(stack, &s, &arms, &status, &truth, seen, 20).await;
+}
+
+/// With perception back: the arm moves again within `move_within_s`, the task ends with a
+/// clear status, no service failed, and over the whole run (`seen`, then what `truth` holds)
+/// no end-effector touched an obstacle and the arm never left operational mode.
+async fn moves_again_then_ends_clean(
+    stack: Stack,
+    s: &Scenario,
+    arms: &Probe<ArmState>,
+    status: &Probe<RegulationStatus>,
+    truth: &Probe<Truth>,
+    mut seen: Vec<Truth>,
+    move_within_s: u64,
+) {
     assert!(
-        wait_for(&arms, Duration::from_secs(20), |a| speed(&a.body)
+        wait_for(arms, Duration::from_secs(move_within_s), |a| speed(&a.body)
             > MOVING_M_S)
         .await
         .is_some(),
         "the arm did not move again with perception back"
     );
-    let end = wait_for(&status, Duration::from_secs(120), |st| {
+    let end = wait_for(status, Duration::from_secs(120), |st| {
         st.body.phase.is_final()
     })
     .await
@@ -211,7 +200,7 @@ async fn lockstep_perception_killed_the_plant_waits_then_steps_over_the_unanswer
     assert!(!end.body.message.is_empty());
     let errors = stack.shutdown().await;
     assert!(errors.is_empty(), "{errors:?}");
-    let mut rec = Recorder::new(&s, ControllerKind::Pathset, s.run.seed).unwrap();
+    let mut rec = Recorder::new(s, ControllerKind::Pathset, s.run.seed).unwrap();
     seen.extend(truth.drain().into_iter().map(|t| t.body));
     for t in &seen {
         rec.on_truth(t);
@@ -328,7 +317,11 @@ async fn planner_killed_during_a_replan(clock: ClockKind) {
         .is_some(),
         "the arm did not move on the new plan"
     );
-    let st = status.drain().pop().expect("status keeps coming").body;
+    // the newest status; none may have come since the last read (the arm moved at once)
+    let st = match status.drain().pop() {
+        Some(st) => st.body,
+        None => status.next(Duration::from_secs(5)).await.body,
+    };
     assert!(
         !matches!(st.phase, Phase::Failed | Phase::Stopped),
         "{:?}: {}",
