@@ -90,7 +90,10 @@ assert r["frames"] > 0, "no frames in the report"
 assert r["final_phase"] is not None, "no final phase: the run did not end with a status"
 assert r["message"], "no message"
 assert not r["service_errors"], r["service_errors"]
-assert r["success"] == (r["final_phase"] == "succeeded"), "success disagrees with the final phase"
+# regulation's "succeeded" must hold in the plant's truth; the other way round need not: a run
+# the monitor's time limit ends in the fine phase can be inside the tolerance by truth while
+# regulation, which declares success at 80 % of it (camera noise), has not yet
+assert r["success"] or r["final_phase"] != "succeeded", "regulation succeeded but the truth is outside the tolerance"
 if r["final_phase"] not in final:
     print(f"note: the run was ended by the monitor's time limit while regulation was {r['final_phase']}")
 if require:
