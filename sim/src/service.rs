@@ -36,7 +36,8 @@
 //!   whole stack at full speed; it steps at full speed again as soon as a frame's commands
 //!   move an arm. Pacing only delays steps, so a run stays the same for a seed.
 //! * **realtime**: the plant steps on the wall clock every [`REALTIME_TICK_MS`] and publishes
-//!   each camera frame (30 Hz by default) as it is captured; commands apply when they arrive.
+//!   each camera frame (30 Hz by default) as it is captured, and the arms' states also in
+//!   between, at [`REALTIME_ARM_STATE_HZ`]; commands apply when they arrive.
 //!   One step covers at most [`REALTIME_MAX_STEP_MS`]: when the plant's own process is held
 //!   up for longer (a loaded machine), plant time slips behind the wall clock instead of
 //!   jumping ahead. A jump would be a stretch of simulated time in which no command could
@@ -58,6 +59,13 @@ use std::time::{Duration, Instant};
 /// Wall-clock period of the realtime stepping loop, ms (the physics substeps inside each call
 /// of `step` stay at the fixed substep rate).
 pub const REALTIME_TICK_MS: u64 = 2;
+
+/// Realtime: the rate at which the arms' states are published between camera frames, Hz
+/// (each frame also carries them). A real arm streams its state far faster than the camera
+/// (the Flexiv RDK at 1 kHz); 100 Hz lets actuation's guard and a stop measurement see the
+/// arms within 10 ms instead of a camera period (33 ms), at 200 small messages a second.
+/// Lockstep keeps one state per arm and frame (the frames are the clock there).
+pub const REALTIME_ARM_STATE_HZ: f64 = 100.0;
 
 /// Realtime: the longest step the plant makes at once, ms; wall time beyond it (the plant
 /// process was not scheduled) is let slip. Well below the arms' default command timeout
@@ -127,6 +135,14 @@ impl Outputs {
         self.truth.put(plant.time_ns(), &plant.truth()).await?;
         let sent = self.obs.put_traced(stamp, &o).await?;
         Ok((o, sent.fate == dom_runtime::Fate::Lost))
+    }
+
+    /// Realtime: publishes the arms' states alone, stamped now (between frames).
+    async fn publish_arm_states(&self, plant: &Plant) -> Result<(), ServeError> {
+        for (arm, p) in &self.arms {
+            p.put(plant.time_ns(), &plant.arm_state(*arm)).await?;
+        }
+        Ok(())
     }
 
     /// Lockstep: publishes the frame; what the plant waits for (module docs).
@@ -263,6 +279,9 @@ pub async fn serve(
     let mut tick = tokio::time::interval(Duration::from_millis(REALTIME_TICK_MS));
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut last_frame = None;
+    // realtime: plant time of the last arm states sent, and their period, ns
+    let mut last_arm_states_ns = 0u64;
+    let arm_state_period_ns = (1e9 / REALTIME_ARM_STATE_HZ).round() as u64;
     // lockstep bookkeeping: the frame being answered, who answered it
     let mut ls = Lockstep {
         waiting: None,
@@ -355,6 +374,10 @@ pub async fn serve(
                     let (_, lost) = out.publish(&plant).await?;
                     counters.frames += 1;
                     counters.lost += u64::from(lost);
+                    last_arm_states_ns = plant.time_ns();
+                } else if plant.time_ns().saturating_sub(last_arm_states_ns) >= arm_state_period_ns {
+                    out.publish_arm_states(&plant).await?;
+                    last_arm_states_ns = plant.time_ns();
                 }
             }
         }

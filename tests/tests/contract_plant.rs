@@ -410,3 +410,60 @@ async fn plant_service_contract() {
     );
     assert!(counters.frames > 16);
 }
+
+/// Realtime: the arms' states are streamed between camera frames (at
+/// `REALTIME_ARM_STATE_HZ`), on the plant's clock and in order, so that a stop is seen within
+/// 10 ms and not a camera period later.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn realtime_plant_streams_arm_states_faster_than_the_camera() {
+    let (session, keys) = rig("plant-rt").await;
+    let s = scenario("narrow-passage");
+    let obs = Probe::<Observation>::new(&session, keys.observation()).await;
+    let arms = Probe::<ArmState>::new(&session, keys.arm_state_all()).await;
+    let served = {
+        let s = s.clone();
+        let opts = PlantOptions::new(ClockKind::Realtime, 3);
+        start_service(&session, &keys, Service::Plant, |node, stop| async move {
+            dom_sim::service::serve(&node, &s, opts, stop).await
+        })
+        .await
+    };
+    // skip the start-up, then listen for a second of wall time
+    let _ = obs.next(T).await;
+    let _ = (obs.drain(), arms.drain());
+    tokio::time::sleep(Duration::from_secs(1)).await;
+    let frames = obs.drain();
+    let states = arms.drain();
+    served.stop().await.unwrap();
+
+    assert!(
+        frames.len() >= 20,
+        "about 30 camera frames: {}",
+        frames.len()
+    );
+    for arm in [ArmName::Left, ArmName::Right] {
+        let stamps: Vec<u64> = states
+            .iter()
+            .filter(|e| e.body.arm == arm)
+            .map(|e| e.stamp_ns)
+            .collect();
+        assert!(
+            stamps.len() >= 2 * frames.len(),
+            "{arm:?}: {} states for {} frames (100 Hz expected)",
+            stamps.len(),
+            frames.len()
+        );
+        assert!(
+            stamps.windows(2).all(|w| w[0] < w[1]),
+            "{arm:?}: states in plant-time order"
+        );
+        let widest = stamps.windows(2).map(|w| w[1] - w[0]).max().unwrap_or(0);
+        // in plant time a gap is at most one period plus the longest single step
+        let bound = 1e9 / dom_sim::service::REALTIME_ARM_STATE_HZ
+            + dom_sim::service::REALTIME_MAX_STEP_MS * 1e6;
+        assert!(
+            widest as f64 <= bound,
+            "{arm:?}: a gap of {widest} ns between states"
+        );
+    }
+}

@@ -86,68 +86,86 @@ pub async fn serve(a: &ServeArgs) -> anyhow::Result<()> {
         rig = node.keys().rig(),
         "serving"
     );
-    let r: Result<(), ServeError> = match service {
-        Service::Target => Ok(dom_target::service::serve(&node, stop).await?),
-        Service::Planner => Ok(dom_planner::service::serve(&node, stop).await?),
-        Service::Transfer => Ok(dom_transfer::service::serve(&node, stop).await?),
-        Service::Perception => dom_perception::service::serve(&node, need()?, stop).await,
-        Service::Actuation => {
-            let s = need()?;
-            dom_actuation::service::serve(&node, s, a.clock.unwrap_or(s.run.clock), stop).await
-        }
-        Service::Regulation => {
-            let s = need()?;
-            let opts = dom_regulation::service::RegulationOptions {
-                controller: a.controller,
-                clock: a.clock.unwrap_or(s.run.clock),
-            };
-            dom_regulation::service::serve(&node, s, opts, stop).await
-        }
-        Service::Recorder => {
-            let opts = dom_recorder::RecorderOptions {
-                path: a.out.clone(),
-            };
-            dom_recorder::serve(&node, &opts, stop).await.map(|s| {
-                eprintln!(
-                    "recorded {} messages on {} keys into {}",
-                    s.messages,
-                    s.per_key.len(),
-                    a.out.display()
-                );
-            })
-        }
-        Service::Dashboard => {
-            let listener = dom_dashboard::bind(a.http).await?;
-            eprintln!("dashboard: http://{}/", listener.local_addr()?);
-            let opts = dom_dashboard::DashboardOptions {
-                scene: scenario.as_ref().map(SceneSpec::of),
-            };
-            dom_dashboard::serve(&node, listener, opts, stop).await
-        }
-        Service::Plant => {
-            let s = need()?;
-            spawn_scene_publisher(&node, s, shutdown.clone()).await?;
-            let mut opts = dom_sim::service::PlantOptions::new(
-                a.clock.unwrap_or(s.run.clock),
-                a.seed.unwrap_or(s.run.seed),
-            );
-            // a distributed plant is not ended by a driver: once the task is over it must
-            // not spin the whole stack
-            opts.idle_pacing = true;
-            dom_sim::service::serve(&node, s, opts, stop)
-                .await
-                .map(|c| {
-                    tracing::info!(
-                        frames = c.frames,
-                        misses = c.misses,
-                        refused = c.refused,
-                        "plant stopped"
+    // On a stop request the liveliness token goes first, before the service winds down:
+    // actuation zeroes the arms on regulation's withdrawal, and the time a service takes to
+    // finish what it was doing (a step, a planning query) must not delay that.
+    let withdraw = async {
+        shutdown.wait().await;
+        node.withdraw().await;
+    };
+    let run = async {
+        let r: Result<(), ServeError> = match service {
+            Service::Target => Ok(dom_target::service::serve(&node, stop).await?),
+            Service::Planner => Ok(dom_planner::service::serve(&node, stop).await?),
+            Service::Transfer => Ok(dom_transfer::service::serve(&node, stop).await?),
+            Service::Perception => dom_perception::service::serve(&node, need()?, stop).await,
+            Service::Actuation => {
+                let s = need()?;
+                dom_actuation::service::serve(&node, s, a.clock.unwrap_or(s.run.clock), stop).await
+            }
+            Service::Regulation => {
+                let s = need()?;
+                let opts = dom_regulation::service::RegulationOptions {
+                    controller: a.controller,
+                    clock: a.clock.unwrap_or(s.run.clock),
+                };
+                dom_regulation::service::serve(&node, s, opts, stop).await
+            }
+            Service::Recorder => {
+                let opts = dom_recorder::RecorderOptions {
+                    path: a.out.clone(),
+                };
+                dom_recorder::serve(&node, &opts, stop).await.map(|s| {
+                    eprintln!(
+                        "recorded {} messages on {} keys into {}",
+                        s.messages,
+                        s.per_key.len(),
+                        a.out.display()
                     );
                 })
-        }
-        other => anyhow::bail!("`dom serve {other}` is not available in this build"),
+            }
+            Service::Dashboard => {
+                let listener = dom_dashboard::bind(a.http).await?;
+                eprintln!("dashboard: http://{}/", listener.local_addr()?);
+                let opts = dom_dashboard::DashboardOptions {
+                    scene: scenario.as_ref().map(SceneSpec::of),
+                };
+                dom_dashboard::serve(&node, listener, opts, stop).await
+            }
+            Service::Plant => {
+                let s = need()?;
+                spawn_scene_publisher(&node, s, shutdown.clone()).await?;
+                let mut opts = dom_sim::service::PlantOptions::new(
+                    a.clock.unwrap_or(s.run.clock),
+                    a.seed.unwrap_or(s.run.seed),
+                );
+                // a distributed plant is not ended by a driver: once the task is over it must
+                // not spin the whole stack
+                opts.idle_pacing = true;
+                dom_sim::service::serve(&node, s, opts, stop)
+                    .await
+                    .map(|c| {
+                        tracing::info!(
+                            frames = c.frames,
+                            misses = c.misses,
+                            refused = c.refused,
+                            "plant stopped"
+                        );
+                    })
+            }
+            other => anyhow::bail!("`dom serve {other}` is not available in this build"),
+        };
+        Ok::<_, anyhow::Error>(r)
     };
-    r?;
+    let served = async {
+        let r = run.await;
+        // ended on its own (an error, a closed input): the withdrawal must not wait on a
+        // signal that may never come
+        shutdown.trigger();
+        r
+    };
+    let (r, ()) = tokio::join!(served, withdraw);
+    r??;
     Ok(())
 }
 

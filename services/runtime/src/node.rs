@@ -128,6 +128,21 @@ impl Node {
         Ok(())
     }
 
+    /// Undeclares this service's liveliness token (idempotent): the service is going away
+    /// and must no longer be counted on. A stopping service calls it first, before it winds
+    /// down, so that whoever depends on it (actuation on regulation: zero velocity at once)
+    /// reacts to the stop request and not to the end of the process. Dropping the node does
+    /// the same, later.
+    pub async fn withdraw(&self) {
+        let token = self.token.lock().unwrap_or_else(|p| p.into_inner()).take();
+        if let Some(t) = token {
+            if let Err(e) = t.undeclare().await {
+                tracing::warn!(error = %e, "liveliness token not undeclared; it goes with the session");
+            }
+            tracing::debug!(service = self.service.as_str(), "withdrawn");
+        }
+    }
+
     /// Whether the liveliness token is declared.
     pub fn is_announced(&self) -> bool {
         self.token
