@@ -216,6 +216,7 @@ fn perception_state() -> PerceptionState {
             on_obstacle: p(200.0, 200.0),
             obstacle: "E1".into(),
         }],
+        contour: vec![p(160.0, 220.0), p(180.0, 220.0), p(170.0, 240.0)],
     }
 }
 

@@ -35,11 +35,10 @@ fn assert_clean_success(r: &RunReport) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn single_point_gets_stuck_plans_an_ee_path_and_succeeds() {
-    // Seed 2, not the scenario's seed 1: with seed 1 the sheet catches on E1's top edge,
-    // the arm stalls at the pull limit beside the corner and σ_EE cannot free it (a known
-    // failure of about 1 seed in 6, left open in issue 4; `dom suite --seeds N` reports
-    // the rate). Seed 2 goes through the full stuck → σ_EE → resume sequence.
-    let r = run_seed("single-point", ControllerKind::Pathset, 2).await;
+    // The scenario's own seed: the README's first example. (Until σ_EE counted the sheet
+    // it drags, this seed failed: σ_EE grazed E1's top with the end-effector, the sheet
+    // hanging below it jammed against E1's left face and the arm stalled at its pull limit.)
+    let r = run("single-point", ControllerKind::Pathset).await;
     assert_clean_success(&r);
     assert!(
         r.stuck_events >= 1,

@@ -201,6 +201,11 @@ pub struct PerceptionState {
     pub object_clearance: Option<ObjectClearance>,
     /// d(r, E) per arm.
     pub ee: Vec<EeClearance>,
+    /// The object's silhouette as observed in this frame (the camera's contour), px; empty
+    /// when unknown. Regulation plans σ_EE so that the object it carries keeps clear where
+    /// it can. Absent in messages of earlier builds (read as empty).
+    #[serde(default)]
+    pub contour: Vec<Point>,
 }
 
 impl Message for PerceptionState {
@@ -208,6 +213,9 @@ impl Message for PerceptionState {
     fn validate(&self) -> Result<(), Invalid> {
         for (i, p) in self.points.iter().enumerate() {
             check_point(&format!("points[{i}].at"), p.at)?;
+        }
+        for (i, p) in self.contour.iter().enumerate() {
+            check_point(&format!("contour[{i}]"), *p)?;
         }
         check_all_finite("y", &self.y)?;
         check_all_finite("y_error", &self.y_error)?;

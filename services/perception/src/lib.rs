@@ -228,6 +228,7 @@ impl Perception {
             jh: Matrix::from_dmatrix(&jh),
             object_clearance,
             ee,
+            contour: contour.to_vec(),
         })
     }
 

@@ -243,6 +243,8 @@ fn object_clearance_reports_the_closest_obstacle_and_walls() {
     let st = p
         .update(1, 0, &fb, &rect_contour(140.0, 200.0, 100.0, 80.0), &[])
         .unwrap();
+    // the silhouette goes on to regulation as seen (σ_EE plans with the object it drags)
+    assert_eq!(st.contour, rect_contour(140.0, 200.0, 100.0, 80.0));
     let c = st.object_clearance.unwrap();
     assert!((c.distance_px - 60.0).abs() < 1e-12);
     assert!(c.obstacle == "E1" || c.obstacle == "E2");
@@ -259,6 +261,7 @@ fn object_clearance_reports_the_closest_obstacle_and_walls() {
     // no silhouette → unknown
     let st = p.update(3, 0, &fb, &[], &[]).unwrap();
     assert!(st.object_clearance.is_none());
+    assert!(st.contour.is_empty());
 }
 
 #[test]

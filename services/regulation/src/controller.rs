@@ -19,7 +19,7 @@ use crate::config::RegulatorConfig;
 use crate::constraints::{
     c1_term, c2_term, c3_term, combine, saturate, stretch_guard, ConstraintTerm,
 };
-use crate::ee_path::{plan_ee_path, EePathTracker};
+use crate::ee_path::{plan_ee_path_carrying, Carried, EePathTracker};
 use crate::error::RegulationError;
 use crate::jacobian::{
     damped_pinv, Exploration, JacobianEstimate, BROYDEN_MIN_STEP_PX, PINV_DAMPING,
@@ -139,6 +139,8 @@ struct Input {
     ey: DVector<f64>,
     jy: DMatrix<f64>,
     jh: DMatrix<f64>,
+    /// The object's observed silhouette, px (empty when unknown).
+    contour: Vec<Point>,
 }
 
 /// The §V controller as a state machine. See the module docs for the phases.
@@ -477,6 +479,7 @@ impl Regulator {
             ey: DVector::from_column_slice(&st.y_error),
             jy: st.jy.to_dmatrix(),
             jh,
+            contour: st.contour.clone(),
         })
     }
 
@@ -967,11 +970,25 @@ impl Regulator {
         let mut trackers = Vec::with_capacity(n_arms);
         for (a, sh) in shift.iter().enumerate() {
             let r = Point::new(input.r[2 * a], input.r[2 * a + 1]);
-            let path = plan_ee_path(
+            // the object goes along: σ_EE avoids dragging its silhouette (carried rigidly
+            // with the end-effector, a first-order guess) into obstacles where a detour can
+            // (module docs of ee_path)
+            let others: Vec<Point> = (0..n_arms)
+                .filter(|&b| b != a)
+                .map(|b| Point::new(input.r[2 * b], input.r[2 * b + 1]))
+                .collect();
+            let carried = Carried::new(
+                &input.contour,
+                r,
+                &others,
+                self.cfg.constraints.do_obstacle_px,
+            );
+            let path = plan_ee_path_carrying(
                 &self.cfg.scene,
                 r,
                 r + *sh,
                 self.cfg.constraints.ee_obstacle_px,
+                carried.as_ref(),
             )?;
             trackers.push(EePathTracker::new(path));
         }

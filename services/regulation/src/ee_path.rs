@@ -1,5 +1,21 @@
 //! Local end-effector paths σ_EE (§V-C): planning around obstacles on a small grid with A*
 //! and shortcutting, and tracking by carrot following.
+//!
+//! # The object goes along
+//!
+//! The paper plans σ_EE for the end-effector alone and relaxes the object's constraints while
+//! it is tracked. But the end-effector drags the object: a σ_EE that grazes an obstacle with
+//! the end-effector drags a sheet hanging 50 px below it straight into that obstacle's face,
+//! where the sheet jams (the single-point scene: the sheet's lower half pinned to E1's left
+//! face, the arm at its pull limit beside the top corner, every σ_EE timing out). So σ_EE's
+//! cost also counts the object: its observed silhouette, carried rigidly with the
+//! end-effector (a first-order guess of where it goes), and the mean shortfall of its points
+//! from c₁'s clearance ([`Carried::deficit`]). A step costs its length × (1 +
+//! [`EE_CARRY_WEIGHT`] × deficit): the path detours to carry the object clear where a detour
+//! exists (over the obstacle rather than along its top) and accepts contact where none does
+//! (contact stays allowed while σ_EE is tracked, as in the paper). The end-effector's own
+//! clearance stays a hard constraint. Shortcutting keeps a shortcut only when it costs no
+//! more than the path it replaces, so the detour is not cut away again.
 
 use crate::error::RegulationError;
 use dom_proto::{Path, Point, Scene, Segment};
@@ -31,6 +47,96 @@ pub const EE_PATH_TIME_FACTOR: f64 = 3.0;
 
 /// Extra time allowed to follow σ_EE, s.
 pub const EE_PATH_TIME_SLACK_S: f64 = 2.0;
+
+/// Weight of the carried object's clearance deficit in σ_EE's cost ([`Carried::deficit`]):
+/// a step along which every carried point is on an obstacle's boundary costs 1 + this times
+/// its length. 8: a detour of up to 8× the length of a step that drags the whole object
+/// along an obstacle is worth it.
+pub const EE_CARRY_WEIGHT: f64 = 8.0;
+
+/// At most this many silhouette points are carried (the contour evenly subsampled): the
+/// deficit is a mean, and 32 points resolve it to about 3 %.
+pub const EE_CARRY_MAX_POINTS: usize = 32;
+
+/// A carried point deeper inside an obstacle than this many clearances counts as this deep
+/// (the deficit of one point is at most 1 + this): a point cannot be pulled in further
+/// than the object's own size, and one deep point must not outweigh the rest.
+pub const EE_CARRY_MAX_DEPTH: f64 = 2.0;
+
+/// The object σ_EE drags along: its silhouette as offsets from the end-effector, and the
+/// clearance its points should keep (c₁'s threshold), px.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Carried {
+    offsets: Vec<Point>,
+    clearance_px: f64,
+}
+
+impl Carried {
+    /// The part of the silhouette `contour` (image px) that an end-effector at `ee` carries,
+    /// to keep `clearance_px`: with other grasping end-effectors at `others`, only the
+    /// points nearer to `ee` than to any of them (each grasp drives the part of the object
+    /// nearest to it; the other part goes with the other arm's σ_EE). At most
+    /// [`EE_CARRY_MAX_POINTS`] points, evenly spaced. `None` when there is nothing to carry:
+    /// no such point, a non-finite point, or a clearance that is not positive.
+    pub fn new(
+        contour: &[Point],
+        ee: Point,
+        others: &[Point],
+        clearance_px: f64,
+    ) -> Option<Carried> {
+        if !(ee.is_finite() && clearance_px.is_finite() && clearance_px > 0.0)
+            || contour.iter().chain(others).any(|p| !p.is_finite())
+        {
+            return None;
+        }
+        let own: Vec<Point> = contour
+            .iter()
+            .copied()
+            .filter(|p| others.iter().all(|o| p.dist_sq(ee) <= p.dist_sq(*o)))
+            .collect();
+        if own.is_empty() {
+            return None;
+        }
+        let n = own.len().min(EE_CARRY_MAX_POINTS);
+        let offsets = (0..n).map(|i| own[i * own.len() / n] - ee).collect();
+        Some(Carried {
+            offsets,
+            clearance_px,
+        })
+    }
+
+    /// The mean clearance shortfall of the silhouette carried to an end-effector at `at`, in
+    /// clearances: 0 when every point keeps the clearance, 1 when every point is on an
+    /// obstacle's boundary, more when points are inside one (each counted at most
+    /// [`EE_CARRY_MAX_DEPTH`] clearances deep). The image border counts as an obstacle.
+    pub fn deficit(&self, scene: &Scene, at: Point) -> f64 {
+        let c = self.clearance_px;
+        let total: f64 = self
+            .offsets
+            .iter()
+            .map(|&o| {
+                let d = signed_clearance(scene, at + o, c);
+                ((c - d) / c).clamp(0.0, 1.0 + EE_CARRY_MAX_DEPTH)
+            })
+            .sum();
+        total / self.offsets.len() as f64
+    }
+}
+
+/// The signed distance from `p` to the nearest obstacle or wall (negative inside), px;
+/// obstacles farther than `enough` are not looked at (the result is then at least
+/// `enough`).
+fn signed_clearance(scene: &Scene, p: Point, enough: f64) -> f64 {
+    let mut best = f64::INFINITY;
+    for o in scene.obstacles() {
+        let bound = o.polygon.aabb().dist_to_point(p);
+        if bound >= best || bound >= enough {
+            continue;
+        }
+        best = best.min(o.polygon.signed_distance(p));
+    }
+    best
+}
 
 #[derive(Copy, Clone, PartialEq)]
 struct Open {
@@ -88,6 +194,19 @@ pub fn plan_ee_path(
     goal: Point,
     clearance_px: f64,
 ) -> Result<Path, RegulationError> {
+    plan_ee_path_carrying(scene, start, goal, clearance_px, None)
+}
+
+/// [`plan_ee_path`] for an end-effector that drags `carried` along: the A* cost and the
+/// shortcutting also count the object's clearance deficit (module docs). With `None` it is
+/// [`plan_ee_path`]. Fails as that does.
+pub fn plan_ee_path_carrying(
+    scene: &Scene,
+    start: Point,
+    goal: Point,
+    clearance_px: f64,
+    carried: Option<&Carried>,
+) -> Result<Path, RegulationError> {
     if !start.is_finite() || !goal.is_finite() {
         return Err(RegulationError::EePath("non-finite start or goal".into()));
     }
@@ -140,7 +259,8 @@ pub fn plan_ee_path(
     } else {
         grid.center(g)
     };
-    let cells = astar(&grid, s, g)
+    let mut cost = StepCost::new(scene, &grid, carried);
+    let cells = astar(&grid, s, g, &mut cost)
         .ok_or_else(|| RegulationError::EePath("no collision-free path in the window".into()))?;
     let mut pts = vec![start];
     pts.extend(cells.iter().skip(1).map(|&c| grid.center(c)));
@@ -148,8 +268,59 @@ pub fn plan_ee_path(
         pts.pop();
     }
     pts.push(goal_pt);
-    let pts = shortcut(scene, &pts, clearance_px);
+    let pts = shortcut(scene, &grid, &pts, clearance_px, &mut cost);
     Path::new(pts).map_err(|e| RegulationError::EePath(e.to_string()))
+}
+
+/// The cost of moving the end-effector: length × (1 + [`EE_CARRY_WEIGHT`] × the carried
+/// object's deficit), the deficit evaluated once per grid cell, when first needed.
+struct StepCost<'a> {
+    scene: &'a Scene,
+    carried: Option<&'a Carried>,
+    /// Deficit per cell; NaN until evaluated.
+    deficit: Vec<f64>,
+}
+
+impl<'a> StepCost<'a> {
+    fn new(scene: &'a Scene, grid: &Grid, carried: Option<&'a Carried>) -> StepCost<'a> {
+        let n = if carried.is_some() {
+            grid.nx * grid.ny
+        } else {
+            0
+        };
+        StepCost {
+            scene,
+            carried,
+            deficit: vec![f64::NAN; n],
+        }
+    }
+
+    /// The cost factor (≥ 1) in cell `c`.
+    fn factor(&mut self, grid: &Grid, c: usize) -> f64 {
+        let Some(carried) = self.carried else {
+            return 1.0;
+        };
+        if self.deficit[c].is_nan() {
+            self.deficit[c] = carried.deficit(self.scene, grid.center(c));
+        }
+        1.0 + EE_CARRY_WEIGHT * self.deficit[c]
+    }
+
+    /// The cost of the straight move from `a` to `b`, sampled every half cell.
+    fn segment(&mut self, grid: &Grid, a: Point, b: Point) -> f64 {
+        let len = a.dist(b);
+        if self.carried.is_none() {
+            return len;
+        }
+        let n = (len / (0.5 * EE_GRID_PX)).ceil().max(1.0) as usize;
+        let step = len / n as f64;
+        (0..n)
+            .map(|i| {
+                let mid = a + (b - a) * ((i as f64 + 0.5) / n as f64);
+                step * self.factor(grid, grid.cell_of(mid))
+            })
+            .sum()
+    }
 }
 
 fn nearest_free(grid: &Grid, c: usize, target: Point) -> Option<usize> {
@@ -165,7 +336,7 @@ fn nearest_free(grid: &Grid, c: usize, target: Point) -> Option<usize> {
         .map(|(i, _)| i)
 }
 
-fn astar(grid: &Grid, s: usize, g: usize) -> Option<Vec<usize>> {
+fn astar(grid: &Grid, s: usize, g: usize, cost_of: &mut StepCost) -> Option<Vec<usize>> {
     let n = grid.nx * grid.ny;
     let mut cost = vec![f64::INFINITY; n];
     let mut parent = vec![usize::MAX; n];
@@ -217,7 +388,9 @@ fn astar(grid: &Grid, s: usize, g: usize) -> Option<Vec<usize>> {
                 } else {
                     EE_GRID_PX
                 };
-                let c = cost[cell] + step;
+                // the mean of both cells' factors: the move spends half its length in each
+                let factor = 0.5 * (cost_of.factor(grid, cell) + cost_of.factor(grid, nb));
+                let c = cost[cell] + step * factor;
                 if c < cost[nb] {
                     cost[nb] = c;
                     parent[nb] = cell;
@@ -233,14 +406,28 @@ fn astar(grid: &Grid, s: usize, g: usize) -> Option<Vec<usize>> {
 }
 
 /// Greedy shortcutting: from each kept point jump to the farthest later point whose segment
-/// keeps the clearance (or to the next point when none does).
-fn shortcut(scene: &Scene, pts: &[Point], clearance_px: f64) -> Vec<Point> {
+/// keeps the clearance and costs no more than the path it replaces (or to the next point
+/// when none does).
+fn shortcut(
+    scene: &Scene,
+    grid: &Grid,
+    pts: &[Point],
+    clearance_px: f64,
+    cost: &mut StepCost,
+) -> Vec<Point> {
+    // cost along the path up to each point
+    let mut along = vec![0.0; pts.len()];
+    for k in 1..pts.len() {
+        along[k] = along[k - 1] + cost.segment(grid, pts[k - 1], pts[k]);
+    }
     let mut out = vec![pts[0]];
     let mut i = 0;
     while i + 1 < pts.len() {
         let mut next = i + 1;
         for j in (i + 2..pts.len()).rev() {
-            if scene.segment_free(&Segment::new(pts[i], pts[j]), clearance_px) {
+            if scene.segment_free(&Segment::new(pts[i], pts[j]), clearance_px)
+                && cost.segment(grid, pts[i], pts[j]) <= (along[j] - along[i]) * (1.0 + 1e-9)
+            {
                 next = j;
                 break;
             }
@@ -373,6 +560,109 @@ mod tests {
             "{:?}",
             p.points()
         );
+    }
+
+    /// A sheet hanging below and behind the end-effector: its outline as image points for
+    /// an end-effector at `ee` (60 px back, 50 px down).
+    fn hanging_sheet(ee: Point) -> Vec<Point> {
+        let mut c = Vec::new();
+        for i in 0..=6 {
+            c.push(ee + Point::new(-10.0 * i as f64, 0.0));
+        }
+        for i in 1..=5 {
+            c.push(ee + Point::new(-60.0, 10.0 * i as f64));
+        }
+        for i in 1..=6 {
+            c.push(ee + Point::new(-60.0 + 10.0 * i as f64, 50.0));
+        }
+        for i in 1..5 {
+            c.push(ee + Point::new(0.0, 50.0 - 10.0 * i as f64));
+        }
+        c
+    }
+
+    #[test]
+    fn the_carried_deficit_counts_points_short_of_the_clearance() {
+        let scene = wall_scene();
+        let ee = Point::new(100.0, 150.0);
+        let sheet = hanging_sheet(ee);
+        let c = Carried::new(&sheet, ee, &[], 15.0).unwrap();
+        assert_eq!(
+            c.deficit(&scene, ee),
+            0.0,
+            "clear of the wall and the border"
+        );
+        // carried so that its right edge lies on the wall's left face (x = 180)
+        let on_face = c.deficit(&scene, Point::new(180.0, 150.0));
+        assert!(on_face > 0.2 && on_face < 1.0, "{on_face}");
+        // and pushed well into the wall: more
+        assert!(c.deficit(&scene, Point::new(215.0, 150.0)) > on_face);
+        assert!(Carried::new(&[], ee, &[], 15.0).is_none());
+        assert!(Carried::new(&sheet, ee, &[], 0.0).is_none());
+        assert!(Carried::new(&[Point::new(f64::NAN, 0.0)], ee, &[], 15.0).is_none());
+        let many: Vec<Point> = (0..500)
+            .map(|i| ee + Point::new(-0.1 * i as f64, 0.0))
+            .collect();
+        assert_eq!(
+            Carried::new(&many, ee, &[], 15.0).unwrap().offsets.len(),
+            EE_CARRY_MAX_POINTS
+        );
+        // a second grasp at the sheet's far corner takes the points nearer to it
+        let other = ee + Point::new(-60.0, 50.0);
+        let half = Carried::new(&sheet, ee, &[other], 15.0).unwrap();
+        assert!(half.offsets.len() < sheet.len());
+        for o in &half.offsets {
+            assert!((ee + *o).dist(ee) <= (ee + *o).dist(other), "{o:?}");
+        }
+        // a grasp that holds nothing of it carries nothing
+        assert!(Carried::new(&sheet, ee + Point::new(500.0, 0.0), &[ee], 15.0).is_none());
+    }
+
+    #[test]
+    fn a_carried_sheet_is_lifted_over_a_wall_the_end_effector_alone_would_graze() {
+        // a wall from y = 120 down to the border; the end-effector crosses 20 px above its
+        // top, clear for itself, but the sheet hanging 50 px below it would be dragged
+        // through the wall's top
+        let scene = Scene::new(
+            400.0,
+            300.0,
+            vec![Obstacle {
+                name: "wall".into(),
+                polygon: Polygon::rect(Point::new(180.0, 120.0), Point::new(40.0, 180.0)),
+            }],
+        );
+        let (start, goal) = (Point::new(100.0, 100.0), Point::new(300.0, 100.0));
+        let plain = plan_ee_path(&scene, start, goal, 10.0).unwrap();
+        assert_eq!(
+            plain.points().len(),
+            2,
+            "straight across: {:?}",
+            plain.points()
+        );
+
+        let carried = Carried::new(&hanging_sheet(start), start, &[], 15.0).unwrap();
+        let p = plan_ee_path_carrying(&scene, start, goal, 10.0, Some(&carried)).unwrap();
+        assert_eq!((p.start(), p.end()), (start, goal));
+        for seg in p.segments() {
+            assert!(scene.segment_clearance(&seg) >= 10.0 - 1e-6, "{seg:?}");
+        }
+        // over the wall, the end-effector is high enough for the sheet to clear it
+        let highest = p.points().iter().map(|q| q.y).fold(f64::INFINITY, f64::min);
+        assert!(highest <= 60.0, "{:?}", p.points());
+        // and the sheet's deficit integrated along the path is far smaller
+        let dragged = |path: &Path| -> f64 {
+            (0..=200)
+                .map(|i| carried.deficit(&scene, path.point_at(i as f64 / 200.0)))
+                .sum::<f64>()
+        };
+        let (lifted, grazed) = (dragged(&p), dragged(&plain));
+        assert!(
+            grazed > 5.0 && lifted < 0.2 * grazed,
+            "{lifted} vs {grazed}"
+        );
+        // without a carried object the planner is the plain one
+        let none = plan_ee_path_carrying(&scene, start, goal, 10.0, None).unwrap();
+        assert_eq!(none.points(), plain.points());
     }
 
     #[test]

@@ -141,6 +141,7 @@ impl Plant {
             jh: Matrix::default(),
             object_clearance: best,
             ee,
+            contour: vec![],
         }
     }
 
