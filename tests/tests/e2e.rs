@@ -150,20 +150,24 @@ async fn narrow_passage_sheet_is_squeezed_through_the_wider_gap_where_the_baseli
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn foam_block_path_set_keeps_clear_and_above_90_degrees_where_the_baseline_touches() {
-    // §VI-E: bend the strip to 121° past the foam block. Seed 2, not the scenario's seed 1:
-    // seeds 1 and 3 end 5–16 px (or degrees) short of S_d at the time limit without contact
-    // (`dom suite sim/scenarios/foam-block.toml --seeds 6` reports the rate; issue 4).
-    let r = run_seed("foam-block", ControllerKind::Pathset, 2).await;
+    // §VI-E: bend the strip to 121° past the foam block, on the scenario's own seed.
+    let r = run("foam-block", ControllerKind::Pathset).await;
     assert_clean_success(&r);
     assert_eq!(r.do_obstacle_contact_s, 0.0, "{}", r.summary());
     let bend = r.min_bend_deg.expect("the task has an angle feature");
     assert!(bend >= 90.0, "the strip was over-bent to {bend:.1}°");
-    // the pure deformation controller (eq. 34) drags the strip across the block
-    let b = run_seed("foam-block", ControllerKind::Baseline, 2).await;
+    // the pure deformation controller (eq. 34) drags the strip across the block and bends
+    // it past the 90° the constraint allows (it has no c₃)
+    let b = run("foam-block", ControllerKind::Baseline).await;
     assert_eq!(b.ee_obstacle_contacts, 0, "{}", b.summary());
     assert!(
         !b.success && b.do_obstacle_contact_s > 1.0,
         "the baseline was expected to touch the block and fail: {}",
         b.summary()
+    );
+    let b_bend = b.min_bend_deg.expect("the task has an angle feature");
+    assert!(
+        b_bend < 90.0,
+        "the baseline was expected to over-bend the strip: {b_bend:.1}°"
     );
 }
