@@ -87,6 +87,18 @@ async fn box_insertion_succeeds_without_contact() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn cable_insertion_relaxes_c1_at_the_port_and_goes_in() {
+    // §VI-F: the head must enter a 16 px slot where c₁ (15 px) cannot hold; σ_p ends in it
+    // without crossing the passage's segment, so only the c₁-infeasible-passage rule
+    // (risk::c1_infeasible_segments) relaxes c₁ there (before it, c₁ pushed the head back
+    // out of the port until stuck detection sent the arm round a σ_EE detour)
+    let r = run("cable-insertion", ControllerKind::Pathset).await;
+    assert_clean_success(&r);
+    assert!(r.relaxed_s > 0.5, "c₁ was never relaxed: {}", r.summary());
+    assert_eq!(r.stuck_events, 0, "{}", r.summary());
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn bending_move_into_the_box_path_set_succeeds_where_the_baseline_touches() {
     // §VI-D: bend the strip to 100° while its vertex goes into the ⊔ box
     let r = run("bending-move", ControllerKind::Pathset).await;

@@ -36,7 +36,9 @@ use crate::error::RegulationError;
 use crate::jacobian::{
     damped_pinv, Exploration, JacobianEstimate, BROYDEN_MIN_STEP_PX, PINV_DAMPING,
 };
-use crate::risk::{local_path_width, risky_at, risky_segments, RiskySegment};
+use crate::risk::{
+    c1_infeasible_segments, local_path_width, risky_at, risky_segments, RiskySegment,
+};
 use crate::stuck::StuckDetector;
 use crate::tracking::{PathSetTracker, TrackingOutput, TAU_WINDOW_AHEAD_PX};
 use dom_proto::features::{FeatureMap, FeatureTerm};
@@ -96,10 +98,10 @@ pub enum Event {
     PlanAccepted { risky_segments: usize },
     /// Path-set (or baseline) tracking started.
     TrackingStarted,
-    /// τ_e,p entered a risky segment (c₁ relaxed).
-    RiskySegmentEntered { crossing: usize, tau: f64 },
-    /// τ_e,p left a risky segment (c₁ re-imposed).
-    RiskySegmentLeft { crossing: usize, tau: f64 },
+    /// τ_e,p entered a risky segment (c₁ relaxed); `passage` indexes the plan's passages.
+    RiskySegmentEntered { passage: usize, tau: f64 },
+    /// τ_e,p left a risky segment (c₁ re-imposed); `passage` indexes the plan's passages.
+    RiskySegmentLeft { passage: usize, tau: f64 },
     /// The pivot is within pivot_radius_px of s_d,p: targets fixed at S_d.
     FineEntered { tau: f64 },
     /// Constraint violations repeated without progress (§V-C); `count` is the number of
@@ -295,6 +297,11 @@ impl Regulator {
         let tracker = PathSetTracker::new(&plan)
             .ok_or_else(|| RegulationError::Plan("a feedback point has no path".into()))?;
         self.risky = risky_segments(&plan, self.cfg.exit_run_px);
+        self.risky.extend(c1_infeasible_segments(
+            &plan,
+            &self.cfg.scene,
+            self.cfg.constraints.do_obstacle_px,
+        ));
         self.pending.push(Event::PlanAccepted {
             risky_segments: self.risky.len(),
         });
@@ -918,13 +925,13 @@ impl Regulator {
         if now != self.in_risk {
             if let Some(k) = self.in_risk {
                 events.push(Event::RiskySegmentLeft {
-                    crossing: self.risky[k].crossing,
+                    passage: self.risky[k].passage,
                     tau: o.tau_pivot,
                 });
             }
             if let Some(k) = now {
                 events.push(Event::RiskySegmentEntered {
-                    crossing: self.risky[k].crossing,
+                    passage: self.risky[k].passage,
                     tau: o.tau_pivot,
                 });
             }
