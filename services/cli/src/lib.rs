@@ -95,3 +95,61 @@ pub fn init_logging() {
         .with_writer(std::io::stderr)
         .try_init();
 }
+
+/// The directory of the bundled scenarios, relative to the repository root.
+pub const SCENARIO_DIR: &str = "sim/scenarios";
+
+/// Loads the scenario file at `path`. When there is no such file but a bundled scenario of
+/// that name exists (`dom run single-point` for `sim/scenarios/single-point.toml`), the
+/// error says so; the file is never guessed silently.
+pub fn load_scenario(path: &std::path::Path) -> anyhow::Result<dom_proto::Scenario> {
+    load_scenario_in(path, std::path::Path::new(SCENARIO_DIR))
+}
+
+/// [`load_scenario`] with the bundled scenarios looked up in `dir`.
+fn load_scenario_in(
+    path: &std::path::Path,
+    dir: &std::path::Path,
+) -> anyhow::Result<dom_proto::Scenario> {
+    match dom_proto::Scenario::load(path) {
+        Ok(s) => Ok(s),
+        Err(e @ dom_proto::scenario::ScenarioError::Io { .. }) => {
+            let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned());
+            let bundled = stem
+                .map(|s| dir.join(format!("{s}.toml")))
+                .filter(|b| b.as_path() != path && b.is_file());
+            match bundled {
+                Some(b) => Err(anyhow::Error::new(e).context(format!(
+                    "no scenario file {}; did you mean {}?",
+                    path.display(),
+                    b.display()
+                ))),
+                None => Err(e.into()),
+            }
+        }
+        Err(e) => Err(e.into()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    #[test]
+    fn a_missing_scenario_file_names_the_bundled_one_of_that_name() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../sim/scenarios");
+        let e = load_scenario_in(Path::new("single-point"), &dir).unwrap_err();
+        let text = format!("{e:#}");
+        assert!(text.contains("did you mean"), "{text}");
+        assert!(text.contains("single-point.toml"), "{text}");
+        assert!(text.contains("No such file"), "the cause is kept: {text}");
+        // no bundled scenario of that name: the plain error, once
+        let e = load_scenario_in(Path::new("no-such-scenario"), &dir).unwrap_err();
+        let text = format!("{e:#}");
+        assert!(!text.contains("did you mean"), "{text}");
+        assert_eq!(text.matches("No such file").count(), 1, "{text}");
+        // the bundled file itself loads
+        assert!(load_scenario_in(&dir.join("single-point.toml"), &dir).is_ok());
+    }
+}

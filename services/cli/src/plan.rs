@@ -406,7 +406,7 @@ pub fn plan_svg(doc: &PlanDoc, s: &Scenario) -> String {
 
 /// The `dom plan` command.
 pub fn run(a: &PlanArgs) -> anyhow::Result<ExitCode> {
-    let mut s = Scenario::load(&a.scenario)?;
+    let mut s = crate::load_scenario(&a.scenario)?;
     if let Some(seed) = a.seed {
         s.planner.seed = seed;
     }

@@ -68,7 +68,7 @@ impl ScenarioArgs {
     /// Loads the scenario and applies the overrides (the seed goes to the plant and the
     /// planner). Fails when the file does not load or has no [object] and [task].
     pub fn load(&self) -> anyhow::Result<(Scenario, ControllerKind, ClockKind, u64)> {
-        let mut s = Scenario::load(&self.scenario)?;
+        let mut s = crate::load_scenario(&self.scenario)?;
         s.closed_loop()?;
         let seed = self.seed.unwrap_or(s.run.seed);
         s.planner.seed = seed;

@@ -69,7 +69,7 @@ pub async fn serve(a: &ServeArgs) -> anyhow::Result<()> {
         Served::Service(s) => s,
     };
     let scenario = match &a.scenario {
-        Some(p) => Some(Scenario::load(p)?),
+        Some(p) => Some(crate::load_scenario(p)?),
         None => None,
     };
     let need = || -> anyhow::Result<&Scenario> {

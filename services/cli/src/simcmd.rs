@@ -3,7 +3,6 @@
 
 use anyhow::Context;
 use clap::Args;
-use dom_proto::Scenario;
 use dom_sim::script::{run_script, MovesFile};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -24,7 +23,7 @@ pub struct SimArgs {
 }
 
 pub fn run(a: &SimArgs) -> anyhow::Result<ExitCode> {
-    let s = Scenario::load(&a.scenario)?;
+    let s = crate::load_scenario(&a.scenario)?;
     let moves =
         MovesFile::load(&a.script).with_context(|| format!("reading {}", a.script.display()))?;
     let seed = a.seed.unwrap_or(s.run.seed);

@@ -33,6 +33,10 @@ pub struct SuiteArgs {
     /// Print {"rows": [...]} as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Also write every run's report.json and report.svg into
+    /// DIR/<scenario>-<controller>-seed<N>/ (to look into the seeds that failed).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
 }
 
 /// One line of the table.
@@ -117,11 +121,13 @@ pub fn closed_loop_scenarios(dir: &Path) -> anyhow::Result<Vec<(PathBuf, Scenari
     Ok(out)
 }
 
-/// Runs the suite and returns its rows.
+/// Runs the suite and returns its rows; with `out`, every run's report.json and report.svg
+/// go into `out/<scenario>-<controller>-seed<N>/` as they come.
 pub async fn suite(
     scenarios: &[Scenario],
     controllers: &[ControllerKind],
     seeds: u64,
+    out: Option<&Path>,
 ) -> anyhow::Result<Vec<SuiteRow>> {
     let mut rows = Vec::new();
     for s in scenarios {
@@ -129,7 +135,23 @@ pub async fn suite(
             let mut reports = Vec::new();
             for seed in 1..=seeds {
                 let cfg = RunConfig::new(jittered(s, seed), c, ClockKind::Lockstep, seed);
-                reports.push(run_embedded(&cfg).await?);
+                let report = run_embedded(&cfg).await?;
+                if let Some(out) = out {
+                    let dir = crate::ensure_dir(&out.join(format!(
+                        "{}-{}-seed{seed}",
+                        s.name,
+                        c.as_str()
+                    )))?;
+                    crate::write_file(
+                        &dir.join("report.json"),
+                        &serde_json::to_string_pretty(&report)?,
+                    )?;
+                    crate::write_file(
+                        &dir.join("report.svg"),
+                        &crate::report::report_svg(&report, &cfg.scenario),
+                    )?;
+                }
+                reports.push(report);
             }
             let n = reports.len().max(1) as f64;
             rows.push(SuiteRow {
@@ -162,8 +184,8 @@ pub fn run(a: &SuiteArgs) -> anyhow::Result<ExitCode> {
     } else {
         a.files
             .iter()
-            .map(Scenario::load)
-            .collect::<Result<_, _>>()?
+            .map(|f| crate::load_scenario(f))
+            .collect::<anyhow::Result<_>>()?
     };
     let controllers: Vec<ControllerKind> = match a.controller {
         Some(c) => vec![c],
@@ -172,7 +194,7 @@ pub fn run(a: &SuiteArgs) -> anyhow::Result<ExitCode> {
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()?;
-    let rows = rt.block_on(suite(&scenarios, &controllers, a.seeds))?;
+    let rows = rt.block_on(suite(&scenarios, &controllers, a.seeds, a.out.as_deref()))?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&SuiteDoc { rows })?);
     } else {
