@@ -423,6 +423,10 @@ pub enum EePathEnd {
     PivotPassed,
     /// The time budget of σ_EE ran out.
     TimedOut,
+    /// The end-effectors made no headway along σ_EE for a while (the object holds them:
+    /// caught on an obstacle, or taut at the arms' pull limit); tracking resumes, and stuck
+    /// detection may plan a new σ_EE from where they are.
+    Stalled,
 }
 
 /// One arm's local end-effector path σ_EE, image px.

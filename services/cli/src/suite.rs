@@ -33,8 +33,9 @@ pub struct SuiteArgs {
     /// Print {"rows": [...]} as JSON.
     #[arg(long)]
     pub json: bool,
-    /// Also write every run's report.json and report.svg into
-    /// DIR/<scenario>-<controller>-seed<N>/ (to look into the seeds that failed).
+    /// Also write every run's report.json, report.svg and scenario.toml (the seed's
+    /// perturbed scenario: `dom run` on it repeats the run) into
+    /// DIR/<scenario>-<controller>-seed<N>/, to look into the seeds that failed.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
 }
@@ -121,8 +122,8 @@ pub fn closed_loop_scenarios(dir: &Path) -> anyhow::Result<Vec<(PathBuf, Scenari
     Ok(out)
 }
 
-/// Runs the suite and returns its rows; with `out`, every run's report.json and report.svg
-/// go into `out/<scenario>-<controller>-seed<N>/` as they come.
+/// Runs the suite and returns its rows; with `out`, every run's report.json, report.svg and
+/// scenario.toml go into `out/<scenario>-<controller>-seed<N>/` as they come.
 pub async fn suite(
     scenarios: &[Scenario],
     controllers: &[ControllerKind],
@@ -150,6 +151,8 @@ pub async fn suite(
                         &dir.join("report.svg"),
                         &crate::report::report_svg(&report, &cfg.scenario),
                     )?;
+                    // the seed's jittered scenario: `dom run DIR/scenario.toml` is this run
+                    crate::write_file(&dir.join("scenario.toml"), &cfg.scenario.to_toml_string())?;
                 }
                 reports.push(report);
             }

@@ -61,6 +61,9 @@ async fn a_suite_row_per_scenario_and_controller_with_every_report_written() {
             assert_eq!(report["controller"], c.as_str());
             assert_eq!(report["success"], true);
             durations.push(report["duration_s"].as_f64().unwrap());
+            // the run's own scenario, seed and pose included
+            let again = Scenario::load(dir.join("scenario.toml")).unwrap();
+            assert_eq!(again, jittered(&s, seed));
             let svg = std::fs::read_to_string(dir.join("report.svg")).unwrap();
             assert!(
                 svg.starts_with("<svg") || svg.starts_with("<?xml"),

@@ -31,7 +31,7 @@ use crate::config::RegulatorConfig;
 use crate::constraints::{
     c1_term, c2_term, c3_term, combine, saturate, stretch_guard, ConstraintTerm,
 };
-use crate::ee_path::{plan_ee_path_carrying, Carried, EePathTracker};
+use crate::ee_path::{plan_ee_path_carrying, Carried, EePathTracker, EE_STALL_PX, EE_STALL_S};
 use crate::error::RegulationError;
 use crate::jacobian::{
     damped_pinv, Exploration, JacobianEstimate, BROYDEN_MIN_STEP_PX, PINV_DAMPING,
@@ -185,6 +185,8 @@ pub struct Regulator {
     relaxed_s: f64,
     ee_paths: Vec<EePathTracker>,
     ee_deadline_s: f64,
+    /// σ_EE's last headway: (t_s when the progress last grew by EE_STALL_PX, that progress).
+    ee_progress: (f64, f64),
     ee_tau_target: f64,
     pending: Vec<Event>,
     status: RegulationStatus,
@@ -234,6 +236,7 @@ impl Regulator {
             relaxed_s: 0.0,
             ee_paths: Vec::new(),
             ee_deadline_s: 0.0,
+            ee_progress: (0.0, 0.0),
             ee_tau_target: 1.0,
             pending: Vec::new(),
             status,
@@ -769,6 +772,10 @@ impl Regulator {
         }
         if self.phase == Phase::EePath {
             self.status.activation = [false, true, false];
+            let progress: f64 = self.ee_paths.iter().map(EePathTracker::progress_px).sum();
+            if progress >= self.ee_progress.1 + EE_STALL_PX {
+                self.ee_progress = (t_s, progress);
+            }
             match self.ee_path_exit(t_s, input) {
                 None => {
                     let mut task = DVector::zeros(input.r.len());
@@ -1026,6 +1033,7 @@ impl Regulator {
             .map(EePathTracker::time_budget_s)
             .fold(0.0, f64::max);
         self.ee_deadline_s = t_s + budget;
+        self.ee_progress = (t_s, 0.0);
         let paths = trackers.iter().map(|t| t.path().clone()).collect();
         self.ee_paths = trackers;
         Ok(paths)
@@ -1052,6 +1060,9 @@ impl Regulator {
                 }
             }
         }
-        (t_s >= self.ee_deadline_s).then_some(EePathEnd::TimedOut)
+        if t_s >= self.ee_deadline_s {
+            return Some(EePathEnd::TimedOut);
+        }
+        (t_s - self.ee_progress.0 >= EE_STALL_S).then_some(EePathEnd::Stalled)
     }
 }

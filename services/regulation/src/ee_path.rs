@@ -48,6 +48,16 @@ pub const EE_PATH_TIME_FACTOR: f64 = 3.0;
 /// Extra time allowed to follow σ_EE, s.
 pub const EE_PATH_TIME_SLACK_S: f64 = 2.0;
 
+/// σ_EE is given up as stalled when the end-effectors' progress along it (summed over the
+/// arms) grows by less than [`EE_STALL_PX`] in this long, s. At the cruise speed
+/// (30 px/s) the arms cover 90 px in that time; the time budget of a long σ_EE is tens of
+/// seconds, which a caught object would otherwise spend holding the arms in place
+/// (squeeze-sheet: 39 s, to the end of the run).
+pub const EE_STALL_S: f64 = 3.0;
+
+/// Progress along σ_EE below this within [`EE_STALL_S`] is a stall, px.
+pub const EE_STALL_PX: f64 = 5.0;
+
 /// Weight of the carried object's clearance deficit in σ_EE's cost ([`Carried::deficit`]):
 /// a step along which every carried point is on an obstacle's boundary costs 1 + this times
 /// its length. 8: a detour of up to 8× the length of a step that drags the whole object
@@ -472,6 +482,11 @@ impl EePathTracker {
         self.tau = self.tau.max(t);
         let carrot = self.path.point_at(self.tau + EE_LOOKAHEAD_PX / len);
         (carrot - r) * EE_PATH_GAIN
+    }
+
+    /// How far along σ_EE the tracker has got (its projection never goes back), px.
+    pub fn progress_px(&self) -> f64 {
+        self.tau * self.path.length()
     }
 
     /// The time allowed to follow this path, s.

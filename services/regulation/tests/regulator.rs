@@ -307,6 +307,60 @@ fn c2_keeps_the_end_effector_clear_and_never_approaches() {
 }
 
 #[test]
+fn an_ee_path_the_arm_cannot_follow_is_given_up_as_stalled() {
+    // The wall of the next test; once σ_EE starts, the arm is held in place (the object
+    // caught on something): the regulator must not wait out σ_EE's whole time budget.
+    let scene = Scene::new(
+        640.0,
+        480.0,
+        vec![rect("wall", (240.0, 120.0), (20.0, 160.0))],
+    );
+    let r0 = Point::new(100.0, 200.0);
+    let sd = [Point::new(450.0, 200.0)];
+    let features = point_feature("p", sd[0]);
+    let mut plant = Plant::new(
+        &["p"],
+        &[ArmName::Left],
+        vec![r0],
+        vec![r0],
+        DMatrix::identity(2, 2),
+        scene,
+        &features,
+    );
+    let mut reg = Regulator::new(config(&plant, &features, ControllerKind::Pathset)).unwrap();
+    reg.set_plan(straight_plan(&plant.ids, &plant.s(), &sd, "p"))
+        .unwrap();
+    let (mut planned_at, mut ended) = (None, None);
+    for k in 0..3000 {
+        let st = plant.state();
+        let t = k as f64 * DT;
+        let out = reg.step(t, &st);
+        for e in &out.events {
+            match e {
+                Event::EePathPlanned { .. } if planned_at.is_none() => planned_at = Some(t),
+                Event::EePathEnded { how } if ended.is_none() => ended = Some((t, *how)),
+                _ => {}
+            }
+        }
+        if ended.is_some() {
+            break;
+        }
+        if out.status.phase != Phase::EePath {
+            plant.apply(&out.command, DT);
+        }
+    }
+    let planned_at = planned_at.expect("the arm got stuck and σ_EE was planned");
+    let (t_end, how) = ended.expect("σ_EE ended");
+    assert_eq!(how, EePathEnd::Stalled);
+    let waited = t_end - planned_at;
+    let stall = dom_regulation::ee_path::EE_STALL_S;
+    assert!(
+        (stall - DT..=stall + 2.0 * DT).contains(&waited),
+        "gave up after {waited} s"
+    );
+}
+
+#[test]
 fn blocked_single_point_gets_stuck_plans_ee_path_and_resumes() {
     // A thin wall across the straight path of a single grasped point.
     let scene = Scene::new(
