@@ -158,14 +158,7 @@ async fn monitor(a: &MonitorArgs) -> anyhow::Result<bool> {
     events.flush()?;
     let mut report = rec.finish(last_status.as_ref());
     report.wall_s = wall.map(|w| w.elapsed().as_secs_f64()).unwrap_or(0.0);
-    crate::write_file(
-        &dir.join("report.json"),
-        &serde_json::to_string_pretty(&report)?,
-    )?;
-    crate::write_file(
-        &dir.join("report.svg"),
-        &crate::report::report_svg(&report, &s),
-    )?;
+    crate::report::write_report(&dir, &report, &s)?;
     println!("{}", report.summary());
     println!("wrote {}", dir.display());
     drop(node);

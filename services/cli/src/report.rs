@@ -381,6 +381,15 @@ fn plot(
     }
 }
 
+/// Writes `dir/report.json` and `dir/report.svg` for a run of `s`; returns the JSON written
+/// (`dom run --json` prints it). `dir` must exist.
+pub fn write_report(dir: &std::path::Path, r: &RunReport, s: &Scenario) -> anyhow::Result<String> {
+    let json = serde_json::to_string_pretty(r)?;
+    crate::write_file(&dir.join("report.json"), &json)?;
+    crate::write_file(&dir.join("report.svg"), &report_svg(r, s))?;
+    Ok(json)
+}
+
 /// report.svg: the scene (obstacles, planned path set, true trajectories of every feedback
 /// point and end-effector) over time plots of the truth feature error, the DO–obstacle and
 /// EE–obstacle distances, and regulation's tracking error and local path width.

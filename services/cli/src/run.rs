@@ -480,12 +480,7 @@ pub fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
         run_embedded_with(&cfg, attach).await
     })?;
     let report = outcome.report;
-    let json = serde_json::to_string_pretty(&report)?;
-    crate::write_file(&dir.join("report.json"), &json)?;
-    crate::write_file(
-        &dir.join("report.svg"),
-        &crate::report::report_svg(&report, &cfg.scenario),
-    )?;
+    let json = crate::report::write_report(&dir, &report, &cfg.scenario)?;
     if a.json {
         println!("{json}");
     } else {

@@ -143,14 +143,7 @@ pub async fn suite(
                         s.name,
                         c.as_str()
                     )))?;
-                    crate::write_file(
-                        &dir.join("report.json"),
-                        &serde_json::to_string_pretty(&report)?,
-                    )?;
-                    crate::write_file(
-                        &dir.join("report.svg"),
-                        &crate::report::report_svg(&report, &cfg.scenario),
-                    )?;
+                    crate::report::write_report(&dir, &report, &cfg.scenario)?;
                     // the seed's jittered scenario: `dom run DIR/scenario.toml` is this run
                     crate::write_file(&dir.join("scenario.toml"), &cfg.scenario.to_toml_string())?;
                 }

@@ -219,6 +219,28 @@ mod tests {
         assert_eq!(local_path_width(&scene, &through, 0.5), 0.0);
     }
 
+    /// The plan of one feedback point `p` along `path`, with no passages or crossings.
+    fn one_point_plan(path: Path) -> TaskPlan {
+        TaskPlan {
+            ids: vec!["p".into()],
+            s0: vec![path.start()],
+            sd: vec![path.end()],
+            path_set: PathSet {
+                pivot: "p".into(),
+                paths: vec![PointPath {
+                    point: "p".into(),
+                    path,
+                }],
+            },
+            passages: vec![],
+            crossings: vec![],
+            chords_px: vec![],
+            method: "forward".into(),
+            feasible: true,
+            strong_homotopic_like: true,
+        }
+    }
+
     /// A slot 16 px high between two blocks (x 470–500), the passage segment joining their
     /// far corners at x = 500, and a path along y = 240 from x = `from` to x = `to`.
     fn slot_plan(from: f64, to: f64) -> (Scene, TaskPlan) {
@@ -244,34 +266,15 @@ mod tests {
                 .collect(),
         );
         let path = Path::straight(Point::new(from, 240.0), Point::new(to, 240.0)).unwrap();
-        let plan = TaskPlan {
-            ids: vec!["p".into()],
-            s0: vec![path.start()],
-            sd: vec![path.end()],
-            path_set: PathSet {
-                pivot: "p".into(),
-                paths: vec![PointPath {
-                    point: "p".into(),
-                    path,
-                }],
-            },
-            passages: vec![dom_proto::Passage {
-                a: "top".into(),
-                b: "bottom".into(),
-                a_index: 0,
-                b_index: 1,
-                segment: dom_proto::Segment::new(
-                    Point::new(500.0, 232.0),
-                    Point::new(500.0, 248.0),
-                ),
-                width: 16.0,
-            }],
-            crossings: vec![],
-            chords_px: vec![],
-            method: "forward".into(),
-            feasible: true,
-            strong_homotopic_like: true,
-        };
+        let mut plan = one_point_plan(path);
+        plan.passages = vec![dom_proto::Passage {
+            a: "top".into(),
+            b: "bottom".into(),
+            a_index: 0,
+            b_index: 1,
+            segment: dom_proto::Segment::new(Point::new(500.0, 232.0), Point::new(500.0, 248.0)),
+            width: 16.0,
+        }];
         (scene, plan)
     }
 
@@ -317,24 +320,9 @@ mod tests {
             point: path.point_at(tau),
             width,
         };
-        let plan = TaskPlan {
-            ids: vec!["p".into()],
-            s0: vec![path.start()],
-            sd: vec![path.end()],
-            path_set: PathSet {
-                pivot: "p".into(),
-                paths: vec![PointPath {
-                    point: "p".into(),
-                    path: path.clone(),
-                }],
-            },
-            passages: vec![],
-            crossings: vec![crossing(0.25, 20.0), crossing(0.75, 100.0)],
-            chords_px: vec![40.0, 40.0],
-            method: "forward".into(),
-            feasible: true,
-            strong_homotopic_like: true,
-        };
+        let mut plan = one_point_plan(path.clone());
+        plan.crossings = vec![crossing(0.25, 20.0), crossing(0.75, 100.0)];
+        plan.chords_px = vec![40.0, 40.0];
         let w = risky_segments(&plan, 0.0);
         assert_eq!(w.len(), 1);
         assert_eq!(w[0].crossing, Some(0));

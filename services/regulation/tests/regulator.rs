@@ -306,10 +306,9 @@ fn c2_keeps_the_end_effector_clear_and_never_approaches() {
     assert_eq!(log.last().unwrap().1.status.phase, Phase::Succeeded);
 }
 
-#[test]
-fn an_ee_path_the_arm_cannot_follow_is_given_up_as_stalled() {
-    // The wall of the next test; once σ_EE starts, the arm is held in place (the object
-    // caught on something): the regulator must not wait out σ_EE's whole time budget.
+/// A thin wall across the straight path of a single grasped point, and a path-set
+/// regulator with the straight plan through it.
+fn walled_single_point() -> (Plant, Regulator) {
     let scene = Scene::new(
         640.0,
         480.0,
@@ -318,7 +317,7 @@ fn an_ee_path_the_arm_cannot_follow_is_given_up_as_stalled() {
     let r0 = Point::new(100.0, 200.0);
     let sd = [Point::new(450.0, 200.0)];
     let features = point_feature("p", sd[0]);
-    let mut plant = Plant::new(
+    let plant = Plant::new(
         &["p"],
         &[ArmName::Left],
         vec![r0],
@@ -330,6 +329,14 @@ fn an_ee_path_the_arm_cannot_follow_is_given_up_as_stalled() {
     let mut reg = Regulator::new(config(&plant, &features, ControllerKind::Pathset)).unwrap();
     reg.set_plan(straight_plan(&plant.ids, &plant.s(), &sd, "p"))
         .unwrap();
+    (plant, reg)
+}
+
+#[test]
+fn an_ee_path_the_arm_cannot_follow_is_given_up_as_stalled() {
+    // Once σ_EE starts, the arm is held in place (the object
+    // caught on something): the regulator must not wait out σ_EE's whole time budget.
+    let (mut plant, mut reg) = walled_single_point();
     let (mut planned_at, mut ended) = (None, None);
     for k in 0..3000 {
         let st = plant.state();
@@ -362,27 +369,7 @@ fn an_ee_path_the_arm_cannot_follow_is_given_up_as_stalled() {
 
 #[test]
 fn blocked_single_point_gets_stuck_plans_ee_path_and_resumes() {
-    // A thin wall across the straight path of a single grasped point.
-    let scene = Scene::new(
-        640.0,
-        480.0,
-        vec![rect("wall", (240.0, 120.0), (20.0, 160.0))],
-    );
-    let r0 = Point::new(100.0, 200.0);
-    let sd = [Point::new(450.0, 200.0)];
-    let features = point_feature("p", sd[0]);
-    let mut plant = Plant::new(
-        &["p"],
-        &[ArmName::Left],
-        vec![r0],
-        vec![r0],
-        DMatrix::identity(2, 2),
-        scene,
-        &features,
-    );
-    let mut reg = Regulator::new(config(&plant, &features, ControllerKind::Pathset)).unwrap();
-    reg.set_plan(straight_plan(&plant.ids, &plant.s(), &sd, "p"))
-        .unwrap();
+    let (mut plant, mut reg) = walled_single_point();
     let log = run(&mut reg, &mut plant, 5000);
     let last = &log.last().unwrap().1;
     assert_eq!(
