@@ -93,6 +93,33 @@ impl Scene {
         }
         best
     }
+    /// Signed clearance of `p`, px (negative inside an obstacle or wall: the depth in the
+    /// deepest one), and its gradient: the unit vector pointing away from the nearest
+    /// obstacle point (toward the nearest boundary point when inside).
+    pub fn signed_clearance(&self, p: Point) -> (f64, Point) {
+        let (d, idx) = self.clearance(p);
+        if d > 0.0 {
+            let c = self.obstacles[idx].polygon.closest_boundary_point(p);
+            let g = (p - c).normalized().unwrap_or(Point::new(1.0, 0.0));
+            return (d, g);
+        }
+        // Inside one or more obstacles: the deepest one decides.
+        let mut best: Option<(f64, Point)> = None;
+        for o in &self.obstacles {
+            if o.polygon.contains(p) {
+                let c = o.polygon.closest_boundary_point(p);
+                let depth = c.dist(p);
+                if best.is_none_or(|(b, _)| -depth < b) {
+                    let g = (c - p)
+                        .normalized()
+                        .or_else(|| (p - o.polygon.centroid()).normalized())
+                        .unwrap_or(Point::new(1.0, 0.0));
+                    best = Some((-depth, g));
+                }
+            }
+        }
+        best.unwrap_or((0.0, Point::new(1.0, 0.0)))
+    }
     /// Distance from the segment to the nearest obstacle or wall, px.
     pub fn segment_clearance(&self, s: &Segment) -> f64 {
         let mut best = f64::INFINITY;

@@ -125,27 +125,12 @@ impl Carried {
             .offsets
             .iter()
             .map(|&o| {
-                let d = signed_clearance(scene, at + o, c);
+                let d = scene.signed_clearance(at + o).0;
                 ((c - d) / c).clamp(0.0, 1.0 + EE_CARRY_MAX_DEPTH)
             })
             .sum();
         total / self.offsets.len() as f64
     }
-}
-
-/// The signed distance from `p` to the nearest obstacle or wall (negative inside), px;
-/// obstacles farther than `enough` are not looked at (the result is then at least
-/// `enough`).
-fn signed_clearance(scene: &Scene, p: Point, enough: f64) -> f64 {
-    let mut best = f64::INFINITY;
-    for o in scene.obstacles() {
-        let bound = o.polygon.aabb().dist_to_point(p);
-        if bound >= best || bound >= enough {
-            continue;
-        }
-        best = best.min(o.polygon.signed_distance(p));
-    }
-    best
 }
 
 #[derive(Copy, Clone, PartialEq)]

@@ -26,7 +26,7 @@ pub use error::TargetError;
 pub use pivot::select_pivot;
 pub use qp::QpFailure;
 pub use registration::{extract_rotation, reference_configuration, rotation_matrix};
-pub use solve::{signed_clearance, SolveStatus};
+pub use solve::SolveStatus;
 
 use dom_proto::scenario::{Constraints, TaskSpec};
 use dom_proto::{Point, Scene};

@@ -118,35 +118,6 @@ pub struct SolveReport {
     pub iterations: usize,
 }
 
-/// Signed obstacle clearance of `p`, px (negative depth inside an obstacle or wall), and its
-/// gradient: the unit vector pointing away from the nearest obstacle point (toward the
-/// nearest boundary point when inside).
-pub fn signed_clearance(scene: &Scene, p: Point) -> (f64, Point) {
-    let (d, idx) = scene.clearance(p);
-    let obstacles = scene.obstacles();
-    if d > 0.0 {
-        let c = obstacles[idx].polygon.closest_boundary_point(p);
-        let g = (p - c).normalized().unwrap_or(Point::new(1.0, 0.0));
-        return (d, g);
-    }
-    // Inside one or more obstacles: the deepest one decides.
-    let mut best: Option<(f64, Point)> = None;
-    for o in obstacles {
-        if o.polygon.contains(p) {
-            let c = o.polygon.closest_boundary_point(p);
-            let depth = c.dist(p);
-            if best.is_none_or(|(b, _)| -depth < b) {
-                let g = (c - p)
-                    .normalized()
-                    .or_else(|| (p - o.polygon.centroid()).normalized())
-                    .unwrap_or(Point::new(1.0, 0.0));
-                best = Some((-depth, g));
-            }
-        }
-    }
-    best.unwrap_or((0.0, Point::new(1.0, 0.0)))
-}
-
 /// Objective, constraints and their derivatives at one iterate.
 struct Eval {
     f: f64,
@@ -246,7 +217,7 @@ impl<'a> Problem<'a> {
         for (k, &i) in lay.free.iter().enumerate() {
             let r = s[i] - self.s_ref[i];
             let smooth = (r.norm_sq() + eps * eps).sqrt();
-            let (clr, cg) = signed_clearance(self.scene, s[i]);
+            let (clr, cg) = self.scene.signed_clearance(s[i]);
             f += w * ((1.0 - self.lambda) * (smooth - eps) - self.lambda * clr);
             let gi = r * ((1.0 - self.lambda) * w / smooth) - cg * (self.lambda * w);
             g[2 * k] = gi.x;
