@@ -242,6 +242,7 @@ fn task_plan() -> TaskPlan {
         passages: vec![passage()],
         crossings: vec![crossing()],
         chords_px: vec![50.0],
+        exit_run_px: 0.0,
         method: "general".into(),
         feasible: true,
         strong_homotopic_like: true,

@@ -73,3 +73,29 @@ fn every_shipped_scenario_loads_and_is_consistent() {
         }
     }
 }
+
+/// The task scenarios (every closed-loop scenario but the paper's planning figures fig*)
+/// carry the scene, the object's physics and the task only: no `[planner]` or `[control]`
+/// table, since what the algorithm needs it derives (dom_proto::scenario::derive).
+#[test]
+fn shipped_task_scenarios_set_no_algorithm_parameters() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../sim/scenarios");
+    let mut tasks = 0;
+    for (file, s) in scenarios() {
+        if file.starts_with("fig") || s.closed_loop().is_err() {
+            continue;
+        }
+        tasks += 1;
+        let text = std::fs::read_to_string(dir.join(&file)).expect("readable");
+        let table: toml::Table = text.parse().expect("valid TOML");
+        for key in ["planner", "control"] {
+            assert!(
+                !table.contains_key(key),
+                "{file} sets [{key}]: a task scenario carries no algorithm parameters"
+            );
+        }
+        assert_eq!(s.planner, Default::default(), "{file}");
+        assert_eq!(s.control, Default::default(), "{file}");
+    }
+    assert!(tasks >= 7, "expected the task scenarios, found {tasks}");
+}

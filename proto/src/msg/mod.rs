@@ -360,6 +360,11 @@ pub struct TaskPlan {
     /// ‖Σ_t ∩ P_σp(1, i)‖ (eq. 19) for each crossing, px: a crossing whose passage is not
     /// wider than its chord is a narrow passage (eq. 25).
     pub chords_px: Vec<f64>,
+    /// The straight run the path set makes after each narrow passage (the planner's
+    /// `passage_exit_run_px` it was built with), px: the object is still in the passage over
+    /// that run, so c₁ stays relaxed over it (0: none).
+    #[serde(default)]
+    pub exit_run_px: f64,
     /// `forward` or `general` (§IV).
     pub method: String,
     pub feasible: bool,

@@ -19,6 +19,7 @@
 //! bare pivot problem with top-level `start` and `goal` and no object
 //! ([`Scenario::problem`]).
 
+pub mod derive;
 mod sim;
 
 pub use sim::{ArmSpec, CameraSpec, MaterialSpec};
@@ -405,21 +406,27 @@ pub struct PlannerParams {
     /// k_δ of §III-A (δ = k_δ · d(s_i, C)).
     pub k_delta: f64,
     /// f̲_P of eq. (11): passages narrower than this are rejected, px.
-    pub min_passage_px: f64,
+    /// When absent: for a task, the narrowest the object can be made
+    /// ([`derive::min_passable_width_px`]); else [`derive::DEFAULT_MIN_PASSAGE_PX`]. Read it
+    /// with [`PlannerParams::min_passage`].
+    pub min_passage_px: Option<f64>,
     /// ε̲_P of eq. (11): the f_P given to a path through a too-narrow passage.
     pub eps_narrow: f64,
     /// ε̄_P of eq. (11): the f_P of a path through no passage, px. When absent, the image
     /// diagonal (a path through no passage is as good as one through the widest possible gap).
     pub eps_open_px: Option<f64>,
-    /// δ̲ of eq. (20): clearance kept by the repositioned pivot inside a passage, px.
-    pub reposition_clearance_px: f64,
+    /// δ̲ of eq. (20): clearance kept by the repositioned pivot inside a passage, px. When
+    /// absent, derived for a task ([`derive`]); [`PlannerParams::reposition_clearance`] reads it.
+    pub reposition_clearance_px: Option<f64>,
     /// Straight run after a narrow passage, px (0: none, the paper's path set). Beyond the
     /// crossing of a passage narrower than the object's chord, σ_p* goes on straight along the
     /// passage's normal for this far (clipped by obstacles and by the goal) before it turns
     /// towards the goal, and the other points keep their compressed offsets over that run, so
     /// the part of the object trailing the feedback points is drawn straight through the
-    /// passage rather than wrapped round its exit corner (see dom-transfer's `exit`).
-    pub passage_exit_run_px: f64,
+    /// passage rather than wrapped round its exit corner (see dom-transfer's `exit`). When
+    /// absent, derived for a task from the object's trailing length ([`derive`]);
+    /// [`PlannerParams::exit_run`] reads it.
+    pub passage_exit_run_px: Option<f64>,
     /// Spacing of the smoothed, densified paths handed to tracking, px.
     pub densify_px: f64,
 }
@@ -438,6 +445,25 @@ impl PlannerParams {
             (None, None) => BARE_PIVOT_CLEARANCE_PX,
         }
     }
+
+    /// δ̲ of eq. (20), px: `reposition_clearance_px`, else
+    /// [`derive::DEFAULT_REPOSITION_CLEARANCE_PX`].
+    pub fn reposition_clearance(&self) -> f64 {
+        self.reposition_clearance_px
+            .unwrap_or(derive::DEFAULT_REPOSITION_CLEARANCE_PX)
+    }
+
+    /// f̲_P of eq. (11), px: `min_passage_px`, else [`derive::DEFAULT_MIN_PASSAGE_PX`].
+    pub fn min_passage(&self) -> f64 {
+        self.min_passage_px
+            .unwrap_or(derive::DEFAULT_MIN_PASSAGE_PX)
+    }
+
+    /// The straight run after a narrow passage, px: `passage_exit_run_px`, else 0 (the
+    /// paper's path set).
+    pub fn exit_run(&self) -> f64 {
+        self.passage_exit_run_px.unwrap_or(0.0)
+    }
 }
 
 impl Default for PlannerParams {
@@ -454,11 +480,11 @@ impl Default for PlannerParams {
             goal_bias: 0.05,
             clearance_px: None,
             k_delta: 1.2,
-            min_passage_px: 10.0,
+            min_passage_px: None,
             eps_narrow: 1e-3,
             eps_open_px: None,
-            reposition_clearance_px: 5.0,
-            passage_exit_run_px: 0.0,
+            reposition_clearance_px: None,
+            passage_exit_run_px: None,
             densify_px: 2.0,
         }
     }
@@ -470,8 +496,12 @@ impl Default for PlannerParams {
 pub enum ControllerKind {
     /// Path-set tracking with constraint regulation (§V).
     Pathset,
-    /// The pure deformation controller of eq. (34).
+    /// The pure deformation controller of eq. (34) with its feature rows weighted by the
+    /// success tolerances (dom-regulation's `baseline::feature_weights`), the law the
+    /// path-set controller's fine phase also uses.
     Baseline,
+    /// Eq. (34) exactly as the paper writes it: ṙ = −(J_y J_d)⁺ K_F e_y, unweighted.
+    BaselinePaper,
 }
 
 impl std::str::FromStr for ControllerKind {
@@ -480,8 +510,9 @@ impl std::str::FromStr for ControllerKind {
         match s {
             "pathset" => Ok(ControllerKind::Pathset),
             "baseline" => Ok(ControllerKind::Baseline),
+            "baseline-paper" | "baseline_paper" => Ok(ControllerKind::BaselinePaper),
             _ => Err(format!(
-                "unknown controller `{s}`, expected pathset or baseline"
+                "unknown controller `{s}`, expected pathset, baseline or baseline-paper"
             )),
         }
     }
@@ -492,7 +523,16 @@ impl ControllerKind {
         match self {
             ControllerKind::Pathset => "pathset",
             ControllerKind::Baseline => "baseline",
+            ControllerKind::BaselinePaper => "baseline_paper",
         }
+    }
+
+    /// Whether this is a pure deformation controller (eq. 34): no plan, no path set.
+    pub fn is_baseline(self) -> bool {
+        matches!(
+            self,
+            ControllerKind::Baseline | ControllerKind::BaselinePaper
+        )
     }
 }
 
@@ -944,13 +984,19 @@ impl Scenario {
             non_negative("planner.clearance_px", c)?;
         }
         positive("planner.k_delta", p.k_delta)?;
-        non_negative("planner.min_passage_px", p.min_passage_px)?;
+        if let Some(v) = p.min_passage_px {
+            non_negative("planner.min_passage_px", v)?;
+        }
         positive("planner.eps_narrow", p.eps_narrow)?;
         if let Some(e) = p.eps_open_px {
             positive("planner.eps_open_px", e)?;
         }
-        non_negative("planner.reposition_clearance_px", p.reposition_clearance_px)?;
-        non_negative("planner.passage_exit_run_px", p.passage_exit_run_px)?;
+        if let Some(v) = p.reposition_clearance_px {
+            non_negative("planner.reposition_clearance_px", v)?;
+        }
+        if let Some(v) = p.passage_exit_run_px {
+            non_negative("planner.passage_exit_run_px", v)?;
+        }
         positive("planner.densify_px", p.densify_px)?;
         Ok(())
     }

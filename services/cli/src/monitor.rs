@@ -61,6 +61,9 @@ async fn monitor(a: &MonitorArgs) -> anyhow::Result<bool> {
         .subscriber::<RegulationStatus>(keys.regulation_status())
         .await?;
     let mut plans = node.subscriber::<TaskPlan>(keys.regulation_plan()).await?;
+    let mut ee_paths = node
+        .subscriber::<dom_proto::msg::EePathPlan>(keys.regulation_ee_path())
+        .await?;
     let mut arms = node.subscriber::<ArmState>(keys.arm_state_all()).await?;
     node.announce().await?;
     eprintln!("monitor: following rig {} ({clock:?} clock)", keys.rig());
@@ -138,6 +141,10 @@ async fn monitor(a: &MonitorArgs) -> anyhow::Result<bool> {
                 let Some(r) = r else { break };
                 rec.on_plan(r.msg.body);
             }
+            r = ee_paths.recv() => {
+                let Some(r) = r else { break };
+                rec.on_ee_path(&r.msg.body);
+            }
             _ = stop.wait() => {
                 eprintln!("monitor: stopped on request");
                 break;
@@ -156,7 +163,7 @@ async fn monitor(a: &MonitorArgs) -> anyhow::Result<bool> {
         }
     }
     events.flush()?;
-    let mut report = rec.finish(last_status.as_ref());
+    let mut report = rec.finish(last_status.as_ref(), &[]);
     report.wall_s = wall.map(|w| w.elapsed().as_secs_f64()).unwrap_or(0.0);
     crate::report::write_report(&dir, &report, &s)?;
     println!("{}", report.summary());

@@ -17,7 +17,8 @@
 use anyhow::Context;
 use clap::Args;
 use dom_planner::{plan_pivot, PivotPlan, PlanError};
-use dom_proto::scenario::{CostKind, ObjectSpec, Problem};
+use dom_proto::scenario::derive::{clearance_fallbacks, derive_planner_params, TaskGeometry};
+use dom_proto::scenario::{CostKind, ObjectSpec, PlannerParams, Problem};
 use dom_proto::svg::{Style, Svg};
 use dom_proto::{Passage, PassageCrossing, Path, PathSet, Point, Scenario, Scene};
 use dom_target::{determine_target, TargetParams, TargetResult};
@@ -199,7 +200,6 @@ fn plan_object(
     cost: CostKind,
     t_all: Instant,
 ) -> Result<PlanDoc, PlanFailure> {
-    let params = &s.planner;
     let s0 = object.rest_feedback();
     let t = Instant::now();
     let target = determine_target(scene, &s0, task, &s.constraints, &TargetParams::default())?;
@@ -223,6 +223,22 @@ fn plan_object(
         .expect("the pivot is a feedback point");
     let (s0p, sdp) = (s0_pts[pi], sd_pts[pi]);
 
+    let at = object
+        .feedback_point(&target.pivot)
+        .map(|f| f.at)
+        .expect("the pivot is a declared feedback point");
+    let params = &derive_planner_params(
+        &s.planner,
+        &TaskGeometry {
+            scene,
+            object,
+            constraints: &s.constraints,
+            pivot_rest: at,
+            start: s0p,
+            goal: sdp,
+        },
+    );
+
     // transfer assumption 1: a pivot path in the δ_p-interior (eq. 16)
     let delta_p = dom_transfer::delta_p(&s0_pts, s0p, &sd_pts, sdp);
     let t = Instant::now();
@@ -230,14 +246,9 @@ fn plan_object(
         plan_pivot(scene, s0p, sdp, params, CostKind::Clearance, delta_p).ok();
     let planner_delta_p_ms = ms(t);
 
-    // the passage-aware pivot plan in the small δ-interior
-    let at = object
-        .feedback_point(&target.pivot)
-        .map(|f| f.at)
-        .expect("the pivot is a declared feedback point");
-    let clearance = params.pivot_clearance(Some(object.rest_boundary_distance(at)));
+    // the passage-aware pivot plan in the δ-interior, with a smaller δ when none exists
     let t = Instant::now();
-    let plan = plan_pivot(scene, s0p, sdp, params, cost, clearance)?;
+    let (plan, clearance) = plan_pivot_falling_back(scene, s0p, sdp, params, cost)?;
     let planner_ms = ms(t);
 
     let t = Instant::now();
@@ -294,6 +305,27 @@ fn plan_object(
             total: ms(t_all),
         },
     })
+}
+
+/// Plans the pivot path in the δ-interior of `params` (derived), trying the smaller δ of
+/// [`clearance_fallbacks`] while no path exists; returns the plan and the δ it used.
+fn plan_pivot_falling_back(
+    scene: &Scene,
+    start: Point,
+    goal: Point,
+    params: &PlannerParams,
+    cost: CostKind,
+) -> Result<(PivotPlan, f64), PlanError> {
+    let delta = params.pivot_clearance(None);
+    let mut last = None;
+    for d in clearance_fallbacks(delta) {
+        match plan_pivot(scene, start, goal, params, cost, d) {
+            Ok(p) => return Ok((p, d)),
+            Err(e @ PlanError::NoPath { .. }) => last = Some(e),
+            Err(e) => return Err(e),
+        }
+    }
+    Err(last.expect("clearance_fallbacks is never empty"))
 }
 
 /// Colours of the drawings (one palette for plan.svg and report.svg).
@@ -411,8 +443,10 @@ pub fn run(a: &PlanArgs) -> anyhow::Result<ExitCode> {
         s.planner.seed = seed;
     }
     let cost = a.cost.unwrap_or(s.planner.cost);
+    crate::feasible::check_task(&s).map_err(|e| anyhow::anyhow!("infeasible task: {e}"))?;
     let doc =
         plan_scenario(&s, cost).with_context(|| format!("planning {}", a.scenario.display()))?;
+    let refused = crate::feasible::check_plan(&s, &doc).err();
     let json = serde_json::to_string_pretty(&doc)?;
     let out = match (&a.out, a.json) {
         (Some(d), _) => Some(d.clone()),
@@ -442,6 +476,10 @@ pub fn run(a: &PlanArgs) -> anyhow::Result<ExitCode> {
     }
     if a.json {
         println!("{json}");
+    }
+    if let Some(e) = refused {
+        eprintln!("dom: infeasible task: {e}");
+        return Ok(ExitCode::from(1));
     }
     Ok(if doc.feasible {
         ExitCode::SUCCESS

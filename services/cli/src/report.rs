@@ -4,11 +4,14 @@
 
 use crate::plan::{draw_obstacles, palette};
 use dom_proto::features::{ComponentKind, FeatureMap};
-use dom_proto::msg::{Phase, RegulationStatus, TaskPlan, Truth};
+use dom_proto::msg::{EePathPlan, Phase, RegulationStatus, TaskPlan, Truth};
 use dom_proto::scenario::{ArmName, ControllerKind, FeatureSpec};
 use dom_proto::svg::{Style, Svg};
 use dom_proto::{Point, Scenario};
 use serde::Serialize;
+
+mod failure;
+pub use failure::{Failure, FailureKind, FailureLog};
 
 /// An end-effector closer than this to an obstacle counts as touching it, px.
 pub const EE_CONTACT_PX: f64 = 1.0;
@@ -60,6 +63,8 @@ pub struct RunReport {
     pub min_bend_deg: Option<f64>,
     pub final_phase: Option<Phase>,
     pub message: String,
+    /// Why the run failed (`None` on success).
+    pub failure: Option<Failure>,
     pub plan_method: Option<String>,
     pub frames: u64,
     pub wall_s: f64,
@@ -73,13 +78,42 @@ pub struct RunReport {
 }
 
 impl RunReport {
+    /// The report of a task refused before anything moved, because it cannot work.
+    pub fn refused(
+        s: &Scenario,
+        controller: ControllerKind,
+        seed: u64,
+        why: &crate::feasible::Infeasible,
+    ) -> anyhow::Result<RunReport> {
+        let mut r = Recorder::new(s, controller, seed)?.finish(None, &[]);
+        r.message = format!("refused: {why}");
+        r.failure = Some(Failure {
+            kind: FailureKind::Infeasible,
+            at_s: 0.0,
+            detail: why.to_string(),
+        });
+        Ok(r)
+    }
+
     /// One line for people.
     pub fn summary(&self) -> String {
         format!(
             "{} [{}]: {} in {:.1} s, final error {:.1}, EE contacts {}, object contact {:.2} s, min d(O,E) {:.1} px, max strain {:.1} %, stuck {}, c1 relaxed {:.1} s",
             self.scenario,
             self.controller.as_str(),
-            if self.success { "SUCCESS" } else { "FAILED" },
+            match &self.failure {
+                None if self.success => "SUCCESS".to_string(),
+                None => "FAILED".to_string(),
+                Some(f) => format!(
+                    "FAILED ({} at {:.1} s: {})",
+                    serde_json::to_value(f.kind)
+                        .ok()
+                        .and_then(|v| v.as_str().map(str::to_string))
+                        .unwrap_or_default(),
+                    f.at_s,
+                    f.detail
+                ),
+            },
             self.duration_s,
             self.final_feature_error,
             self.ee_obstacle_contacts,
@@ -122,6 +156,7 @@ pub struct Recorder {
     ee_paths: Vec<(ArmName, Vec<Point>)>,
     status: Option<RegulationStatus>,
     plan: Option<TaskPlan>,
+    failures: FailureLog,
 }
 
 impl Recorder {
@@ -165,6 +200,7 @@ impl Recorder {
             ee_paths: Vec::new(),
             status: None,
             plan: None,
+            failures: FailureLog::default(),
         })
     }
 
@@ -218,6 +254,8 @@ impl Recorder {
         }
         self.last_t = Some(now);
         self.frames += 1;
+        let err = self.feature_error(t).0;
+        self.failures.on_error(err, self.tol_px, now);
         self.min_do = self.min_do.min(t.do_obstacle_px);
         self.max_strain = self.max_strain.max(t.max_strain);
         self.max_pen = self
@@ -248,7 +286,7 @@ impl Recorder {
             let st = self.status.as_ref();
             self.series.push(Sample {
                 t_s: now,
-                feature_error: self.feature_error(t).0,
+                feature_error: err,
                 do_obstacle_px: t.do_obstacle_px,
                 ee_obstacle_px: ee_min,
                 max_strain: t.max_strain,
@@ -271,20 +309,32 @@ impl Recorder {
         self.last_truth = Some(t.clone());
     }
 
-    pub fn on_status(&mut self, s: &RegulationStatus, _stamp_ns: u64) {
+    pub fn on_status(&mut self, s: &RegulationStatus, stamp_ns: u64) {
+        self.failures.on_status(s, stamp_ns as f64 * 1e-9);
         self.status = Some(s.clone());
+    }
+
+    /// σ_EE as regulation published it (an episode's start, or its end).
+    pub fn on_ee_path(&mut self, p: &EePathPlan) {
+        if let Some(how) = p.ended {
+            self.failures.on_ee_end(how);
+        }
     }
 
     pub fn on_plan(&mut self, p: TaskPlan) {
         self.plan = Some(p);
     }
 
-    pub fn finish(self, status: Option<&RegulationStatus>) -> RunReport {
+    /// The report, with its failure diagnosed from the run and the services' errors (which
+    /// it also carries).
+    pub fn finish(self, status: Option<&RegulationStatus>, service_errors: &[String]) -> RunReport {
         let status = status.or(self.status.as_ref());
         let (err, deg, ok) = self
             .last_truth
             .as_ref()
             .map_or((f64::INFINITY, 0.0, false), |t| self.feature_error(t));
+        let end_s = self.last_t.unwrap_or(0.0);
+        let failure = self.failures.classify(ok, end_s, service_errors);
         RunReport {
             scenario: self.name.clone(),
             controller: self.controller,
@@ -304,10 +354,11 @@ impl Recorder {
             min_bend_deg: self.min_bend,
             final_phase: status.map(|s| s.phase),
             message: status.map_or(String::new(), |s| s.message.clone()),
+            failure,
             plan_method: self.plan.as_ref().map(|p| p.method.clone()),
             frames: self.frames,
             wall_s: 0.0,
-            service_errors: Vec::new(),
+            service_errors: service_errors.to_vec(),
             series: self.series,
             feedback_paths: self.fb_paths,
             ee_paths: self.ee_paths,

@@ -11,7 +11,7 @@ use crate::report::{Recorder, RunReport};
 use anyhow::Context;
 use clap::Args;
 use dom_proto::keys::{Keys, Service};
-use dom_proto::msg::{RegulationStatus, SceneSpec, TaskPlan, Truth};
+use dom_proto::msg::{EePathPlan, RegulationStatus, SceneSpec, TaskPlan, Truth};
 use dom_proto::scenario::{ClockKind, ControllerKind};
 use dom_proto::Scenario;
 use dom_runtime::{embedded_config, wait_alive, Node, ServeError, Shutdown};
@@ -257,6 +257,12 @@ pub async fn run_embedded_with(
     cfg: &RunConfig,
     mut attach: RunAttach,
 ) -> anyhow::Result<RunOutcome> {
+    if let Err(why) = crate::feasible::preflight(&cfg.scenario) {
+        return Ok(RunOutcome {
+            report: RunReport::refused(&cfg.scenario, cfg.controller, cfg.seed, &why)?,
+            recording: None,
+        });
+    }
     let session = match attach.session.take() {
         Some(s) => s,
         None => zenoh::open(embedded_config()?)
@@ -294,6 +300,9 @@ pub async fn run_embedded_with(
         .await?;
     let mut plans = monitor
         .subscriber::<TaskPlan>(keys.regulation_plan())
+        .await?;
+    let mut ee_paths = monitor
+        .subscriber::<EePathPlan>(keys.regulation_ee_path())
         .await?;
     // the scene, for the viewers (the plant service itself does not publish it)
     monitor
@@ -362,6 +371,10 @@ pub async fn run_embedded_with(
                 let Some(r) = r else { break };
                 rec.on_plan(r.msg.body);
             }
+            r = ee_paths.recv() => {
+                let Some(r) = r else { break };
+                rec.on_ee_path(&r.msg.body);
+            }
             _ = stop.wait() => {
                 tracing::warn!("run stopped on request");
                 break;
@@ -397,7 +410,7 @@ pub async fn run_embedded_with(
             Err(_) => failures.push(format!("{service} did not stop")),
         }
     }
-    let mut report = rec.finish(last_status.as_ref());
+    let mut report = rec.finish(last_status.as_ref(), &failures);
     report.wall_s = wall.elapsed().as_secs_f64();
     // the viewers stop last, so the recording holds everything the services published
     if let (Some(_), Some(keep)) = (&dashboard, &attach.keep_dashboard) {

@@ -19,28 +19,22 @@ pub struct CostModel {
     pub eps_narrow: f64,
     /// ε̄_P of eq. (11): f_P of a path through no passage, px.
     pub eps_open: f64,
-    /// The largest f_P any path can get: `max(ε̄_P, ε̲_P, widest valid passage)`; used for
+    /// The largest f_P any path can get: `max(ε̄_P, ε̲_P)` (f_P is capped at ε̄_P); used for
     /// the cost lower bound that lets choose-parent and rewire skip hopeless candidates.
     f_max: f64,
 }
 
 impl CostModel {
     /// The cost model of `params` for `kind`. `eps_open` defaults to the image diagonal
-    /// (`diagonal_px`); `widest_passage` is the widest valid passage of the scene, px (0 if
-    /// none). Parameter ranges are validated by the caller ([`crate::PlanError`]).
-    pub fn new(
-        kind: CostKind,
-        params: &PlannerParams,
-        diagonal_px: f64,
-        widest_passage: f64,
-    ) -> CostModel {
+    /// (`diagonal_px`). Parameter ranges are validated by the caller ([`crate::PlanError`]).
+    pub fn new(kind: CostKind, params: &PlannerParams, diagonal_px: f64) -> CostModel {
         let eps_open = params.eps_open_px.unwrap_or(diagonal_px);
         CostModel {
             kind,
-            min_passage_px: params.min_passage_px,
+            min_passage_px: params.min_passage(),
             eps_narrow: params.eps_narrow,
             eps_open,
-            f_max: eps_open.max(params.eps_narrow).max(widest_passage),
+            f_max: eps_open.max(params.eps_narrow),
         }
     }
 
@@ -49,14 +43,18 @@ impl CostModel {
         self.kind == CostKind::Composite
     }
 
-    /// f_P of eq. (11) for minimum crossed width `w` ([`NO_PASSAGE`] if none), px.
+    /// f_P of eq. (11) for minimum crossed width `w` ([`NO_PASSAGE`] if none), px. A
+    /// passage at least ε̄_P wide counts as no passage (f_P = ε̄_P): with the default ε̄_P,
+    /// the image diagonal, that is eq. (11) as it stands; with ε̄_P derived from the object
+    /// (dom-proto's `scenario::derive`), a passage wide enough for the object risks nothing
+    /// and only length decides.
     pub fn f_p(&self, w: f64) -> f64 {
         if w == NO_PASSAGE {
             self.eps_open
         } else if w <= self.min_passage_px {
             self.eps_narrow
         } else {
-            w
+            w.min(self.eps_open)
         }
     }
 
@@ -86,8 +84,8 @@ impl CostModel {
     }
 
     /// Whether a node's cost can never be below its parent's: f_P is non-decreasing in the
-    /// width (ε̲_P ≤ f̲_P, so a too-narrow passage never scores above a valid one, and ε̄_P
-    /// is at least every passage width and ε̲_P), so a longer path with a narrower minimum
+    /// width (ε̲_P ≤ f̲_P, so a too-narrow passage never scores above a valid one, and f_P
+    /// is capped at ε̄_P ≥ ε̲_P), so a longer path with a narrower minimum
     /// never costs less. Always true for the length costs. Then no rewire can close a parent
     /// cycle: an ancestor's cost is at most the new node's, which no path through it beats.
     /// The float costs keep the order (rounded sums, quotients and minima are monotone).
@@ -124,11 +122,11 @@ mod tests {
 
     fn model() -> CostModel {
         let p = PlannerParams {
-            min_passage_px: 10.0,
+            min_passage_px: Some(10.0),
             eps_narrow: 1e-3,
             ..PlannerParams::default()
         };
-        CostModel::new(CostKind::Composite, &p, 500.0, 120.0)
+        CostModel::new(CostKind::Composite, &p, 500.0)
     }
 
     #[test]
@@ -161,17 +159,22 @@ mod tests {
         // a too-narrow passage scoring above valid ones, or an open path scoring below a wide
         // passage, breaks the order
         let p = PlannerParams {
-            min_passage_px: 10.0,
+            min_passage_px: Some(10.0),
             eps_narrow: 20.0,
             ..PlannerParams::default()
         };
-        assert!(!CostModel::new(CostKind::Composite, &p, 500.0, 120.0).is_monotone());
+        assert!(!CostModel::new(CostKind::Composite, &p, 500.0).is_monotone());
+        // a passage wider than ε̄_P counts as open: the order holds
         let p = PlannerParams {
             eps_open_px: Some(100.0),
             ..PlannerParams::default()
         };
-        assert!(!CostModel::new(CostKind::Composite, &p, 500.0, 120.0).is_monotone());
-        let l = CostModel::new(CostKind::Length, &PlannerParams::default(), 500.0, 0.0);
+        let open = CostModel::new(CostKind::Composite, &p, 500.0);
+        assert!(open.is_monotone());
+        assert_eq!(open.f_p(120.0), 100.0);
+        assert_eq!(open.f_p(80.0), 80.0);
+        assert_eq!(open.cost(300.0, 120.0), open.cost(300.0, NO_PASSAGE));
+        let l = CostModel::new(CostKind::Length, &PlannerParams::default(), 500.0);
         assert!(l.is_monotone());
         assert_eq!(l.cost(12.5, 3.0), 12.5);
         assert!(!l.uses_passages());

@@ -395,8 +395,8 @@ pub fn validate(scene: &Scene, params: &PlannerParams, clearance: f64) -> Result
     )?;
     check_param(
         "min_passage_px",
-        p.min_passage_px,
-        p.min_passage_px >= 0.0,
+        p.min_passage(),
+        p.min_passage() >= 0.0,
         "a width ≥ 0, px",
     )?;
     check_param(
@@ -481,8 +481,7 @@ impl<'s> RrtStar<'s> {
         passages: Vec<Passage>,
     ) -> RrtStar<'s> {
         let diagonal = scene.width.hypot(scene.height);
-        let widest = passages.iter().map(|p| p.width).fold(0.0, f64::max);
-        let model = CostModel::new(cost, params, diagonal, widest);
+        let model = CostModel::new(cost, params, diagonal);
         let index = PassageIndex::new(
             scene,
             if model.uses_passages() {

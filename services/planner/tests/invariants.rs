@@ -57,7 +57,7 @@ proptest! {
             time_budget_ms: 1e9,
             step_px: step,
             near_radius_px: 40.0,
-            min_passage_px: min_passage,
+            min_passage_px: Some(min_passage),
             eps_open_px: eps_open,
             near,
             ..PlannerParams::default()

@@ -29,10 +29,6 @@ pub struct RegulatorConfig {
     /// Rest distance between the two arms' grasps, px, for the stretch guard
     /// ([`crate::constraints::stretch_guard`]); `None` with one arm.
     pub grasp_rest_px: Option<f64>,
-    /// The planner's `passage_exit_run_px`: the path set runs this far straight on after a
-    /// narrow passage, and the risky segment W is extended by as much, since the object is
-    /// still in the passage over that run (see [`crate::risk::risky_segments`]), px.
-    pub exit_run_px: f64,
 }
 
 fn positive(name: &str, v: f64) -> Result<(), RegulationError> {

@@ -76,6 +76,13 @@ pub const EE_SHIFT_MAX_FACTOR: f64 = 2.0;
 /// stuck detection (§V-C), px.
 pub const STUCK_CONTACT_PX: f64 = 1.0;
 
+/// Path-set tracking that has not shortened the remaining arc length of σ_p by
+/// [`crate::stuck::STUCK_PROGRESS_PX`] for this long counts as a violation for stuck
+/// detection, whether or not a constraint is active: inside a risky segment c₁ is relaxed,
+/// and an object held back there (at the arms' pull limit, caught on a fold) violates nothing
+/// while τ stands still, s.
+pub const TRACKING_STALL_S: f64 = 3.0;
+
 /// The pivot has passed σ_EE's target when its projection on σ_p reaches the target τ and
 /// it lies within this distance of σ_p, px.
 pub const PIVOT_ON_PATH_PX: f64 = 10.0;
@@ -181,6 +188,8 @@ pub struct Regulator {
     t_start: Option<f64>,
     t_last: Option<f64>,
     stuck: StuckDetector,
+    /// (t_s, remaining arc length of σ_p) when tracking last made progress.
+    progress_mark: Option<(f64, f64)>,
     stuck_events: u32,
     relaxed_s: f64,
     ee_paths: Vec<EePathTracker>,
@@ -197,7 +206,11 @@ impl Regulator {
     /// ([`RegulatorConfig::validate`]).
     pub fn new(cfg: RegulatorConfig) -> Result<Regulator, RegulationError> {
         let fmap = cfg.validate()?;
-        let weights = feature_weights(fmap.terms(), cfg.run.tolerance_px, cfg.run.tolerance_deg);
+        let weights = match cfg.control.controller {
+            // eq. (34) as written: every row of e_y as it comes
+            ControllerKind::BaselinePaper => DVector::from_element(fmap.dim(), 1.0),
+            _ => feature_weights(fmap.terms(), cfg.run.tolerance_px, cfg.run.tolerance_deg),
+        };
         let status = RegulationStatus {
             phase: Phase::Idle,
             controller: cfg.control.controller,
@@ -232,6 +245,7 @@ impl Regulator {
             t_start: None,
             t_last: None,
             stuck: StuckDetector::new(),
+            progress_mark: None,
             stuck_events: 0,
             relaxed_s: 0.0,
             ee_paths: Vec::new(),
@@ -299,7 +313,7 @@ impl Regulator {
         }
         let tracker = PathSetTracker::new(&plan)
             .ok_or_else(|| RegulationError::Plan("a feedback point has no path".into()))?;
-        self.risky = risky_segments(&plan, self.cfg.exit_run_px);
+        self.risky = risky_segments(&plan, plan.exit_run_px);
         self.risky.extend(c1_infeasible_segments(
             &plan,
             &self.cfg.scene,
@@ -312,6 +326,7 @@ impl Regulator {
         self.tracker = Some(tracker);
         self.in_risk = None;
         self.stuck.reset();
+        self.progress_mark = None;
         self.ee_paths.clear();
         let to_tracking = |p: Phase| {
             matches!(
@@ -356,6 +371,7 @@ impl Regulator {
         }
         self.phase = self.paused_from.take().unwrap_or(Phase::Idle);
         self.stuck.reset();
+        self.progress_mark = None;
         self.last = None;
         self.broyden_anchor = None;
         self.status.message = "resumed".into();
@@ -649,9 +665,7 @@ impl Regulator {
                     events.push(Event::ExplorationDone {
                         samples: samples.len(),
                     });
-                    if self.cfg.control.controller == ControllerKind::Baseline
-                        || self.tracker.is_some()
-                    {
+                    if self.cfg.control.controller.is_baseline() || self.tracker.is_some() {
                         self.phase = Phase::Tracking;
                         events.push(Event::TrackingStarted);
                     } else {
@@ -714,7 +728,7 @@ impl Regulator {
         mut events: Vec<Event>,
     ) -> StepOutput {
         let frame = state.frame;
-        let baseline = self.cfg.control.controller == ControllerKind::Baseline;
+        let baseline = self.cfg.control.controller.is_baseline();
         let Some(jd) = self.jd.as_ref().map(|j| j.matrix().clone()) else {
             self.status.message = "no deformation Jacobian".into();
             return self.hold(frame, events, None);
@@ -729,10 +743,11 @@ impl Regulator {
         let off = ConstraintTerm::inactive(input.r.len());
 
         // Path-set bookkeeping (also for the baseline's status when a plan exists).
+        let lead = self.lead_tau(state.object_clearance.as_ref().map(|o| o.distance_px));
         let trk = self
             .tracker
             .as_mut()
-            .map(|t| t.update(&input.s, c.xi, c.pivot_radius_px));
+            .map(|t| t.update(&input.s, lead, c.pivot_radius_px));
         if let Some(o) = &trk {
             self.update_risk_status(o, &mut events);
         }
@@ -766,6 +781,7 @@ impl Regulator {
             events.push(Event::FineEntered { tau: o.tau_pivot });
             // Progress is measured differently from now on (pivot error, not arc length).
             self.stuck.reset();
+            self.progress_mark = None;
             if self.phase == Phase::Tracking {
                 self.phase = Phase::Fine;
             }
@@ -798,11 +814,12 @@ impl Regulator {
                     }
                     self.ee_paths.clear();
                     self.stuck.reset();
+                    self.progress_mark = None;
                     self.phase = if fine { Phase::Fine } else { Phase::Tracking };
                     events.push(Event::TrackingStarted);
                     // Tracking resumes from the pivot's new place on σ_p.
                     if let Some(t) = self.tracker.as_mut() {
-                        o = t.update(&input.s, c.xi, c.pivot_radius_px);
+                        o = t.update(&input.s, lead, c.pivot_radius_px);
                     }
                     self.update_risk_status(&o, &mut events);
                 }
@@ -868,7 +885,6 @@ impl Regulator {
                 .object_clearance
                 .as_ref()
                 .is_some_and(|oc| oc.distance_px <= STUCK_CONTACT_PX);
-        let violation = c1_active || c2_active.iter().any(|&a| a) || caught;
         let remaining = if fine {
             o.pivot_error_px
         } else {
@@ -876,6 +892,8 @@ impl Regulator {
                 .as_ref()
                 .map_or(0.0, PathSetTracker::remaining_px)
         };
+        let stalled = !fine && self.tracking_stalled(t_s, remaining);
+        let violation = c1_active || c2_active.iter().any(|&a| a) || caught || stalled;
         self.status.message = match (fine, violation) {
             (true, _) => "fine phase: targets fixed at S_d".into(),
             (false, true) => "path-set tracking with constraint adjustment".into(),
@@ -914,6 +932,40 @@ impl Regulator {
             }
         }
         self.moving(frame, &v, events)
+    }
+
+    /// How far the tracking targets lead τ_e,p, in τ ([`PathSetTracker::lead_tau`]): the
+    /// paper's ξ inside a risky segment, longer where the path set and the object itself
+    /// (its observed clearance d(O,E), `object_px`) are clear of obstacles by more than c₁,
+    /// up to the lead at which K_S · lead reaches `max_ee_speed_px_s`.
+    fn lead_tau(&self, object_px: Option<f64>) -> f64 {
+        let c = &self.cfg.control;
+        let c1 = self.cfg.constraints.do_obstacle_px;
+        let object_room = object_px.map_or(f64::INFINITY, |d| d - c1);
+        match &self.tracker {
+            Some(t) if self.in_risk.is_none() => t.lead_tau(
+                &self.cfg.scene,
+                c.xi,
+                c1,
+                (c.max_ee_speed_px_s / c.k_s).min(object_room),
+            ),
+            _ => c.xi,
+        }
+    }
+
+    /// Whether path-set tracking has made no progress for [`TRACKING_STALL_S`]: the
+    /// remaining arc length `remaining_px` has not fallen by STUCK_PROGRESS_PX since the
+    /// mark, which every such fall (and every reset of the stuck detector) moves to now.
+    fn tracking_stalled(&mut self, t_s: f64, remaining_px: f64) -> bool {
+        match self.progress_mark {
+            Some((t0, r0)) if r0 - remaining_px < crate::stuck::STUCK_PROGRESS_PX => {
+                t_s - t0 >= TRACKING_STALL_S
+            }
+            _ => {
+                self.progress_mark = Some((t_s, remaining_px));
+                false
+            }
+        }
     }
 
     fn pivot_len(&self) -> f64 {

@@ -235,6 +235,7 @@ mod tests {
             passages: vec![],
             crossings: vec![],
             chords_px: vec![],
+            exit_run_px: 0.0,
             method: "forward".into(),
             feasible: true,
             strong_homotopic_like: true,

@@ -23,7 +23,8 @@ use dom_proto::msg::{
     NamedPoint, PathSetRequest, PerceptionState, PivotPlanReply, PivotPlanRequest,
     RegulationStatus, SceneSpec, TargetReply, TargetRequest, TaskPlan, VelocityCommand,
 };
-use dom_proto::scenario::{ClockKind, ControllerKind, CostKind};
+use dom_proto::scenario::derive::{clearance_fallbacks, derive_planner_params, TaskGeometry};
+use dom_proto::scenario::{ClockKind, ControllerKind, CostKind, BARE_PIVOT_CLEARANCE_PX};
 use dom_proto::Scenario;
 use dom_runtime::typed::{query, queryable, request_of, respond};
 use dom_runtime::{Node, Qos, QueryError, ServeError, Shutdown};
@@ -37,11 +38,6 @@ pub const PLANNING_QUERY_TIMEOUT_S: f64 = 30.0;
 /// scenario's tolerances, so that the true errors (which the report measures) are inside
 /// them despite camera noise and tracking lag.
 pub const SUCCESS_MARGIN: f64 = 0.8;
-
-/// Margin over the c₂ threshold that transferred feedback points keep from obstacles in a
-/// passage, px (see [`transfer_params`]): about the distance of a feedback point from its
-/// grasp across the passage, so the end-effector itself keeps c₂.
-pub const REPOSITION_EE_MARGIN_PX: f64 = 10.0;
 
 /// The pivot planner's wall-clock budget in lockstep runs, ms. A lockstep run must be the
 /// same for a seed on any machine and under any load, and a wall-clock budget that ends a
@@ -71,6 +67,8 @@ pub enum PlanningError {
     NoTask,
     #[error("the path set is not feasible (method {method})")]
     Infeasible { method: String },
+    #[error("no pivot path from the object to its target, even in the {clearance_px} px-interior of the free space")]
+    NoPivotPath { clearance_px: f64 },
 }
 
 /// Pivot plans tried per planning request, each with its own planner seed (see
@@ -172,11 +170,27 @@ async fn plan_once(
     };
     let pts = |v: &[NamedPoint]| v.iter().map(|p| p.at).collect::<Vec<_>>();
     let delta_p = dom_proto::pathset::delta_p(&pts(&s0), s0p, &pts(&sd), sdp);
+    let at = object
+        .feedback_point(&target.pivot)
+        .map(|f| f.at)
+        .unwrap_or_default();
+    let scene_geom = scenario.scene();
+    let params = derive_planner_params(
+        &scenario.planner,
+        &TaskGeometry {
+            scene: &scene_geom,
+            object,
+            constraints: &scenario.constraints,
+            pivot_rest: at,
+            start: s0p,
+            goal: sdp,
+        },
+    );
     let plan_req = |cost: CostKind, clearance_px: f64| PivotPlanRequest {
         scene: scene.clone(),
         start: s0p,
         goal: sdp,
-        params: scenario.planner.clone(),
+        params: params.clone(),
         cost,
         clearance_px,
     };
@@ -191,23 +205,35 @@ async fn plan_once(
     .await
     .ok()
     .map(|r| r.body.path);
-    let at = object
-        .feedback_point(&target.pivot)
-        .map(|f| f.at)
-        .unwrap_or_default();
-    let clearance = scenario
-        .planner
-        .pivot_clearance(Some(object.rest_boundary_distance(at)));
-    let pivot = query::<PivotPlanRequest, PivotPlanReply>(
-        session,
-        &keys.planner_rpc(),
-        stamp_ns,
-        &plan_req(scenario.planner.cost, clearance),
-        t,
-    )
-    .await
-    .map_err(q("planner"))?
-    .body;
+    let clearance = params.clearance_px.unwrap_or(BARE_PIVOT_CLEARANCE_PX);
+    let mut pivot = None;
+    for delta in clearance_fallbacks(clearance) {
+        let reply = query::<PivotPlanRequest, PivotPlanReply>(
+            session,
+            &keys.planner_rpc(),
+            stamp_ns,
+            &plan_req(params.cost, delta),
+            t,
+        )
+        .await;
+        match reply {
+            Ok(r) => {
+                pivot = Some(r.body);
+                break;
+            }
+            // no path in this δ-interior: a compressible object may still be squeezed
+            // through with a smaller δ
+            Err(QueryError::Remote { kind, .. }) if kind == "no_path" => {
+                tracing::info!(delta, "no pivot path in the δ-interior; trying a smaller δ");
+            }
+            Err(e) => return Err(q("planner")(e)),
+        }
+    }
+    let Some(pivot) = pivot else {
+        return Err(PlanningError::NoPivotPath {
+            clearance_px: BARE_PIVOT_CLEARANCE_PX.min(clearance),
+        });
+    };
     let plan = query::<PathSetRequest, TaskPlan>(
         session,
         &keys.transfer_rpc(),
@@ -221,7 +247,7 @@ async fn plan_once(
             pivot_path: pivot.path,
             crossings: pivot.crossings,
             pivot_path_delta_p: delta_plan,
-            params: transfer_params(scenario),
+            params,
         },
         t,
     )
@@ -234,19 +260,6 @@ async fn plan_once(
         });
     }
     Ok(plan)
-}
-
-/// The planner parameters the path set is transferred with: δ̲ (the clearance a repositioned
-/// or pushed-out feedback point keeps in a passage) is at least the c₂ threshold plus
-/// [`REPOSITION_EE_MARGIN_PX`], because the feedback points next to the grasps go through a
-/// passage together with their end-effectors, which must keep c₂'s distance; a path set that
-/// hugs an obstacle leaves the end-effector no room and tracking stalls against c₂.
-pub fn transfer_params(scenario: &Scenario) -> dom_proto::scenario::PlannerParams {
-    let mut p = scenario.planner.clone();
-    p.reposition_clearance_px = p
-        .reposition_clearance_px
-        .max(scenario.constraints.ee_obstacle_px + REPOSITION_EE_MARGIN_PX);
-    p
 }
 
 fn current_s(state: &PerceptionState) -> Vec<NamedPoint> {
@@ -286,7 +299,6 @@ pub fn regulator_config(
         features: task.features.clone(),
         jd_prior: jd_prior(object),
         grasp_rest_px: grasp_rest_px(object),
-        exit_run_px: s.planner.passage_exit_run_px,
     })
 }
 

@@ -2,12 +2,15 @@
 //! final fine phase (targets saturated at S_d, §VI-D).
 
 use dom_proto::msg::TaskPlan;
-use dom_proto::{Path, Point};
+use dom_proto::{Path, Point, Scene};
 use nalgebra::DVector;
 
 /// How far ahead of the last τ_e,p the pivot's projection may look, px of arc length. Keeps
 /// τ_e,p from jumping to a later part of a path that passes near itself.
 pub const TAU_WINDOW_AHEAD_PX: f64 = 40.0;
+
+/// Step of the scan ahead along the path set for the room the targets may lead by, px.
+pub const LEAD_SCAN_PX: f64 = 5.0;
 
 /// An e_i whose inner product with e_p is below this (px²) is "conflicting" and loses its
 /// component along e_p (eq. 33 and the text after it). 0: any opposing component is removed.
@@ -89,6 +92,32 @@ impl PathSetTracker {
     /// Remaining arc length of σ_p after τ_e,p, px.
     pub fn remaining_px(&self) -> f64 {
         (1.0 - self.tau) * self.pivot_path().length()
+    }
+
+    /// The forward shift of the targets, in τ: how far ahead of τ_e,p they lead.
+    ///
+    /// The paper's ξ where the path set runs near obstacles, and up to `max_lead_px` of arc
+    /// length where it runs clear: the lead is the smallest clearance beyond c₁
+    /// (`c1_px`) of any path of the set over the stretch `max_lead_px` ahead, clamped to
+    /// [ξ · Len(σ_p), `max_lead_px`]. A target that leads by L cuts a bend of the paths by
+    /// less than L, so the set's points keep c₁ while the arms go at the speed the lead asks
+    /// for (K_S · L, which `max_lead_px` = v_max / K_S brings to the arms' limit in the
+    /// open). Fails safe: with no room beyond c₁ the lead is ξ.
+    pub fn lead_tau(&self, scene: &Scene, xi: f64, c1_px: f64, max_lead_px: f64) -> f64 {
+        let len = self.pivot_path().length();
+        if len <= 0.0 || self.fine || max_lead_px <= xi * len {
+            return xi;
+        }
+        let mut room = f64::INFINITY;
+        let mut d = 0.0;
+        while d <= max_lead_px && room > xi * len {
+            let t = (self.tau + d / len).min(1.0);
+            for path in &self.paths {
+                room = room.min(scene.clearance(path.point_at(t)).0 - c1_px);
+            }
+            d += LEAD_SCAN_PX;
+        }
+        room.clamp(xi * len, max_lead_px) / len
     }
 
     /// Projects `s_p` onto σ_p over [τ_e,p, τ_hi] and moves τ_e,p forward to the result if it
@@ -189,6 +218,7 @@ mod tests {
             passages: vec![],
             crossings: vec![],
             chords_px: vec![],
+            exit_run_px: 0.0,
             method: "forward".into(),
             feasible: true,
             strong_homotopic_like: true,
@@ -239,5 +269,43 @@ mod tests {
         let o = t.update(&[Point::new(50.0, 0.0), Point::new(50.0, 10.0)], 0.05, 20.0);
         assert!(!o.fine_entered);
         assert_eq!(o.targets[0], Point::new(100.0, 0.0));
+    }
+
+    /// A path set 100 px long along y = 0 and y = 10 in a 400 × 400 scene, shifted by
+    /// (150, 195) so that the walls are far, with `obstacles`.
+    fn roomy(obstacles: Vec<dom_proto::scene::Obstacle>) -> (PathSetTracker, Scene) {
+        let off = Point::new(150.0, 195.0);
+        let mut p = plan();
+        for pp in &mut p.path_set.paths {
+            let pts: Vec<Point> = pp.path.points().iter().map(|&q| q + off).collect();
+            pp.path = Path::new(pts).unwrap();
+        }
+        (
+            PathSetTracker::new(&p).unwrap(),
+            Scene::new(400.0, 400.0, obstacles),
+        )
+    }
+
+    #[test]
+    fn the_lead_grows_with_the_room_beyond_c1_and_is_xi_without_it() {
+        // open scene: the nearest wall is 150 px from the set, 135 px beyond c₁
+        let (t, scene) = roomy(vec![]);
+        assert!((t.lead_tau(&scene, 0.05, 15.0, 60.0) - 0.6).abs() < 1e-9);
+        // a block 30 px below the set's upper path: 15 px of room beyond c₁
+        let block = dom_proto::scene::Obstacle {
+            name: "B".into(),
+            polygon: dom_proto::Polygon::new(vec![
+                Point::new(150.0, 235.0),
+                Point::new(250.0, 235.0),
+                Point::new(250.0, 260.0),
+                Point::new(150.0, 260.0),
+            ])
+            .unwrap(),
+        };
+        let (t, scene) = roomy(vec![block.clone()]);
+        assert!((t.lead_tau(&scene, 0.05, 15.0, 60.0) - 0.15).abs() < 1e-9);
+        // closer than c₁: the paper's ξ
+        let (t, scene) = roomy(vec![block]);
+        assert!((t.lead_tau(&scene, 0.05, 40.0, 60.0) - 0.05).abs() < 1e-12);
     }
 }

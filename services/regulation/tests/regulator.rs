@@ -689,3 +689,45 @@ fn exploration_without_motion_fails_the_task() {
     assert_eq!(failures, 2);
     assert!(matches!(events.last(), Some(Event::Failed { .. })));
 }
+
+/// The fastest commanded speed while tracking the path set (phase `Tracking`), px/s.
+fn tracking_speed_max(
+    log: &[(dom_proto::msg::PerceptionState, dom_regulation::StepOutput)],
+) -> f64 {
+    log.iter()
+        .filter(|(_, o)| o.status.phase == Phase::Tracking)
+        .map(|(_, o)| o.command.arms[0].vel_px_s.norm())
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn tracking_runs_at_the_arm_limit_in_the_open_and_slows_near_obstacles() {
+    let sd = [Point::new(380.0, 260.0), Point::new(380.0, 290.0)];
+    let features = point_feature("p", sd[0]);
+    let run_in = |scene: Scene| {
+        let mut plant = two_point_plant(scene, &features);
+        let cfg = config(&plant, &features, ControllerKind::Pathset);
+        let v_max = cfg.control.max_ee_speed_px_s;
+        let mut reg = Regulator::new(cfg).unwrap();
+        reg.set_plan(straight_plan(&plant.ids, &plant.s(), &sd, "p"))
+            .unwrap();
+        let log = run(&mut reg, &mut plant, 2000);
+        assert_eq!(log.last().unwrap().1.status.phase, Phase::Succeeded);
+        (tracking_speed_max(&log), v_max, log.len())
+    };
+    let (open, v_max, open_steps) = run_in(Scene::new(640.0, 480.0, vec![]));
+    assert!(open > 0.95 * v_max, "{open} px/s of {v_max}");
+    // a wall running along the path 20 px below q's path: 5 px of room beyond c₁ (15 px),
+    // so the targets lead by the paper's ξ only
+    let along = Point::new(300.0, 110.0) * (1.0 / 300f64.hypot(110.0));
+    let n = Point::new(-along.y, along.x);
+    let a = Point::new(80.0, 180.0) + n * 20.0;
+    let b = Point::new(380.0, 290.0) + n * 20.0;
+    let wall = dom_proto::scene::Obstacle {
+        name: "W".into(),
+        polygon: dom_proto::Polygon::new(vec![a, b, b + n * 30.0, a + n * 30.0]).unwrap(),
+    };
+    let (near, _, near_steps) = run_in(Scene::new(640.0, 480.0, vec![wall]));
+    assert!(near < 0.6 * v_max, "{near} px/s near the wall");
+    assert!(near_steps > open_steps, "{near_steps} ≤ {open_steps}");
+}

@@ -221,7 +221,7 @@ fn validate(input: &TransferInput) -> Result<(usize, Path, Option<Path>), Transf
         .iter()
         .position(|i| *i == input.pivot)
         .ok_or_else(|| TransferError::UnknownPivot(input.pivot.clone()))?;
-    let c = input.params.reposition_clearance_px;
+    let c = input.params.reposition_clearance();
     if !(c >= 0.0 && c.is_finite()) {
         return Err(TransferError::InvalidParam {
             name: "reposition_clearance_px",
@@ -293,7 +293,7 @@ fn run_general(
     use_: CrossingUse,
 ) -> Result<General, TransferError> {
     let scene = &input.scene;
-    let clearance = input.params.reposition_clearance_px;
+    let clearance = input.params.reposition_clearance();
     let s0p = input.s0[pivot];
     let offsets: Vec<Point> = input.s0.iter().map(|&p| p - s0p).collect();
     let mut crossings = input.crossings.clone();
@@ -395,7 +395,7 @@ fn hold_spans(
     pivot_star: &mut Path,
     clearance: f64,
 ) -> (Vec<general::StarCrossing>, Vec<ExitRunReport>) {
-    let run_px = input.params.passage_exit_run_px;
+    let run_px = input.params.exit_run();
     // the runs inserted so far, to map later crossings' τ through: (path before, path after)
     let mut maps: Vec<(Path, Path, exit::ExitRun)> = Vec::new();
     let mut star: Vec<general::StarCrossing> = Vec::with_capacity(adjustments.len());

@@ -76,6 +76,7 @@ pub fn task_plan(input: &TransferInput, out: &crate::TransferOutput) -> TaskPlan
         passages: input.passages.clone(),
         crossings,
         chords_px,
+        exit_run_px: input.params.exit_run(),
         method: match out.method {
             Method::Forward => "forward".into(),
             Method::General => "general".into(),

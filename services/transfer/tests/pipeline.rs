@@ -260,7 +260,7 @@ fn narrow_passage_turning_up(params: PlannerParams) -> (TransferInput, TransferO
 #[test]
 fn a_path_that_never_meets_a_passage_line_takes_no_part_in_it() {
     let (inp, out) = narrow_passage_turning_up(PlannerParams {
-        reposition_clearance_px: 20.0,
+        reposition_clearance_px: Some(20.0),
         ..PlannerParams::default()
     });
     assert_eq!(out.method, Method::General);
@@ -320,8 +320,8 @@ fn y_at(path: &Path, x: f64) -> f64 {
 #[test]
 fn an_exit_run_draws_the_set_straight_through_before_it_turns() {
     let (inp, out) = narrow_passage_turning_up(PlannerParams {
-        reposition_clearance_px: 20.0,
-        passage_exit_run_px: 160.0,
+        reposition_clearance_px: Some(20.0),
+        passage_exit_run_px: Some(160.0),
         ..PlannerParams::default()
     });
     let through = inp

@@ -182,7 +182,6 @@ pub fn config(
         features: features.to_vec(),
         jd_prior: None,
         grasp_rest_px: None,
-        exit_run_px: 0.0,
     }
 }
 
@@ -207,6 +206,7 @@ pub fn straight_plan(ids: &[String], s0: &[Point], sd: &[Point], pivot: &str) ->
         passages: vec![],
         crossings: vec![],
         chords_px: vec![],
+        exit_run_px: 0.0,
         method: "forward".into(),
         feasible: true,
         strong_homotopic_like: true,
