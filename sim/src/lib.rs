@@ -19,6 +19,8 @@
 //! * [`script`] — scripted arm waypoints (a TOML moves file) driven by a P-controller.
 //! * [`render`] — `frames.svg` and `truth.csv` of a scripted run.
 //! * [`mod@bench`] — speed figures.
+//! * [`tasks`] — random closed-loop task scenarios of six families, feasible by construction
+//!   (`dom gen task`, `dom suite --generated`).
 //!
 //! ```
 //! use dom_sim::{ArmCommand, Plant};
@@ -61,6 +63,7 @@ pub mod plant;
 pub mod render;
 pub mod script;
 pub mod service;
+pub mod tasks;
 
 pub use arm::{
     ArmCommand, ArmMode, ArmState, FaultCode, RejectCounters, RejectReason, SANITY_SPEED_FACTOR,
