@@ -37,7 +37,7 @@ pub enum Command {
     Sim(simcmd::SimArgs),
     /// Benchmarks: `dom bench plan`, `dom bench sim`.
     Bench(bench::BenchArgs),
-    /// Generate scenario files (random polygon scenes).
+    /// Generate scenario files (random polygon scenes, closed-loop tasks of a family).
     Gen(gen::GenArgs),
     /// Run a scenario closed-loop: the plant and every service in this process on one
     /// in-process Zenoh session; writes report.json, report.svg and recording.mcap.

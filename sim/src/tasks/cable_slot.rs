@@ -82,7 +82,10 @@ pub(crate) fn draw(rng: &mut Rng) -> DrawResult {
     ));
     obj.feedback.push(feedback("s1", head));
     let (lo, hi) = CABLE_BEND_COMPLIANCE;
-    obj.material.bend_compliance = Some(lo * (hi / lo).powf(rng.next_f64()));
+    // two significant digits: 2.0e-8 … 6.0e-8
+    let c = lo * (hi / lo).powf(rng.next_f64());
+    let scale = 10f64.powi(c.log10().floor() as i32 - 1);
+    obj.material.bend_compliance = Some((c / scale).round() * scale);
     let blockers = if rng.chance(0.5) { 1 + rng.below(2) } else { 0 };
     let way = Segment::new(obj.rest_to_image(head), mouth + out * (behind + 20.0));
     for k in 0..blockers {
