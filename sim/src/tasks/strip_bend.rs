@@ -7,7 +7,11 @@
 //! the grasps; the target: s₁ at the box centre and the angle s₂–s₁–s₃ at 95°–150°. The box
 //! (walls 15–30 px) is aligned with the strip's orientation, its inner size the span of the
 //! bent strip to either side plus c₁ and half the strip width on every side plus 10–80 px,
-//! and it opens on any of its four sides; it sits anywhere the strip's start leaves room.
+//! and it opens on any of its four sides; it sits anywhere in the image. The strip starts
+//! 20–140 px in front of the opening (within a quarter of the opening's width to either
+//! side), at its target orientation: held at both ends it cannot turn round the box's
+//! corners, so it is carried straight in (entering lengthwise through an end, or sideways
+//! through a long side).
 //! c₃ bounds the chords s₁–s₂ and s₁–s₃ to ±10 % (as bending-move.toml: the simulated strip
 //! bends along its whole length, so its chords shorten by up to 9 % at 100°), and half the
 //! time the angle to [α − 30°, 180°] (no over-bending).
@@ -51,10 +55,23 @@ pub(crate) fn draw(rng: &mut Rng) -> DrawResult {
     );
     let outline = u_box(inner_w, inner_h, wall, open);
     let obstacles = vec![obstacle("box", place(&outline, box_c, rot))?];
-    let start_c = Point::new(rng.range(0.15, 0.85) * w, rng.range(0.15, 0.85) * h);
-    if start_c.dist(box_c) < 0.5 * (inner_w + inner_h) / 2.0 + len / 2.0 {
-        return Err("the strip would start in or next to the box");
-    }
+    // the strip starts in front of the opening, at its target orientation: held at both
+    // ends it cannot turn round the box's corners, so it is carried straight in
+    let (normal, along_strip) = match open {
+        Side::PlusX => (Point::new(1.0, 0.0), true),
+        Side::MinusX => (Point::new(-1.0, 0.0), true),
+        Side::PlusY => (Point::new(0.0, 1.0), false),
+        Side::MinusY => (Point::new(0.0, -1.0), false),
+    };
+    let (to_mouth, own, across) = if along_strip {
+        (inner_w / 2.0, len / 2.0, inner_h)
+    } else {
+        (inner_h / 2.0, width / 2.0, inner_w)
+    };
+    let off = to_mouth + own + pad + rng.range(20.0, 140.0);
+    let lateral = rng.range(-0.25, 0.25) * across;
+    let local = normal * off + normal.perp() * lateral;
+    let start_c = box_c + local.rotated(rot.to_radians());
     let mut obj = object_at(ObjectKind::Strip, [len, width], start_c, rot);
     let [l, wd] = obj.size;
     let y = wd / 2.0;
