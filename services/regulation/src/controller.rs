@@ -83,6 +83,10 @@ pub const STUCK_CONTACT_PX: f64 = 1.0;
 /// while τ stands still, s.
 pub const TRACKING_STALL_S: f64 = 3.0;
 
+/// The object approaches c₁'s threshold no faster than it would take this many control
+/// periods to close the room beyond it, so that c₁ acts before it is violated.
+pub const C1_REACTION_PERIODS: f64 = 6.0;
+
 /// The pivot has passed σ_EE's target when its projection on σ_p reaches the target τ and
 /// it lies within this distance of σ_p, px.
 pub const PIVOT_ON_PATH_PX: f64 = 10.0;
@@ -935,13 +939,15 @@ impl Regulator {
     }
 
     /// How far the tracking targets lead τ_e,p, in τ ([`PathSetTracker::lead_tau`]): the
-    /// paper's ξ inside a risky segment, longer where the path set and the object itself
-    /// (its observed clearance d(O,E), `object_px`) are clear of obstacles by more than c₁,
-    /// up to the lead at which K_S · lead reaches `max_ee_speed_px_s`.
+    /// paper's ξ inside a risky segment; elsewhere as far as the bends of the path set
+    /// allow, up to the lead at which K_S · lead reaches `max_ee_speed_px_s`, and no
+    /// farther than lets the object (its observed clearance d(O,E), `object_px`) take
+    /// [`C1_REACTION_PERIODS`] control periods to close its room beyond c₁.
     fn lead_tau(&self, object_px: Option<f64>) -> f64 {
         let c = &self.cfg.control;
         let c1 = self.cfg.constraints.do_obstacle_px;
-        let object_room = object_px.map_or(f64::INFINITY, |d| d - c1);
+        let reaction_s = C1_REACTION_PERIODS * self.cfg.nominal_dt();
+        let object_room = object_px.map_or(f64::INFINITY, |d| (d - c1) / (c.k_s * reaction_s));
         match &self.tracker {
             Some(t) if self.in_risk.is_none() => t.lead_tau(
                 &self.cfg.scene,

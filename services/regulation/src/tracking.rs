@@ -2,7 +2,7 @@
 //! final fine phase (targets saturated at S_d, §VI-D).
 
 use dom_proto::msg::TaskPlan;
-use dom_proto::{Path, Point, Scene};
+use dom_proto::{Path, Point, Scene, Segment};
 use nalgebra::DVector;
 
 /// How far ahead of the last τ_e,p the pivot's projection may look, px of arc length. Keeps
@@ -11,6 +11,9 @@ pub const TAU_WINDOW_AHEAD_PX: f64 = 40.0;
 
 /// Step of the scan ahead along the path set for the room the targets may lead by, px.
 pub const LEAD_SCAN_PX: f64 = 5.0;
+
+/// A path may leave its chord by this much beyond its room and still count as straight, px.
+pub const LEAD_DEVIATION_TOL_PX: f64 = 1.0;
 
 /// An e_i whose inner product with e_p is below this (px²) is "conflicting" and loses its
 /// component along e_p (eq. 33 and the text after it). 0: any opposing component is removed.
@@ -96,28 +99,45 @@ impl PathSetTracker {
 
     /// The forward shift of the targets, in τ: how far ahead of τ_e,p they lead.
     ///
-    /// The paper's ξ where the path set runs near obstacles, and up to `max_lead_px` of arc
-    /// length where it runs clear: the lead is the smallest clearance beyond c₁
-    /// (`c1_px`) of any path of the set over the stretch `max_lead_px` ahead, clamped to
-    /// [ξ · Len(σ_p), `max_lead_px`]. A target that leads by L cuts a bend of the paths by
-    /// less than L, so the set's points keep c₁ while the arms go at the speed the lead asks
-    /// for (K_S · L, which `max_lead_px` = v_max / K_S brings to the arms' limit in the
-    /// open). Fails safe: with no room beyond c₁ the lead is ξ.
+    /// A target that leads by L along a bending path cuts the bend: the object heads for
+    /// the chord, not the path. The lead is the longest L ≤ `max_lead_px` (scanned in steps
+    /// of [`LEAD_SCAN_PX`]) at which every path of the set stays within its room of its chord
+    /// from σ_i(τ_e,p) to σ_i(τ_e,p + L), the room being the path's smallest clearance beyond
+    /// c₁ (`c1_px`) over that stretch (plus [`LEAD_DEVIATION_TOL_PX`]); never below the
+    /// paper's ξ · Len(σ_p). On straight stretches and in the open the targets lead by
+    /// `max_lead_px` (= v_max / K_S: the arms' speed limit); in bends near obstacles by ξ.
     pub fn lead_tau(&self, scene: &Scene, xi: f64, c1_px: f64, max_lead_px: f64) -> f64 {
         let len = self.pivot_path().length();
         if len <= 0.0 || self.fine || max_lead_px <= xi * len {
             return xi;
         }
-        let mut room = f64::INFINITY;
-        let mut d = 0.0;
-        while d <= max_lead_px && room > xi * len {
+        let from: Vec<Point> = self.paths.iter().map(|p| p.point_at(self.tau)).collect();
+        let mut room: Vec<f64> = from.iter().map(|&p| scene.clearance(p).0 - c1_px).collect();
+        let mut seen: Vec<Vec<Point>> = from.iter().map(|&p| vec![p]).collect();
+        let mut lead: f64 = 0.0;
+        let mut d = LEAD_SCAN_PX;
+        while d <= max_lead_px {
             let t = (self.tau + d / len).min(1.0);
-            for path in &self.paths {
-                room = room.min(scene.clearance(path.point_at(t)).0 - c1_px);
+            for (i, path) in self.paths.iter().enumerate() {
+                let p = path.point_at(t);
+                room[i] = room[i].min(scene.clearance(p).0 - c1_px);
+                seen[i].push(p);
+                let chord = Segment { a: from[i], b: p };
+                let dev = seen[i]
+                    .iter()
+                    .map(|&q| chord.dist_to_point(q))
+                    .fold(0.0, f64::max);
+                if dev > room[i].max(0.0) + LEAD_DEVIATION_TOL_PX {
+                    return lead.max(xi * len) / len;
+                }
+            }
+            lead = d;
+            if t >= 1.0 {
+                break;
             }
             d += LEAD_SCAN_PX;
         }
-        room.clamp(xi * len, max_lead_px) / len
+        lead.clamp(xi * len, max_lead_px) / len
     }
 
     /// Projects `s_p` onto σ_p over [τ_e,p, τ_hi] and moves τ_e,p forward to the result if it
@@ -286,26 +306,60 @@ mod tests {
         )
     }
 
-    #[test]
-    fn the_lead_grows_with_the_room_beyond_c1_and_is_xi_without_it() {
-        // open scene: the nearest wall is 150 px from the set, 135 px beyond c₁
-        let (t, scene) = roomy(vec![]);
-        assert!((t.lead_tau(&scene, 0.05, 15.0, 60.0) - 0.6).abs() < 1e-9);
-        // a block 30 px below the set's upper path: 15 px of room beyond c₁
-        let block = dom_proto::scene::Obstacle {
+    /// A one-path set (pivot only) through `pts` in a 400 × 400 scene with `obstacles`.
+    fn bent(pts: &[Point], obstacles: Vec<dom_proto::scene::Obstacle>) -> (PathSetTracker, Scene) {
+        let mut p = plan();
+        p.ids = vec!["p".into()];
+        p.s0 = vec![pts[0]];
+        p.sd = vec![pts[pts.len() - 1]];
+        p.path_set.paths = vec![PointPath {
+            point: "p".into(),
+            path: Path::new(pts.to_vec()).unwrap().densified(2.0),
+        }];
+        (
+            PathSetTracker::new(&p).unwrap(),
+            Scene::new(400.0, 400.0, obstacles),
+        )
+    }
+
+    fn block(x0: f64, y0: f64, x1: f64, y1: f64) -> dom_proto::scene::Obstacle {
+        dom_proto::scene::Obstacle {
             name: "B".into(),
             polygon: dom_proto::Polygon::new(vec![
-                Point::new(150.0, 235.0),
-                Point::new(250.0, 235.0),
-                Point::new(250.0, 260.0),
-                Point::new(150.0, 260.0),
+                Point::new(x0, y0),
+                Point::new(x1, y0),
+                Point::new(x1, y1),
+                Point::new(x0, y1),
             ])
             .unwrap(),
-        };
-        let (t, scene) = roomy(vec![block.clone()]);
-        assert!((t.lead_tau(&scene, 0.05, 15.0, 60.0) - 0.15).abs() < 1e-9);
-        // closer than c₁: the paper's ξ
-        let (t, scene) = roomy(vec![block]);
-        assert!((t.lead_tau(&scene, 0.05, 40.0, 60.0) - 0.05).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn the_lead_is_long_on_straight_stretches_and_xi_round_bends_near_obstacles() {
+        // open scene: the full lead
+        let (t, scene) = roomy(vec![]);
+        assert!((t.lead_tau(&scene, 0.05, 15.0, 60.0) - 0.6).abs() < 1e-9);
+        // a block 30 px below a straight set: nothing to cut, the full lead
+        let (t, scene) = roomy(vec![block(150.0, 235.0, 250.0, 260.0)]);
+        assert!((t.lead_tau(&scene, 0.05, 15.0, 60.0) - 0.6).abs() < 1e-9);
+        // a right-angle bend 20 px from a block's corner inside it: 5 px of room beyond c₁,
+        // so the lead may cut the corner by no more than that
+        let pts = [
+            Point::new(100.0, 100.0),
+            Point::new(200.0, 100.0),
+            Point::new(200.0, 300.0),
+        ];
+        let (t, scene) = bent(&pts, vec![block(100.0, 120.0, 180.0, 300.0)]);
+        let len = t.pivot_path().length();
+        let mut t = t;
+        t.tau = 80.0 / len; // 20 px before the bend
+        let lead = t.lead_tau(&scene, 0.05, 15.0, 60.0) * len;
+        assert!(lead < 40.0, "{lead}");
+        assert!(lead >= 0.05 * len - 1e-9, "{lead}");
+        // the same bend in the open: the full lead
+        let (mut t, scene) = bent(&pts, vec![]);
+        t.tau = 80.0 / len;
+        assert!((t.lead_tau(&scene, 0.05, 15.0, 60.0) * len - 60.0).abs() < 1e-6);
     }
 }

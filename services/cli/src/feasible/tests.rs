@@ -42,7 +42,14 @@ polygon = [[300, 150], [400, 150], [400, 350], [300, 350]]
 
 #[test]
 fn a_target_outside_the_image_is_refused() {
-    let s = scenario(SHEET, &task(700.0, 240.0));
+    // a scenario file cannot say so (it is refused on load); a program building one can
+    let mut s = scenario(SHEET, &task(300.0, 240.0));
+    if let Some(t) = s.task.as_mut() {
+        t.features = vec![FeatureSpec::Point {
+            point: "s1".into(),
+            target: Point::new(700.0, 240.0),
+        }];
+    }
     let e = check_task(&s).unwrap_err();
     assert!(matches!(e, Infeasible::TargetOutsideImage { .. }), "{e}");
     assert!(e.to_string().contains("(700, 240)"), "{e}");

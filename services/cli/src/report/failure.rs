@@ -223,7 +223,7 @@ mod tests {
     fn status(phase: Phase, msg: &str, stuck: u32) -> RegulationStatus {
         RegulationStatus {
             phase,
-            controller: dom_proto::scenario::ControllerKind::PathSet,
+            controller: dom_proto::scenario::ControllerKind::Pathset,
             frame: 0,
             activation: [true, true, false],
             feature_error: 0.0,
