@@ -205,7 +205,7 @@ async fn moves_again_then_ends_clean(
     for t in &seen {
         rec.on_truth(t);
     }
-    let r = rec.finish(Some(&end.body));
+    let r = rec.finish(Some(&end.body), &[]);
     eprintln!("{}", r.summary());
     assert_eq!(r.ee_obstacle_contacts, 0, "{}", r.summary());
     assert!(arms
