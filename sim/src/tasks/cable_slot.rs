@@ -102,8 +102,10 @@ pub(crate) fn draw(rng: &mut Rng) -> DrawResult {
             place(&outline, c, angle),
         )?);
     }
-    let mut constraints = Constraints::default();
-    constraints.do_obstacle_px = r1(((slot_w - thick) / 2.0 - SLOT_C1_SLACK_PX).max(0.5));
+    let constraints = Constraints {
+        do_obstacle_px: r1(((slot_w - thick) / 2.0 - SLOT_C1_SLACK_PX).max(0.5)),
+        ..Constraints::default()
+    };
     let s = scenario(
         format!(
             "One arm pushes the head of a {l:.0} px cable ({t} px thick) into a {:.0} px {} slot opening towards {opening:.0}°{}.",
