@@ -174,22 +174,12 @@ fn outside_workspace_px(s: &Scenario, arm: ArmName, p: Point) -> f64 {
 }
 
 /// The best-fit rigid motion (rotation about the centroid, then translation) taking `from`
-/// onto `to`: the 2-D Procrustes solution. Returns a function applying it.
+/// onto `to`, with dom-target's registration (Kabsch in 2-D); a function applying it.
 fn rigid_fit(from: &[Point], to: &[Point]) -> impl Fn(Point) -> Point {
     let n = from.len().max(1) as f64;
     let cf = from.iter().fold(Point::ZERO, |a, &p| a + p) * (1.0 / n);
     let ct = to.iter().fold(Point::ZERO, |a, &p| a + p) * (1.0 / n);
-    let (mut sc, mut ss) = (0.0, 0.0);
-    for (&a, &b) in from.iter().zip(to) {
-        let (a, b) = (a - cf, b - ct);
-        sc += a.dot(b);
-        ss += a.cross(b);
-    }
-    let theta = if sc == 0.0 && ss == 0.0 {
-        0.0
-    } else {
-        ss.atan2(sc)
-    };
+    let theta = dom_target::registration::extract_rotation(from, to).unwrap_or(0.0);
     move |p: Point| ct + (p - cf).rotated(theta)
 }
 
