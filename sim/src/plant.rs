@@ -2,11 +2,12 @@
 //!
 //! One substep (1 ms by default) does, in order:
 //! 1. arms: watchdog, speed/acceleration limits, workspace and collision faults, and the pull
-//!    limit (an arm does not move further against material stretched beyond
-//!    `pull_limit_strain` within [`PULL_ZONE_NODES`] node spacings of its grasp, nor against
-//!    material its long-range attachment holds that is in tension beyond it anywhere: net
-//!    across a cross-section of [`PULL_SECTION_NODES`] rows either side, so bending is not a
-//!    pull);
+//!    limit: an arm does not move further against the net pull of the material within
+//!    [`PULL_ZONE_NODES`] node spacings of its grasp once its mean strain along the pull
+//!    exceeds `pull_limit_strain`, nor against material its long-range attachment holds that
+//!    is in tension beyond it anywhere (net across a cross-section of [`PULL_SECTION_NODES`]
+//!    rows either side). Both are net measures, so bending, which stretches the outer fibres
+//!    as much as it compresses the inner ones, is not a pull;
 //! 2. grasped particles follow their end-effector rigidly, anchored ones stay put;
 //! 3. free particles are predicted from their velocity with damping, viscous table drag and
 //!    Coulomb table friction (quasi-static: the object stops when the arms stop);
@@ -84,11 +85,10 @@ struct Grasp {
     arm: usize,
     /// Held nodes and their offsets from the end-effector, px.
     held: Vec<(usize, Point)>,
-    /// Structural edges from a held node to a free one: (held, free, rest length).
-    rim: Vec<(usize, usize, f64)>,
-    /// Structural edges near the grasp (an end within [`PULL_ZONE_NODES`] node spacings):
-    /// their strain is what the arm feels as the object's pull.
-    zone: Vec<usize>,
+    /// Structural edges near the grasp (an end within [`PULL_ZONE_NODES`] node spacings in
+    /// the rest frame; not both ends held, which cannot strain), as (end nearer the grasp, farther end, rest length px): their net
+    /// strain is what the arm feels as the object's pull ([`Plant::zone_pull`]).
+    zone: Vec<(usize, usize, f64)>,
     /// Per node: whether this grasp's long-range attachment pulled it in the last substep.
     /// The material there hangs on the grasp, so a stretched edge at such a node pulls the
     /// arm however far from the grasp it is (the attachment keeps the material next to
@@ -208,7 +208,6 @@ impl Plant {
             grasps.push(Grasp {
                 arm: arm_index(g.arm),
                 held,
-                rim: Vec::new(),
                 zone: Vec::new(),
                 tugged: Vec::new(),
             });
@@ -229,12 +228,21 @@ impl Plant {
         mesh.prepare(h_s);
         let zone_r = PULL_ZONE_NODES * mesh.spacing[0].max(mesh.spacing[1]);
         for (g, spec) in grasps.iter_mut().zip(&obj.grasps) {
-            g.zone = (0..mesh.dist.len())
-                .filter(|&e| {
-                    let c = &mesh.dist[e];
-                    c.structural
-                        && (mesh.rest[c.i].dist(spec.at) <= zone_r
-                            || mesh.rest[c.j].dist(spec.at) <= zone_r)
+            g.zone = mesh
+                .dist
+                .iter()
+                .filter(|c| c.structural && (mesh.w[c.i] > 0.0 || mesh.w[c.j] > 0.0))
+                .filter_map(|c| {
+                    let (di, dj) = (mesh.rest[c.i].dist(spec.at), mesh.rest[c.j].dist(spec.at));
+                    // an edge square to the line from the grasp pulls it in no direction
+                    if di.min(dj) > zone_r || (di - dj).abs() < MIN_HOLD_SEPARATION_PX {
+                        return None;
+                    }
+                    Some(if di < dj {
+                        (c.i, c.j, c.rest)
+                    } else {
+                        (c.j, c.i, c.rest)
+                    })
                 })
                 .collect();
         }
@@ -263,15 +271,6 @@ impl Plant {
         }
         for g in &mut grasps {
             g.tugged = vec![false; mesh.x.len()];
-            for c in mesh.dist.iter().filter(|c| c.structural) {
-                let hi = g.held.iter().any(|h| h.0 == c.i);
-                let hj = g.held.iter().any(|h| h.0 == c.j);
-                if hi && !hj && mesh.w[c.j] > 0.0 {
-                    g.rim.push((c.i, c.j, c.rest));
-                } else if hj && !hi && mesh.w[c.i] > 0.0 {
-                    g.rim.push((c.j, c.i, c.rest));
-                }
-            }
         }
 
         let mut arms = Vec::new();
@@ -425,11 +424,7 @@ impl Plant {
             }
         }
         for g in 0..self.grasps.len() {
-            let near = if self.zone_taut(g) {
-                self.pull_direction(g)
-            } else {
-                None
-            };
+            let near = self.zone_pull(g);
             let pull = match (near, self.tension_direction(g)) {
                 (Some(a), Some(b)) => (a + b).normalized(),
                 (a, b) => a.or(b),
@@ -551,32 +546,39 @@ impl Plant {
         }
     }
 
-    /// Whether a structural edge in the zone of grasp `g` is stretched beyond the pull limit.
-    fn zone_taut(&self, g: usize) -> bool {
-        let m = &self.mesh;
-        let f = (1.0 + self.pull_limit) * (1.0 + self.pull_limit);
-        self.grasps[g].zone.iter().any(|&e| {
-            let c = &m.dist[e];
-            m.x[c.i].dist_sq(m.x[c.j]) > f * c.rest * c.rest
-        })
+    /// The strain of a structural edge, compressed edges weighted by `compression_weight`
+    /// (they push with their own, softer compliance), and its direction from `a` to `b`.
+    fn edge_strain(&self, a: usize, b: usize, rest: f64) -> (f64, Option<Point>) {
+        let e = self.mesh.x[b] - self.mesh.x[a];
+        let s = e.norm_sq().sqrt() / rest - 1.0;
+        let s = if s > 0.0 {
+            s
+        } else {
+            s * self.compression_weight
+        };
+        (s, e.normalized())
     }
 
-    /// Direction (unit, image) in which the material pulls grasp `g`: the stretched edges
-    /// from the held nodes to their free neighbours, weighted by their strain. `None` when
-    /// none is stretched (the arm is not pulling).
-    fn pull_direction(&self, g: usize) -> Option<Point> {
-        let x = &self.mesh.x;
-        let mut d = Point::ZERO;
-        for &(h, f, rest) in &self.grasps[g].rim {
-            let e = x[f] - x[h];
-            let strain = e.norm_sq().sqrt() / rest - 1.0;
-            if strain > 0.0 {
-                if let Some(u) = e.normalized() {
-                    d += u * strain;
-                }
+    /// Direction (unit, image) of the net pull of the material near grasp `g` on it, when
+    /// that pull is beyond the pull limit; `None` otherwise. The net pull is F = Σ sₑ uₑ over
+    /// the zone's edges (strain sₑ, direction uₑ away from the grasp); it is beyond the limit
+    /// when ‖F‖ exceeds the pull of every zone edge stretched to the limit along F,
+    /// `pull_limit`·Σ max(0, uₑ·F̂): the zone's mean strain along the pull.
+    fn zone_pull(&self, g: usize) -> Option<Point> {
+        let zone = &self.grasps[g].zone;
+        let mut f = Point::ZERO;
+        for &(near, far, rest) in zone {
+            if let (s, Some(u)) = self.edge_strain(near, far, rest) {
+                f += u * s;
             }
         }
-        d.normalized()
+        let d = f.normalized()?;
+        let along: f64 = zone
+            .iter()
+            .filter_map(|&(near, far, rest)| self.edge_strain(near, far, rest).1)
+            .map(|u| u.dot(d).max(0.0))
+            .sum();
+        (f.norm_sq().sqrt() > self.pull_limit * along).then_some(d)
     }
 
     /// The cross-section of every structural edge (see `section`): for an edge along the
@@ -643,14 +645,7 @@ impl Plant {
             let sec = &self.section[e];
             let mean = sec
                 .iter()
-                .map(|&(a, b, rest)| {
-                    let s = x[a].dist(x[b]) / rest - 1.0;
-                    if s > 0.0 {
-                        s
-                    } else {
-                        s * self.compression_weight
-                    }
-                })
+                .map(|&(a, b, rest)| self.edge_strain(a, b, rest).0)
                 .sum::<f64>()
                 / sec.len() as f64;
             if mean <= self.pull_limit {

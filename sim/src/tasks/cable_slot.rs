@@ -14,8 +14,8 @@
 
 use super::shapes::{place, random_blocker, rect, u_box, Side};
 use super::{
-    dir, feedback, grasp, object_at, obstacle, point_target, r1, scenario, workspace, Draft,
-    DrawResult,
+    dir, feedback, grasp, object_at, obstacle, point_target, r1, scenario, two_digits, workspace,
+    Draft, DrawResult,
 };
 use dom_proto::scenario::{ArmName, Constraints, ObjectKind, TaskSpec};
 use dom_proto::{Point, Rng, Segment};
@@ -82,10 +82,7 @@ pub(crate) fn draw(rng: &mut Rng) -> DrawResult {
     ));
     obj.feedback.push(feedback("s1", head));
     let (lo, hi) = CABLE_BEND_COMPLIANCE;
-    // two significant digits: 2.0e-8 … 6.0e-8
-    let c = lo * (hi / lo).powf(rng.next_f64());
-    let scale = 10f64.powi(c.log10().floor() as i32 - 1);
-    obj.material.bend_compliance = Some((c / scale).round() * scale);
+    obj.material.bend_compliance = Some(two_digits(lo * (hi / lo).powf(rng.next_f64())));
     let blockers = if rng.chance(0.5) { 1 + rng.below(2) } else { 0 };
     let way = Segment::new(obj.rest_to_image(head), mouth + out * (behind + 20.0));
     for k in 0..blockers {

@@ -257,6 +257,7 @@ fn drop_empty(t: &mut toml::Table) {
 pub fn task_file(family: Family, seed: u64, s: &Scenario) -> String {
     let why = match family {
         Family::CableSlot => "\n# object.material.bend_compliance: a cable pushed into a port keeps its shape over the length\n# behind its head (at the string-like default the head folds back under table friction).\n# constraints.do_obstacle_px: a port is entered closer to its jaws than the default c1.",
+        Family::Pose => "\n# object.material.compression_compliance: a rigid pose needs a sheet that keeps its shape when\n# dragged (a pad); a cloth's free flaps crumple under table friction.",
         _ => "",
     };
     format!(
@@ -267,6 +268,12 @@ pub fn task_file(family: Family, seed: u64, s: &Scenario) -> String {
 }
 
 // ---- helpers shared by the families ----
+
+/// `v` (> 0) rounded to two significant digits, as a material value is written.
+pub(crate) fn two_digits(v: f64) -> f64 {
+    let scale = 10f64.powi(v.log10().floor() as i32 - 1);
+    (v / scale).round() * scale
+}
 
 /// `v` rounded to 0.1 px (generated files stay readable and round-trip exactly).
 pub(crate) fn r1(v: f64) -> f64 {

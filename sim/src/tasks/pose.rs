@@ -7,16 +7,27 @@
 //! and moved 120–320 px (220–340 px with a barrier). Four draws in ten: an open table with up
 //! to two small obstacles off the way; the others: a barrier across the way (its normal up to ±30° from the way) with
 //! one gap between the sheet's required gap + 12 px and its cross-section + 60 px.
+//!
+//! The sheet is a pad (felt, rubber, card): its compression compliance is drawn from
+//! [`PAD_COMPRESSION_COMPLIANCE`], that of the default strip, instead of the cloth default.
+//! A rigid pose of three points presumes an object that keeps its shape while it is dragged:
+//! a cloth held at two points crumples wherever table friction pushes a free flap towards a
+//! grasp, and a point on the crumpled flap cannot be brought to its target by the two grasps
+//! (measured on seeds 2–6: 1 of 5 tasks with cloth, 4 of 5 with a pad).
 
 use super::dual_gap::exit_distance;
 use super::feasible::{required_gap_for, Target};
 use super::shapes::{place, random_small};
 use super::{
-    dir, feedback, grasp, moved, object_at, obstacle, point_target, scenario, sign, workspace,
-    Draft, DrawResult, GEN_MARGIN_PX,
+    dir, feedback, grasp, moved, object_at, obstacle, point_target, scenario, sign, two_digits,
+    workspace, Draft, DrawResult, GEN_MARGIN_PX,
 };
 use dom_proto::scenario::{ArmName, Constraints, ObjectKind, ObstacleSpec, TaskSpec};
 use dom_proto::{Point, Rng, Scenario};
+
+/// Range of the pad's compression compliance (log-uniform), px per unit force: from the
+/// default strip's 1e-6 (stiff foam) to 3e-6.
+pub const PAD_COMPRESSION_COMPLIANCE: (f64, f64) = (1e-6, 3e-6);
 
 pub(crate) fn draw(rng: &mut Rng) -> DrawResult {
     let ws = workspace(rng, (640.0, 800.0), (480.0, 600.0));
@@ -34,6 +45,8 @@ pub(crate) fn draw(rng: &mut Rng) -> DrawResult {
     let start_c = mid - u * (dist / 2.0);
     let goal_c = mid + u * (dist / 2.0);
     let mut obj = object_at(ObjectKind::Sheet, size, start_c, rng.range(-40.0, 40.0));
+    let (lo, hi) = PAD_COMPRESSION_COMPLIANCE;
+    obj.material.compression_compliance = Some(two_digits(lo * (hi / lo).powf(rng.next_f64())));
     let [sw, sh] = obj.size;
     let (g1, g2) = if rng.chance(0.5) {
         (Point::new(10.0, 10.0), Point::new(sw - 10.0, sh - 10.0))
