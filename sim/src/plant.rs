@@ -2,12 +2,12 @@
 //!
 //! One substep (1 ms by default) does, in order:
 //! 1. arms: watchdog, speed/acceleration limits, workspace and collision faults, and the pull
-//!    limit: an arm does not move further against the net pull of the material within
-//!    [`PULL_ZONE_NODES`] node spacings of its grasp once its mean strain along the pull
-//!    exceeds `pull_limit_strain`, nor against material its long-range attachment holds that
-//!    is in tension beyond it anywhere (net across a cross-section of [`PULL_SECTION_NODES`]
-//!    rows either side). Both are net measures, so bending, which stretches the outer fibres
-//!    as much as it compresses the inner ones, is not a pull;
+//!    limit: an arm does not move further against material stretched beyond
+//!    `pull_limit_strain` within [`PULL_ZONE_NODES`] node spacings of its grasp (for a
+//!    material that carries compression, such as a strip, the net strain of that zone along
+//!    its pull, so that a bend next to the grasp is not a pull), nor against material its
+//!    long-range attachment holds that is in tension beyond it anywhere (net across a
+//!    cross-section of [`PULL_SECTION_NODES`] rows either side, so bending is not a pull);
 //! 2. grasped particles follow their end-effector rigidly, anchored ones stay put;
 //! 3. free particles are predicted from their velocity with damping, viscous table drag and
 //!    Coulomb table friction (quasi-static: the object stops when the arms stop);
@@ -39,6 +39,11 @@ pub const PULL_ZONE_NODES: f64 = 3.0;
 /// it counts as tension pulling an arm from afar, in node rows (see the module doc): a strip bent in its plane stretches its outer edge and
 /// compresses its inner one with no net pull, a strip in tension stretches across its width.
 pub const PULL_SECTION_NODES: usize = 2;
+/// A material whose `compression_weight` (stretch compliance over compression compliance)
+/// is at least this carries compression, hence bending moments, near a grasp (see
+/// `Plant::zone_pull`): a strip (1), a cable (0.1) or a pad (10⁻²) does; cloth (5·10⁻⁶),
+/// which buckles under any compression, does not.
+pub const COMPRESSION_CARRYING_WEIGHT: f64 = 1e-3;
 /// RNG stream of the camera (noise and dropouts).
 pub const CAMERA_STREAM: u64 = 1;
 
@@ -89,6 +94,8 @@ struct Grasp {
     /// the rest frame; not both ends held, which cannot strain), as (end nearer the grasp, farther end, rest length px): their net
     /// strain is what the arm feels as the object's pull ([`Plant::zone_pull`]).
     zone: Vec<(usize, usize, f64)>,
+    /// Structural edges from a held node to a free one: (held, free, rest length px).
+    rim: Vec<(usize, usize, f64)>,
     /// Per node: whether this grasp's long-range attachment pulled it in the last substep.
     /// The material there hangs on the grasp, so a stretched edge at such a node pulls the
     /// arm however far from the grasp it is (the attachment keeps the material next to
@@ -209,6 +216,7 @@ impl Plant {
                 arm: arm_index(g.arm),
                 held,
                 zone: Vec::new(),
+                rim: Vec::new(),
                 tugged: Vec::new(),
             });
         }
@@ -234,8 +242,7 @@ impl Plant {
                 .filter(|c| c.structural && (mesh.w[c.i] > 0.0 || mesh.w[c.j] > 0.0))
                 .filter_map(|c| {
                     let (di, dj) = (mesh.rest[c.i].dist(spec.at), mesh.rest[c.j].dist(spec.at));
-                    // an edge square to the line from the grasp pulls it in no direction
-                    if di.min(dj) > zone_r || (di - dj).abs() < MIN_HOLD_SEPARATION_PX {
+                    if di.min(dj) > zone_r {
                         return None;
                     }
                     Some(if di < dj {
@@ -271,6 +278,15 @@ impl Plant {
         }
         for g in &mut grasps {
             g.tugged = vec![false; mesh.x.len()];
+            for c in mesh.dist.iter().filter(|c| c.structural) {
+                let hi = g.held.iter().any(|h| h.0 == c.i);
+                let hj = g.held.iter().any(|h| h.0 == c.j);
+                if hi && !hj && mesh.w[c.j] > 0.0 {
+                    g.rim.push((c.i, c.j, c.rest));
+                } else if hj && !hi && mesh.w[c.i] > 0.0 {
+                    g.rim.push((c.j, c.i, c.rest));
+                }
+            }
         }
 
         let mut arms = Vec::new();
@@ -559,13 +575,27 @@ impl Plant {
         (s, e.normalized())
     }
 
-    /// Direction (unit, image) of the net pull of the material near grasp `g` on it, when
-    /// that pull is beyond the pull limit; `None` otherwise. The net pull is F = Σ sₑ uₑ over
-    /// the zone's edges (strain sₑ, direction uₑ away from the grasp); it is beyond the limit
-    /// when ‖F‖ exceeds the pull of every zone edge stretched to the limit along F,
-    /// `pull_limit`·Σ max(0, uₑ·F̂): the zone's mean strain along the pull.
+    /// Direction (unit, image) in which the material near grasp `g` pulls it, when that pull
+    /// is beyond the pull limit; `None` otherwise.
+    ///
+    /// * A material slack in compression (`compression_weight` below
+    ///   [`COMPRESSION_CARRYING_WEIGHT`]: cloth) carries load only along
+    ///   taut lines: any zone edge stretched beyond `pull_limit` is a pull, in the direction
+    ///   of the stretched edges from the held nodes to their free neighbours.
+    /// * A material that carries compression (a strip, a cable, a pad) carries bending moments: its outer
+    ///   fibres stretch as much as its inner ones compress, and a bend next to the grasp is
+    ///   no pull. The pull is then the net one, F = Σ sₑ uₑ over the zone's edges (strain sₑ,
+    ///   compressed edges weighted by `compression_weight`, direction uₑ away from the
+    ///   grasp), and it is beyond the limit when the zone's edges that point along F are
+    ///   stretched along it beyond the limit on average: Σ sₑ (uₑ·F̂)⁺ > `pull_limit`·Σ (uₑ·F̂)⁺.
     fn zone_pull(&self, g: usize) -> Option<Point> {
         let zone = &self.grasps[g].zone;
+        if self.compression_weight < COMPRESSION_CARRYING_WEIGHT {
+            let taut = zone
+                .iter()
+                .any(|&(near, far, rest)| self.edge_strain(near, far, rest).0 > self.pull_limit);
+            return if taut { self.rim_direction(g) } else { None };
+        }
         let mut f = Point::ZERO;
         for &(near, far, rest) in zone {
             if let (s, Some(u)) = self.edge_strain(near, far, rest) {
@@ -573,12 +603,29 @@ impl Plant {
             }
         }
         let d = f.normalized()?;
-        let along: f64 = zone
-            .iter()
-            .filter_map(|&(near, far, rest)| self.edge_strain(near, far, rest).1)
-            .map(|u| u.dot(d).max(0.0))
-            .sum();
-        (f.norm_sq().sqrt() > self.pull_limit * along).then_some(d)
+        let (mut pull, mut along) = (0.0, 0.0);
+        for &(near, far, rest) in zone {
+            if let (s, Some(u)) = self.edge_strain(near, far, rest) {
+                let c = u.dot(d).max(0.0);
+                pull += s * c;
+                along += c;
+            }
+        }
+        (along > 0.0 && pull > self.pull_limit * along).then_some(d)
+    }
+
+    /// Direction (unit, image) of the stretched edges from grasp `g`'s held nodes to their
+    /// free neighbours, weighted by their strain; `None` when none is stretched.
+    fn rim_direction(&self, g: usize) -> Option<Point> {
+        let mut d = Point::ZERO;
+        for &(held, free, rest) in &self.grasps[g].rim {
+            if let (s, Some(u)) = self.edge_strain(held, free, rest) {
+                if s > 0.0 {
+                    d += u * s;
+                }
+            }
+        }
+        d.normalized()
     }
 
     /// The cross-section of every structural edge (see `section`): for an edge along the
