@@ -209,8 +209,6 @@ pub fn combine(
     &c2.velocity + c2.project(&mid)
 }
 
-/// Scales ṙ uniformly so that no arm's speed exceeds `max_speed` px/s (keeps the direction,
-/// hence every guard's sign). Non-finite entries give a zero velocity.
 /// Grasp separation beyond the rest separation that the stretch guard tolerates, as a fraction
 /// of the rest separation (camera noise and the object's small elastic stretch).
 pub const STRETCH_SLACK: f64 = 0.05;
@@ -251,6 +249,8 @@ pub fn stretch_guard(v: &DVector<f64>, r: &DVector<f64>, rest_px: f64) -> DVecto
     out
 }
 
+/// Scales ṙ uniformly so that no arm's speed exceeds `max_speed` px/s (keeps the direction,
+/// hence every guard's sign). Non-finite entries give a zero velocity.
 pub fn saturate(v: &DVector<f64>, max_speed: f64) -> DVector<f64> {
     if v.iter().any(|x| !x.is_finite()) {
         return DVector::zeros(v.len());
