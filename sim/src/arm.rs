@@ -38,6 +38,20 @@ pub const WORKSPACE_TOLERANCE_M: f64 = 1e-9;
 /// This is what lets actuation bring both arms to rest within 100 ms of regulation
 /// stopping. The arm's own `CommandTimeout` fault still brakes within `max_accel_m_s2`.
 pub const STOP_DECEL_M_S2: f64 = 5.0;
+/// Slack of [`ee_in_contact`], px. An arm faults (`ObstacleCollision`) on the substep that
+/// would bring its end-effector's disc onto an obstacle and stays where it was, short of the
+/// obstacle by up to one substep's travel (0.1 px at the default 0.1 m/s, 1 kHz substeps and
+/// 1000 px/m; the scenario bounds keep it well under 1 px for any arm the tasks use).
+pub const EE_CONTACT_SLACK_PX: f64 = 1.0;
+
+/// Whether an end-effector of disc radius `ee_radius_px` whose centre is `clearance_px` from
+/// the nearest obstacle counts as touching it: within the disc plus
+/// [`EE_CONTACT_SLACK_PX`]. The one definition of an end-effector contact the plant's
+/// collision fault and the run report share: every arm stopped by `ObstacleCollision`
+/// satisfies it where it stopped (and so does a disc passing within 1 px of an obstacle).
+pub fn ee_in_contact(clearance_px: f64, ee_radius_px: f64) -> bool {
+    clearance_px <= ee_radius_px + EE_CONTACT_SLACK_PX
+}
 
 pub use dom_proto::msg::plant::{ArmMode, ArmState, FaultCode, RejectCounters, RejectReason};
 
@@ -120,7 +134,8 @@ impl Arm {
             .all(|k| b[k] >= lo[k] - WORKSPACE_TOLERANCE_M && b[k] <= hi[k] + WORKSPACE_TOLERANCE_M)
     }
 
-    /// Whether the end-effector at `p` touches one of `obstacles`.
+    /// Whether the end-effector at `p` touches one of `obstacles` (its disc reaches one): the
+    /// collision a step must not make. Where the arm stops, [`ee_in_contact`] holds.
     pub fn collides(&self, p: Point, obstacles: &[Polygon]) -> bool {
         let r = self.spec.ee_radius_px;
         obstacles

@@ -66,7 +66,8 @@ pub mod service;
 pub mod tasks;
 
 pub use arm::{
-    ArmCommand, ArmMode, ArmState, FaultCode, RejectCounters, RejectReason, SANITY_SPEED_FACTOR,
+    ee_in_contact, ArmCommand, ArmMode, ArmState, FaultCode, RejectCounters, RejectReason,
+    EE_CONTACT_SLACK_PX, SANITY_SPEED_FACTOR,
 };
 pub use bench::{bench_sim, BenchFigure};
 pub use camera::{EePixel, Observation, TrackedPoint};

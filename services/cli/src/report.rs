@@ -4,6 +4,7 @@
 
 use crate::plan::{draw_obstacles, palette};
 use dom_proto::features::{ComponentKind, FeatureMap};
+use dom_proto::geom::Polygon;
 use dom_proto::msg::{EePathPlan, Phase, RegulationStatus, TaskPlan, Truth};
 use dom_proto::scenario::{ArmName, ControllerKind, FeatureSpec};
 use dom_proto::svg::{Style, Svg};
@@ -13,8 +14,6 @@ use serde::Serialize;
 mod failure;
 pub use failure::{Failure, FailureKind, FailureLog};
 
-/// An end-effector closer than this to an obstacle counts as touching it, px.
-pub const EE_CONTACT_PX: f64 = 1.0;
 /// Time-series samples kept per second of sim time (for report.json and the plots).
 pub const SERIES_HZ: f64 = 10.0;
 
@@ -47,11 +46,16 @@ pub struct RunReport {
     pub final_feature_error: f64,
     /// Largest true angle-term error at the end, degrees (0 without angle terms).
     pub final_angle_error_deg: f64,
-    /// Times an end-effector came into contact with an obstacle (rising edges).
+    /// Times an end-effector came into contact with an obstacle (rising edges): its centre
+    /// within its disc (`ee_radius_px`) plus `dom_sim::EE_CONTACT_SLACK_PX` of one of the
+    /// scenario's obstacles ([`dom_sim::ee_in_contact`], the plant's own definition; every
+    /// `ObstacleCollision` fault is one). The image border is not an obstacle to the arms.
     pub ee_obstacle_contacts: u32,
     /// Time the object touched an obstacle, s.
     pub do_obstacle_contact_s: f64,
     pub min_do_obstacle_px: f64,
+    /// Smallest distance from a grasping arm's end-effector centre to an obstacle or wall
+    /// (the plant's `Truth::ee_obstacle`), px.
     pub min_ee_obstacle_px: f64,
     pub max_strain: f64,
     pub max_penetration_px: f64,
@@ -147,6 +151,10 @@ pub struct Recorder {
     /// (vertex, a, b) of the task's angle features: the bends the report follows.
     angles: Vec<(String, String, String)>,
     ee_touching: Vec<bool>,
+    /// The scenario's obstacles (no walls), which an end-effector can touch.
+    user_obstacles: Vec<Polygon>,
+    /// End-effector disc radius per arm (left, right), px.
+    ee_radius_px: [f64; 2],
     /// Only the grasping arms count: an idle arm parked at its base is not part of the task.
     arms: Vec<ArmName>,
     ee_contacts: u32,
@@ -192,6 +200,16 @@ impl Recorder {
                 })
                 .collect(),
             ee_touching: vec![false; 2],
+            user_obstacles: s
+                .scene()
+                .user_obstacles()
+                .iter()
+                .map(|o| o.polygon.clone())
+                .collect(),
+            ee_radius_px: [
+                s.arm(ArmName::Left).ee_radius_px,
+                s.arm(ArmName::Right).ee_radius_px,
+            ],
             arms: object.arms(),
             ee_contacts: 0,
             series: Vec::new(),
@@ -270,17 +288,13 @@ impl Recorder {
         }) {
             self.min_bend = Some(self.min_bend.map_or(b.deg, |m: f64| m.min(b.deg)));
         }
-        let mut ee_min = f64::INFINITY;
-        for e in t.ee_obstacle.iter().filter(|e| self.arms.contains(&e.arm)) {
-            ee_min = ee_min.min(e.px);
-            let k = if e.arm == ArmName::Left { 0 } else { 1 };
-            let touching = e.px <= EE_CONTACT_PX;
-            if touching && !self.ee_touching[k] {
-                self.ee_contacts += 1;
-            }
-            self.ee_touching[k] = touching;
-        }
+        let ee_min = t
+            .ee_obstacle
+            .iter()
+            .filter(|e| self.arms.contains(&e.arm))
+            .fold(f64::INFINITY, |m, e| m.min(e.px));
         self.min_ee = self.min_ee.min(ee_min);
+        self.count_ee_contacts(t);
         if now >= self.next_sample_t {
             self.next_sample_t = now + 1.0 / SERIES_HZ;
             let st = self.status.as_ref();
@@ -307,6 +321,22 @@ impl Recorder {
             }
         }
         self.last_truth = Some(t.clone());
+    }
+
+    /// Counts the rising edges of [`dom_sim::ee_in_contact`] per grasping arm.
+    fn count_ee_contacts(&mut self, t: &Truth) {
+        for e in t.ee.iter().filter(|e| self.arms.contains(&e.arm)) {
+            let k = if e.arm == ArmName::Left { 0 } else { 1 };
+            let clearance = self
+                .user_obstacles
+                .iter()
+                .fold(f64::INFINITY, |m, o| m.min(o.distance(e.px)));
+            let touching = dom_sim::ee_in_contact(clearance, self.ee_radius_px[k]);
+            if touching && !self.ee_touching[k] {
+                self.ee_contacts += 1;
+            }
+            self.ee_touching[k] = touching;
+        }
     }
 
     pub fn on_status(&mut self, s: &RegulationStatus, stamp_ns: u64) {

@@ -1,0 +1,85 @@
+//! The run report's counters (`dom_cli::report::Recorder`, what `dom run`, `dom suite` and
+//! `dom monitor` report) fed the plant's own truth while the arms are driven into what the
+//! counters count: an end-effector into an obstacle, the object onto one. Every e2e and
+//! suite test asserts `ee_obstacle_contacts == 0`; these tests show the counter counts.
+use dom_cli::report::{Recorder, RunReport};
+use dom_proto::scenario::ArmName;
+use dom_proto::scenario::ControllerKind;
+use dom_proto::Scenario;
+use dom_sim::{ArmCommand, ArmMode, FaultCode, Plant};
+
+/// Control rate of the scripted commands, Hz.
+const RATE_HZ: f64 = 25.0;
+
+fn single_point() -> Scenario {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../sim/scenarios/single-point.toml"
+    );
+    Scenario::load(std::path::Path::new(path)).expect("single-point.toml loads")
+}
+
+/// Drives `arm` at `v` (base frame, m/s) for `seconds`, feeding every frame's truth to a
+/// recorder; returns the plant and the report.
+fn drive(s: &Scenario, arm: ArmName, v: [f64; 2], seconds: f64) -> (Plant, RunReport) {
+    let mut p = Plant::new(s, 1).expect("plant");
+    let mut rec = Recorder::new(s, ControllerKind::Pathset, 1).expect("recorder");
+    rec.on_truth(&p.truth());
+    let n = (seconds * RATE_HZ).round() as u64;
+    for k in 1..=n {
+        let c = ArmCommand {
+            seq: k,
+            stamp_ns: p.time_ns(),
+            velocity_m_s: v,
+        };
+        // a faulted arm refuses commands: that is part of what is tested
+        let _ = p.command(arm, c);
+        p.step(1.0 / RATE_HZ).expect("step");
+        rec.on_truth(&p.truth());
+    }
+    (p, rec.finish(None, &[]))
+}
+
+/// single-point: the right arm holds the sheet at (200, 230); E1's left face is x = 300.
+/// Driven at +x (image right), its end-effector disc (radius 2 px) reaches E1: the arm
+/// faults with `ObstacleCollision` as a Flexiv arm stops on a collision, and the report
+/// counts one contact at the clearance where it stopped.
+#[test]
+fn an_end_effector_driven_into_an_obstacle_faults_the_arm_and_is_counted_once() {
+    let s = single_point();
+    let r_px = s.arm(ArmName::Right).ee_radius_px;
+    let (p, report) = drive(&s, ArmName::Right, [0.05, 0.0], 4.0);
+    let st = p.arm_state(ArmName::Right);
+    assert_eq!(st.mode, ArmMode::Fault(FaultCode::ObstacleCollision));
+    assert_eq!(st.velocity_m_s, [0.0, 0.0]);
+    assert!(
+        (300.0 - r_px - 1.0..=300.0 - r_px).contains(&st.ee_px.x),
+        "stopped just short of E1's face: {:?}",
+        st.ee_px
+    );
+    assert_eq!(p.faults().len(), 1, "{:?}", p.faults());
+    assert_eq!(report.ee_obstacle_contacts, 1, "one rising edge");
+    let clearance = 300.0 - st.ee_px.x;
+    assert!(
+        (report.min_ee_obstacle_px - clearance).abs() < 1e-6,
+        "min_ee_obstacle_px {} is the clearance where the arm stopped, {clearance}",
+        report.min_ee_obstacle_px
+    );
+    // the faulted arm stays where it stopped: still one contact, not one per frame
+    assert!(report.min_ee_obstacle_px > r_px);
+}
+
+/// The same arm driven away from E1 (image left) never touches anything: no contact, and
+/// `min_ee_obstacle_px` is the clearance at the start (E1's face 100 px away).
+#[test]
+fn an_end_effector_moving_away_from_obstacles_is_not_counted() {
+    let s = single_point();
+    let (p, report) = drive(&s, ArmName::Right, [-0.02, 0.0], 2.0);
+    assert_eq!(p.arm_state(ArmName::Right).mode, ArmMode::Operational);
+    assert_eq!(report.ee_obstacle_contacts, 0);
+    assert!(
+        (report.min_ee_obstacle_px - 100.0).abs() < 1e-6,
+        "{}",
+        report.min_ee_obstacle_px
+    );
+}
