@@ -156,9 +156,11 @@ async fn transfer_service_contract() {
     assert_eq!(stats.rejected_total(), 1);
 }
 
-/// The bare pivot problem of Fig. 12(b) as a planner request.
+/// The bare pivot problem of Fig. 12(b) as a planner request, iteration-bounded (as lockstep
+/// regulation asks): the answer is a function of the request, not of the machine's load.
 fn pivot_request(name: &str) -> PivotPlanRequest {
-    let s = scenario(name);
+    let mut s = scenario(name);
+    s.planner.time_budget_ms = dom_regulation::service::LOCKSTEP_PLAN_BUDGET_MS;
     PivotPlanRequest {
         scene: SceneSpec::of(&s),
         start: s.start.expect("a bare pivot problem has a start"),
@@ -228,16 +230,19 @@ async fn planner_service_contract() {
         }
         other => panic!("expected a remote error, got {other:?}"),
     }
-    // still alive and answering, deterministically (iteration-bounded unless the time budget
-    // ends first: compare the path only when both ran every iteration)
+    // still alive and answering, deterministically: both ran every iteration (no clock
+    // ended them) and gave the same path
     let again =
         query::<PivotPlanRequest, PivotPlanReply>(&session, &keys.planner_rpc(), 8, &req, T)
             .await
             .unwrap();
     assert_eq!(again.stamp_ns, 8);
-    if again.body.iterations == plan.iterations && plan.iterations == req.params.iterations {
-        assert_eq!(again.body.path, plan.path, "deterministic answers");
-    }
+    assert_eq!(
+        plan.iterations, req.params.iterations,
+        "every iteration ran"
+    );
+    assert_eq!(again.body.iterations, plan.iterations);
+    assert_eq!(again.body.path, plan.path, "deterministic answers");
 
     let stats = served.stats.clone();
     served.stop().await.unwrap();

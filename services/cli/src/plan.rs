@@ -44,6 +44,23 @@ pub struct PlanArgs {
     /// Print plan.json to stdout and nothing else there.
     #[arg(long)]
     pub json: bool,
+    /// End each pivot plan after this much wall-clock time too, ms. Without it only
+    /// `planner.iterations` ends a plan ([`ITERATION_BOUNDED_BUDGET_MS`]), so a seed gives the
+    /// same plan on any machine under any load; with it a loaded machine may plan less.
+    #[arg(long, value_name = "MS")]
+    pub time_budget_ms: Option<f64>,
+}
+
+/// The planner's wall-clock budget of `dom plan` without `--time-budget-ms`, ms: a backstop
+/// far above any plan's time (the same as lockstep regulation's), so only
+/// `planner.iterations` ends a plan and the plan is a function of the scenario and the seed.
+pub const ITERATION_BOUNDED_BUDGET_MS: f64 = dom_regulation::service::LOCKSTEP_PLAN_BUDGET_MS;
+
+/// `s` with its planner bounded by iterations only ([`ITERATION_BOUNDED_BUDGET_MS`]), as
+/// `dom plan` plans it without `--time-budget-ms`.
+pub fn iteration_bounded(mut s: Scenario) -> Scenario {
+    s.planner.time_budget_ms = ITERATION_BOUNDED_BUDGET_MS;
+    s
 }
 
 /// A named point of S₀ or S_d.
@@ -438,9 +455,15 @@ pub fn plan_svg(doc: &PlanDoc, s: &Scenario) -> String {
 
 /// The `dom plan` command.
 pub fn run(a: &PlanArgs) -> anyhow::Result<ExitCode> {
-    let mut s = crate::load_scenario(&a.scenario)?;
+    let mut s = iteration_bounded(crate::load_scenario(&a.scenario)?);
     if let Some(seed) = a.seed {
         s.planner.seed = seed;
+    }
+    if let Some(ms) = a.time_budget_ms {
+        if !(ms.is_finite() && ms > 0.0) {
+            anyhow::bail!("--time-budget-ms: got {ms}, expected a positive number of ms");
+        }
+        s.planner.time_budget_ms = ms;
     }
     let cost = a.cost.unwrap_or(s.planner.cost);
     crate::feasible::check_task(&s).map_err(|e| anyhow::anyhow!("infeasible task: {e}"))?;

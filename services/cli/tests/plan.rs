@@ -1,14 +1,15 @@
 //! `dom plan` on the shipped paper scenarios: the behaviour the paper reports, from the files
-//! users run, through the same pipeline as the command.
+//! users run, through the same pipeline as the command, iteration-bounded as `dom plan` plans
+//! (no wall-clock budget: the same on a loaded machine).
 
-use dom_cli::plan::{plan_scenario, PlanDoc};
+use dom_cli::plan::{iteration_bounded, plan_scenario, PlanArgs, PlanDoc};
 use dom_proto::scenario::CostKind;
 use dom_proto::{Point, Scenario};
 
 fn scenario(name: &str) -> Scenario {
     let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join(format!("../../sim/scenarios/{name}.toml"));
-    Scenario::load(&p).unwrap_or_else(|e| panic!("{name}: {e}"))
+    iteration_bounded(Scenario::load(&p).unwrap_or_else(|e| panic!("{name}: {e}")))
 }
 
 fn plan(name: &str, cost: Option<CostKind>) -> PlanDoc {
@@ -144,6 +145,12 @@ fn every_path_set_scenario_is_feasible_and_ends_at_the_targets() {
 fn same_seed_same_plan_other_seed_other_tree() {
     let a = plan("fig13b", None);
     let b = plan("fig13b", None);
+    let n = scenario("fig13b").planner.iterations;
+    assert_eq!(
+        a.planner_iterations, n,
+        "every iteration ran: not cut by a clock"
+    );
+    assert_eq!(b.planner_iterations, n);
     assert_eq!(a.pivot_path, b.pivot_path);
     assert_eq!(a.path_set, b.path_set);
     let mut s = scenario("fig13b");
@@ -185,4 +192,39 @@ fn bare_pivot_problem_plans_only_the_pivot() {
     assert!(d.path_set.is_empty());
     assert_eq!(d.pivot_path.first().copied(), Some(Point::new(60.0, 240.0)));
     assert_eq!(d.pivot_path.last().copied(), Some(Point::new(580.0, 240.0)));
+}
+
+/// planner_iterations of the plan.json `dom plan` writes for `name` with `time_budget_ms`.
+fn dom_plan_iterations(name: &str, time_budget_ms: Option<f64>) -> u64 {
+    let out = std::env::temp_dir().join(format!(
+        "dom-plan-budget-{name}-{}-{}",
+        std::process::id(),
+        time_budget_ms.is_some()
+    ));
+    let args = PlanArgs {
+        scenario: std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join(format!("../../sim/scenarios/{name}.toml")),
+        cost: None,
+        seed: None,
+        out: Some(out.clone()),
+        json: false,
+        time_budget_ms,
+    };
+    dom_cli::plan::run(&args).expect("dom plan runs");
+    let text = std::fs::read_to_string(out.join("plan.json")).expect("plan.json written");
+    let _ = std::fs::remove_dir_all(&out);
+    let doc: serde_json::Value = serde_json::from_str(&text).expect("plan.json parses");
+    doc["planner_iterations"]
+        .as_u64()
+        .expect("planner_iterations")
+}
+
+/// `dom plan` ends on iterations, not on the scenario's 2 s wall-clock budget, unless
+/// `--time-budget-ms` asks for one (then a 1 ms budget cuts the plan short).
+#[test]
+fn dom_plan_is_iteration_bounded_unless_a_time_budget_is_given() {
+    let n = scenario("fig13b").planner.iterations as u64;
+    assert_eq!(dom_plan_iterations("fig13b", None), n);
+    let cut = dom_plan_iterations("fig13b", Some(1.0));
+    assert!(cut < n, "a 1 ms budget ran {cut} of {n} iterations");
 }
