@@ -132,15 +132,16 @@ impl Rig {
     }
 
     /// Every right-arm state for `d`: at rest, where it was, and in the given mode.
-    async fn assert_still(&self, d: Duration, at: Point, what: &str) {
+    /// Asserts that every arm state for `d` is at rest at `at`; returns their modes.
+    async fn assert_still(&self, d: Duration, at: Point, what: &str) -> Vec<ArmMode> {
         let until = tokio::time::Instant::now() + d;
-        let mut n = 0;
+        let mut modes = Vec::new();
         while let Some(a) = self
             .arms
             .next_within(until.saturating_duration_since(tokio::time::Instant::now()))
             .await
         {
-            n += 1;
+            modes.push(a.body.mode);
             assert!(
                 speed(&a.body) < REST_M_S && a.body.ee_px.dist(at) < 0.5,
                 "{what}: the arm moved: {:?} at {:?} (was at {at:?})",
@@ -148,7 +149,12 @@ impl Rig {
                 a.body.ee_px
             );
         }
-        assert!(n >= 5, "{what}: only {n} arm states in {d:?}");
+        assert!(
+            modes.len() >= 5,
+            "{what}: only {} arm states in {d:?}",
+            modes.len()
+        );
+        modes
     }
 
     fn last_status(&self) -> Option<RegulationStatus> {
@@ -190,19 +196,22 @@ async fn commands_delayed_past_two_control_periods_trip_the_watchdog() {
         trips_before,
         tripped.body.watchdog_trips
     );
-    rig.assert_still(
-        Duration::from_millis(1500),
-        rest.body.ee_px,
-        "while commands are late",
-    )
-    .await;
+    let mut modes = rig
+        .assert_still(
+            Duration::from_millis(1500),
+            rest.body.ee_px,
+            "while commands are late",
+        )
+        .await;
     // actuation kept the stream alive with zeros: the arm never faulted on its own timeout
+    // (every state since the trip, the ones assert_still read and any queued after them)
     assert!(
         rig.faults
             .count_of(&rig.keys.velocity_command(), Action::Delay)
             > 10
     );
-    let modes: Vec<ArmMode> = rig.arms.drain().iter().map(|a| a.body.mode).collect();
+    modes.extend(rig.arms.drain().iter().map(|a| a.body.mode));
+    modes.push(rest.body.mode);
     assert!(
         modes.iter().all(|m| *m == ArmMode::Operational),
         "{modes:?}"

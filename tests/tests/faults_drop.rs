@@ -13,7 +13,7 @@
 use dom_cli::report::RunReport;
 use dom_cli::run::{run_embedded_with, RunAttach, RunConfig};
 use dom_proto::keys::Keys;
-use dom_proto::msg::{ActuationReport, ArmMode, ArmState, FaultCode, Observation};
+use dom_proto::msg::{ActuationReport, ArmMode, ArmState, FaultCode, Observation, Phase};
 use dom_proto::scenario::{ArmName, ClockKind, ControllerKind};
 use dom_proto::Scenario;
 use dom_runtime::faults::{self, Action, FaultSpec, Rule};
@@ -167,6 +167,14 @@ fn assert_clear_end(o: &Outcome, drop: f64) {
     );
 }
 
+/// The README's claim for 10 % and 30 % loss: box-insertion succeeds (by the plant's truth,
+/// and regulation says so).
+fn assert_succeeds(o: &Outcome) {
+    let r = &o.report;
+    assert!(r.success, "{}", r.summary());
+    assert_eq!(r.final_phase, Some(Phase::Succeeded), "{}", r.message);
+}
+
 /// Two runs with the same seed and fault spec are the same run.
 fn assert_same_run(a: &Outcome, b: &Outcome) {
     assert_eq!(a.dropped, b.dropped);
@@ -184,6 +192,7 @@ fn assert_same_run(a: &Outcome, b: &Outcome) {
 async fn ten_percent_of_observations_lost_same_seed_same_run() {
     let a = run_with_drops(scenario("box-insertion"), "drop-ten", 0.10, 11).await;
     assert_safe_and_clear(&a, 0.10);
+    assert_succeeds(&a);
     let b = run_with_drops(scenario("box-insertion"), "drop-ten", 0.10, 11).await;
     assert_same_run(&a, &b);
 }
@@ -192,6 +201,7 @@ async fn ten_percent_of_observations_lost_same_seed_same_run() {
 async fn thirty_percent_of_observations_lost() {
     let o = run_with_drops(scenario("box-insertion"), "drop-thirty", 0.30, 12).await;
     assert_safe_and_clear(&o, 0.30);
+    assert_succeeds(&o);
 }
 
 /// An arm whose own command timeout (50 ms) is shorter than the 80 ms one lost frame leaves
