@@ -111,6 +111,7 @@ compose up -d >/dev/null 2>&1 || { compose ps; fail "compose up"; }
 step "stack up in $(( $(date +%s) - t0 )) s"
 rc=$(wait_monitor 600)
 step "monitor exited $rc"
+[[ $rc == 0 ]] || fail "the lockstep run's monitor exited $rc (0 = the task succeeded)"
 check_report "$DOM_OUT/$DOM_RUN" 1 || fail "lockstep report"
 compose logs --no-log-prefix monitor | grep "phase\|\[pathset\]\|\[baseline\]" || true
 # the task has ended and regulation answers every frame with a hold: the lockstep plant must
@@ -249,14 +250,18 @@ wait_moving "$t_run" 90 || fail "no tracking before the first stop"
 stop_regulation SIGTERM
 t_restart=$(now_ns)
 # the restarted regulation explores and plans again from where the object is; once it tracks,
-# it is crashed. (If it ends the task first, there is nothing to crash: say so and go on.)
-if wait_moving "$t_restart" 60; then
-  stop_regulation SIGKILL
-else
-  echo "note: regulation did not move the arms again after its restart; SIGKILL not measured"
-fi
+# it is crashed. The SIGKILL step is never skipped: a restarted regulation that does not
+# move the arms within 60 s is a failure.
+wait_moving "$t_restart" 60 || fail "regulation did not move the arms again within 60 s of its restart (SIGKILL step not run)"
+stop_regulation SIGKILL
 rc=$(wait_monitor 240)
 step "monitor exited $rc"
+# the monitor's status: 0 the task succeeded, 1 it ended without success (a clear end)
+if [[ "${DOM_TEST_REQUIRE_SUCCESS:-0}" == 1 ]]; then
+  [[ $rc == 0 ]] || fail "the realtime run did not succeed (monitor exit status $rc)"
+else
+  [[ $rc == 0 || $rc == 1 ]] || fail "the monitor exited $rc (an error, not a run's end)"
+fi
 python3 - "$events" "$t_restart" "$DOM_OUT/stops.txt" <<'PY' || fail "the arms faulted when regulation was stopped"
 import json, sys
 def lines(path):

@@ -270,8 +270,20 @@ fn assert_valid_mcap(path: &Path) -> (u64, Channels) {
 
 #[test]
 fn a_run_cut_by_sigterm_leaves_a_finished_recording() {
+    run_cut_by_a_signal_leaves_a_finished_recording("TERM");
+}
+
+#[test]
+fn a_run_cut_by_sigint_leaves_a_finished_recording() {
+    run_cut_by_a_signal_leaves_a_finished_recording("INT");
+}
+
+/// A realtime `dom run` cut by `sig` mid-run ends as a run that did not succeed (exit
+/// status 1, not an error's 2 nor death by the signal), with its report and a finished,
+/// valid recording.
+fn run_cut_by_a_signal_leaves_a_finished_recording(sig: &str) {
     let _g = SERIAL.blocking_lock();
-    let dir = tmp_dir("rec-sigterm-run");
+    let dir = tmp_dir(&format!("rec-sig{}-run", sig.to_lowercase()));
     let mut child = Command::new(dom_bin())
         .current_dir(root())
         .args([
@@ -293,11 +305,16 @@ fn a_run_cut_by_sigterm_leaves_a_finished_recording() {
         child.try_wait().unwrap().is_none(),
         "the run ended before the signal"
     );
-    sigterm(&child);
+    common::signal(&child, sig);
     let status = wait_for("dom run to exit", Duration::from_secs(60), || {
         child.try_wait().unwrap()
     });
-    eprintln!("dom run exited with {status}");
+    eprintln!("dom run exited with {status} on SIG{sig}");
+    assert_eq!(
+        status.code(),
+        Some(1),
+        "SIG{sig}: a stopped run is a run that did not succeed: {status}"
+    );
     let (n, chans) = assert_valid_mcap(&dir.join("recording.mcap"));
     let obs = chans
         .iter()
@@ -306,7 +323,11 @@ fn a_run_cut_by_sigterm_leaves_a_finished_recording() {
         .expect("observations recorded");
     assert!(obs > 30, "{obs} frames in 6 s of a 30 Hz camera");
     assert!(n > obs);
-    assert!(dir.join("report.json").exists());
+    let report: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("report.json")).expect("report.json written"),
+    )
+    .expect("report.json parses");
+    assert_eq!(report["success"], false, "SIG{sig}");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -16,12 +16,17 @@ pub fn dom_bin() -> &'static str {
 
 /// Sends SIGTERM to `child` (a `dom` process under test); panics when `kill` fails.
 pub fn sigterm(child: &std::process::Child) {
+    signal(child, "TERM");
+}
+
+/// Sends signal `name` (`TERM`, `INT`) to `child`; panics when `kill` fails.
+pub fn signal(child: &std::process::Child, name: &str) {
     let ok = std::process::Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
+        .args([&format!("-{name}"), &child.id().to_string()])
         .status()
         .expect("kill runs")
         .success();
-    assert!(ok, "kill -TERM failed");
+    assert!(ok, "kill -{name} failed");
 }
 
 /// An in-process Zenoh session listening on a free loopback TCP port, and the endpoint a
