@@ -25,6 +25,7 @@
 use dom_cli::report::RunReport;
 use dom_cli::run::{run_embedded_with, RunAttach, RunConfig};
 use dom_proto::keys::{Keys, Service};
+use dom_proto::msg::Phase;
 use dom_proto::scenario::{ArmName, ClockKind, ControllerKind};
 use dom_runtime::faults::{self, Action, FaultSpec, Rule};
 use dom_tests::{fresh_keys, scenario, session};
@@ -41,9 +42,12 @@ async fn run_mangled(
     keys: Keys,
     subscribed: &Subscribed,
     at_frame_rate: usize,
+    duration_s: Option<f64>,
 ) -> RunReport {
     let mut s = scenario("single-point");
-    s.run.duration_s = 12.0;
+    if let Some(d) = duration_s {
+        s.run.duration_s = d;
+    }
     let session = session().await;
     let rules = subscribed
         .iter()
@@ -126,8 +130,27 @@ async fn mangled_payloads_on_every_subscribed_key_are_refused_and_counted() {
         (keys.regulation_status(), vec![Service::Cli]),
         (keys.regulation_plan(), vec![Service::Cli]),
     ];
-    run_mangled(ClockKind::Realtime, keys, &subscribed, 8).await;
+    let r = run_mangled(
+        ClockKind::Realtime,
+        keys,
+        &subscribed,
+        8,
+        Some(REALTIME_LIMIT_S),
+    )
+    .await;
+    // cut by the test's limit (single-point needs about twice as long), not failed, stopped
+    // or faulted: the task was still going when the limit came
+    assert_eq!(r.final_phase, Some(Phase::TimedOut), "{}", r.summary());
+    assert!(
+        (r.duration_s - REALTIME_LIMIT_S).abs() < 0.5,
+        "{}",
+        r.summary()
+    );
 }
+
+/// The realtime run's limit, s (sim time = wall time): long enough for the loop to run
+/// through exploring, planning and tracking under corruption, short of the task's end.
+const REALTIME_LIMIT_S: f64 = 12.0;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn lockstep_mangled_frames_and_states_are_refused_counted_and_the_run_is_the_same() {
@@ -143,8 +166,11 @@ async fn lockstep_mangled_frames_and_states_are_refused_counted_and_the_run_is_t
         (keys.regulation_status(), vec![Service::Cli]),
         (keys.regulation_plan(), vec![Service::Cli]),
     ];
-    let a = run_mangled(ClockKind::Lockstep, keys.clone(), &subscribed, 4).await;
-    let b = run_mangled(ClockKind::Lockstep, keys, &subscribed, 4).await;
+    // to the scenario's own limit: the task succeeds despite the corruption
+    let a = run_mangled(ClockKind::Lockstep, keys.clone(), &subscribed, 4, None).await;
+    assert!(a.success, "{}", a.summary());
+    assert_eq!(a.final_phase, Some(Phase::Succeeded), "{}", a.message);
+    let b = run_mangled(ClockKind::Lockstep, keys, &subscribed, 4, None).await;
     assert_eq!(a.frames, b.frames);
     assert_eq!(a.duration_s, b.duration_s);
     assert_eq!(a.final_feature_error, b.final_feature_error);

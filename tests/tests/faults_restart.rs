@@ -295,12 +295,27 @@ async fn planner_killed_during_a_replan(clock: ClockKind) {
         next.body.phase,
         next.body.message
     );
+    // still on the plan it had: a phase with a plan (not planning again, not ended)
     assert!(
-        !matches!(next.body.phase, Phase::Failed | Phase::Stopped),
-        "{:?}: {}",
+        matches!(
+            next.body.phase,
+            Phase::Tracking | Phase::EePath | Phase::Fine | Phase::Paused
+        ),
+        "after the failed replan {:?} (was {:?}): {}",
         next.body.phase,
+        before.phase,
         next.body.message
     );
+    if !lockstep {
+        // and it tracks the old plan: the arm moves again before the planner is back
+        assert!(
+            wait_for(&arms, Duration::from_secs(20), |a| speed(&a.body)
+                > MOVING_M_S)
+            .await
+            .is_some(),
+            "the arm did not move on the old plan"
+        );
+    }
     assert!(plans.drain().is_empty(), "a plan came without a planner");
     // planner back: the next replan plans anew and the task goes on
     stack.start(Service::Planner).await;
