@@ -98,6 +98,28 @@ fn timeout_decelerates_to_rest_within_the_accel_limit_and_clears() {
     assert_eq!(p.arm_state(Left).mode, ArmMode::Operational);
 }
 
+/// A commanded stop (a zero command) brakes at `STOP_DECEL_M_S2` = 5 m/s², not at the
+/// 1 m/s² the arm follows a velocity stream with: from the tasks' typical 0.035 m/s the arm
+/// is at rest 7 ms later (to a 1 ms substep), and still moving 5 ms later.
+#[test]
+fn a_commanded_stop_brakes_at_five_metres_per_second_squared() {
+    assert_eq!(dom_sim::arm::STOP_DECEL_M_S2, 5.0);
+    let mut p = Plant::new(&scenario(SHEET), 1).unwrap();
+    let mut d = Driver::default();
+    d.run(&mut p, 0.5, |_| vec![(Left, [0.0, -0.035])], |_, _| {});
+    assert!((p.arm_state(Left).velocity_m_s[1] + 0.035).abs() < 1e-9);
+    d.send(&mut p, Left, [0.0, 0.0]);
+    // 5 ms of braking at 5 m/s²: 0.035 → 0.010 m/s (1 m/s² would leave 0.030)
+    p.step(0.005).unwrap();
+    let v = p.arm_state(Left).velocity_m_s[1];
+    assert!((v + 0.010).abs() < 1e-6, "after 5 ms: {v} m/s");
+    // at rest by 7 ms, and it stays there without a fault
+    p.step(0.002).unwrap();
+    assert_eq!(p.arm_state(Left).velocity_m_s, [0.0, 0.0]);
+    p.step(0.5).unwrap();
+    assert_eq!(p.arm_state(Left).mode, ArmMode::Operational);
+}
+
 #[test]
 fn workspace_limit_fault_and_clear() {
     let s = scenario(&format!(

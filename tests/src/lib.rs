@@ -499,6 +499,27 @@ impl Stack {
         self.tasks = keep;
     }
 
+    /// Stops `service` gracefully (its shutdown token, as `dom serve` does on SIGTERM) and
+    /// waits up to 10 s for its task to end; an error, a panic or a task that does not end
+    /// is kept for [`Stack::shutdown`].
+    pub async fn stop(&mut self, service: dom_proto::keys::Service) {
+        let mut keep = Vec::new();
+        for (s, stop, t) in std::mem::take(&mut self.tasks) {
+            if s == service {
+                stop.trigger();
+                match tokio::time::timeout(std::time::Duration::from_secs(10), t).await {
+                    Ok(Ok(Ok(()))) => {}
+                    Ok(Ok(Err(e))) => self.errors.push(format!("{s}: {e}")),
+                    Ok(Err(e)) => self.errors.push(format!("{s} panicked: {e}")),
+                    Err(_) => self.errors.push(format!("{s} did not stop")),
+                }
+            } else {
+                keep.push((s, stop, t));
+            }
+        }
+        self.tasks = keep;
+    }
+
     /// Whether a service task has ended by itself (an error or a panic: services run until
     /// told to stop).
     pub fn ended(&self) -> Vec<dom_proto::keys::Service> {

@@ -100,6 +100,8 @@ pub enum Reject {
     DuplicateArm { arm: &'static str },
     #[error("the {arm} arm is not actuated here")]
     UnknownArm { arm: &'static str },
+    #[error("stamp {stamp_ns} ns is not after the loss of the command source at {lost_ns} ns")]
+    BeforeSourceLoss { stamp_ns: u64, lost_ns: u64 },
 }
 
 /// Refused commands, counted by reason.
@@ -112,6 +114,7 @@ pub struct RejectCounts {
     pub absurd: u64,
     pub duplicate_arm: u64,
     pub unknown_arm: u64,
+    pub before_source_loss: u64,
 }
 
 impl RejectCounts {
@@ -124,6 +127,7 @@ impl RejectCounts {
             Reject::Absurd { .. } => &mut self.absurd,
             Reject::DuplicateArm { .. } => &mut self.duplicate_arm,
             Reject::UnknownArm { .. } => &mut self.unknown_arm,
+            Reject::BeforeSourceLoss { .. } => &mut self.before_source_loss,
         };
         *c += 1;
     }
@@ -136,6 +140,7 @@ impl RejectCounts {
             + self.absurd
             + self.duplicate_arm
             + self.unknown_arm
+            + self.before_source_loss
     }
 }
 
@@ -276,6 +281,9 @@ pub struct Actuator {
     bad_arm_states: u64,
     watchdog_trips: u64,
     source_losses: u64,
+    /// Plant time of the last [`Actuator::source_lost_at`], ns: commands stamped at or
+    /// before it were made by the source that is gone.
+    source_lost_ns: Option<u64>,
 }
 
 fn norm2(v: [f64; 2]) -> f64 {
@@ -364,6 +372,7 @@ impl Actuator {
             bad_arm_states: 0,
             watchdog_trips: 0,
             source_losses: 0,
+            source_lost_ns: None,
         })
     }
 
@@ -426,6 +435,9 @@ impl Actuator {
         }
         if stamp_ns > now_ns.saturating_add(MAX_FUTURE_SKEW_NS) {
             return Err(Reject::FromFuture { stamp_ns, now_ns });
+        }
+        if let Some(lost_ns) = self.source_lost_ns.filter(|t| stamp_ns <= *t) {
+            return Err(Reject::BeforeSourceLoss { stamp_ns, lost_ns });
         }
         let max_ns = secs_to_ns(MAX_COMMAND_AGE_PERIODS * self.period_s);
         let age_ns = now_ns.saturating_sub(stamp_ns);
@@ -516,6 +528,18 @@ impl Actuator {
     /// [`ActuationStatus::source_losses`]), so the next tick commands zero at once instead of
     /// waiting out the watchdog; a command accepted afterwards runs again as usual. Returns
     /// whether a command was running. No-op (`false`) when none was.
+    /// [`Actuator::source_lost`] at plant time `now_ns` (realtime), and from then on refuses
+    /// every command stamped at or before `now_ns` ([`Reject::BeforeSourceLoss`]): a command
+    /// the gone source sent just before it went, still queued behind the token's withdrawal,
+    /// would otherwise start the arms again until the watchdog. A restarted source answers
+    /// later frames, whose stamps are after the loss. Not for lockstep, where plant time
+    /// stands still while the plant waits, so a restarted regulation answers the very frame
+    /// of the loss.
+    pub fn source_lost_at(&mut self, now_ns: u64) -> bool {
+        self.source_lost_ns = Some(now_ns);
+        self.source_lost()
+    }
+
     pub fn source_lost(&mut self) -> bool {
         if self.active.take().is_none() {
             return false;

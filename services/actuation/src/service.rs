@@ -304,7 +304,11 @@ pub async fn serve(
             s = regulation_alive.recv_async(), if alive_open => {
                 match s {
                     Ok(s) if s.kind() == SampleKind::Delete => {
-                        let was_running = act.source_lost();
+                        let was_running = if clock == ClockKind::Realtime {
+                            act.source_lost_at(plant_time.now_ns())
+                        } else {
+                            act.source_lost()
+                        };
                         tracing::warn!(was_running, "regulation's liveliness token is gone: arms stopped");
                         if clock == ClockKind::Realtime {
                             outputs.send(&mut act, plant_time.now_ns(), 0).await?;

@@ -435,6 +435,32 @@ fn a_lost_command_source_stops_at_once_and_a_fresh_command_runs_again() {
     assert_eq!(out.status.watchdog_trips, 1);
 }
 
+/// A command the lost source made before it went (stamped at or before the loss), still
+/// queued behind the token's withdrawal, is refused: it does not start the arms again. A
+/// command stamped after the loss (a restarted source's) runs.
+#[test]
+fn a_command_made_before_the_source_was_lost_is_refused() {
+    let s = scenario(1.0, 1000.0);
+    let go = go_left();
+    let mut a = left_running(&s, &go);
+    let t = 10 * MS;
+    assert!(a.source_lost_at(t));
+    assert_eq!(vel(&a.tick(t), ArmName::Left), Some([0.0, 0.0]));
+    // the gone source's last command, stamped before the loss, arrives after it
+    assert_eq!(
+        a.on_command(t + MS, 500, t - MS, &go),
+        Err(Reject::BeforeSourceLoss {
+            stamp_ns: t - MS,
+            lost_ns: t
+        })
+    );
+    assert_eq!(vel(&a.tick(t + 2 * MS), ArmName::Left), Some([0.0, 0.0]));
+    // a restarted source's command for a later frame runs
+    a.on_command(t + 3 * MS, 1_000, t + 3 * MS, &go).unwrap();
+    let v = vel(&a.tick(t + 4 * MS), ArmName::Left).expect("a command");
+    assert!(norm2(v) > 0.0, "{v:?}");
+}
+
 #[test]
 fn bad_commands_are_rejected_and_change_nothing() {
     let s = scenario(1.0, 1000.0);
