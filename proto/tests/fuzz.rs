@@ -1119,6 +1119,12 @@ fn bytes(rng: &mut Rng, pool: &fuzzkit::Pool) -> Vec<u8> {
     }
 }
 
+/// Least cases a second of `decoders_structured` (measured about 1 100 on 2 cores, beside
+/// the other target): a run below it fails.
+const MIN_STRUCTURED_PER_S: f64 = 100.0;
+/// Least cases a second of `decoders_bytes` (measured 760–1 300).
+const MIN_BYTES_PER_S: f64 = 100.0;
+
 #[test]
 fn decoders_structured() {
     let decoders = all_decoders();
@@ -1126,6 +1132,7 @@ fn decoders_structured() {
         "decoders_structured",
         "-p dom-proto --test fuzz decoders_structured",
         0xD0_F022_0001,
+        MIN_STRUCTURED_PER_S,
         corpus(),
         structured,
         |b| check_all(&decoders, b),
@@ -1139,6 +1146,7 @@ fn decoders_bytes() {
         "decoders_bytes",
         "-p dom-proto --test fuzz decoders_bytes",
         0xD0_F022_0002,
+        MIN_BYTES_PER_S,
         corpus(),
         bytes,
         |b| check_all(&decoders, b),

@@ -503,12 +503,19 @@ fn text(rng: &mut Rng, pool: &fuzzkit::Pool) -> Vec<u8> {
     out.into_bytes()
 }
 
+/// Least cases a second of `scenario_structured` (measured about 1 000 on 2 cores, beside
+/// the other target): a run below it fails.
+const MIN_STRUCTURED_PER_S: f64 = 100.0;
+/// Least cases a second of `scenario_text` (measured about 6 000).
+const MIN_TEXT_PER_S: f64 = 500.0;
+
 #[test]
 fn scenario_structured() {
     fuzzkit::run(
         "scenario_structured",
         "-p dom-sim --test fuzz_scenario scenario_structured",
         0xD0_F022_0101,
+        MIN_STRUCTURED_PER_S,
         corpus(),
         structured,
         check,
@@ -521,6 +528,7 @@ fn scenario_text() {
         "scenario_text",
         "-p dom-sim --test fuzz_scenario scenario_text",
         0xD0_F022_0102,
+        MIN_TEXT_PER_S,
         corpus(),
         text,
         check,

@@ -17,6 +17,10 @@
 //!   reproducible; `random` for a fresh one, which is printed);
 //! * `DOM_FUZZ_CASES` — stop after this many cases instead of at the time budget (to replay
 //!   a failure: the failure message prints the exact command).
+//!
+//! A timed run that did fewer than its target's minimum (`min_cases_per_s` × the budget)
+//! fails: a fuzzer that hardly ran proves nothing. Each target's minimum is about a tenth of
+//! the rate measured on 2 cores with the other targets running beside it (README, Fuzzing).
 
 #![allow(dead_code)]
 
@@ -139,11 +143,13 @@ pub fn show(input: &[u8]) -> String {
 /// case number, the input and the replay command on the first failure.
 ///
 /// `test` is how the target is named to `cargo test` (e.g. `-p dom-proto --test fuzz
-/// decoders_structured`), for the replay command.
+/// decoders_structured`), for the replay command. A timed run (no `DOM_FUZZ_CASES`) that did
+/// fewer than `min_cases_per_s` × the budget (in seconds) cases fails.
 pub fn run(
     name: &str,
     test: &str,
     default_seed: u64,
+    min_cases_per_s: f64,
     corpus: Vec<Vec<u8>>,
     mut generate: impl FnMut(&mut Rng, &Pool) -> Vec<u8>,
     mut check: impl FnMut(&[u8]) -> Result<Verdict, String>,
@@ -275,12 +281,23 @@ pub fn run(
         signatures: seen.len(),
         pool: pool.items.len(),
     };
+    let min_cases = match settings.max_cases {
+        Some(_) => 0,
+        None => (min_cases_per_s * settings.budget.as_secs_f64()).floor() as u64,
+    };
     eprintln!(
-        "fuzz {name}: {} cases in {:.1} s, {} distinct outcomes, pool {}",
+        "fuzz {name}: {} cases in {:.1} s (minimum {min_cases}), {} distinct outcomes, pool {}",
         summary.cases,
         start.elapsed().as_secs_f64(),
         summary.signatures,
         summary.pool
+    );
+    assert!(
+        summary.cases >= min_cases,
+        "fuzz {name}: only {} cases in {:.0} s, below the minimum {min_cases} \
+         ({min_cases_per_s} a second): the run proves little (a machine far too loaded?)",
+        summary.cases,
+        settings.budget.as_secs_f64()
     );
     summary
 }
