@@ -410,3 +410,60 @@ async fn serve_recorder_finishes_its_file_on_sigterm() {
         Some("sigterm")
     );
 }
+
+/// `dom replay --speed 2` (dom_recorder::replay) publishes a recording paced by its plant
+/// time at twice the speed: a lockstep box-insertion run (baseline, about 8 s of plant
+/// time) replays its truth stream over half that wall time. Wall-clock tolerance: 10 % of
+/// the expected span plus 0.2 s (the replay sleeps to each message's due time from its
+/// start, so a loaded machine delays messages but does not stretch the span much).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn replay_at_speed_two_takes_half_the_recorded_plant_time() {
+    let _g = SERIAL.lock().await;
+    let dir = tmp_dir("rec-replay-speed");
+    let path = dir.join("recording.mcap");
+    let mut cfg = config("box-insertion", ClockKind::Lockstep);
+    cfg.controller = dom_proto::scenario::ControllerKind::Baseline;
+    let attach = RunAttach {
+        record: Some(path.clone()),
+        ..RunAttach::default()
+    };
+    let out = run_embedded_with(&cfg, attach).await.unwrap();
+    let plant_s = out.report.duration_s;
+    assert!(plant_s > 4.0, "a run long enough to time: {plant_s} s");
+    // replay onto a fresh session; note when each truth sample arrives
+    let session = zenoh::open(embedded_config().unwrap()).await.unwrap();
+    let arrivals: Arc<Mutex<Vec<std::time::Instant>>> = Arc::default();
+    let a = arrivals.clone();
+    let _sub = session
+        .declare_subscriber(Keys::all_rigs())
+        .callback(move |s| {
+            if s.key_expr().as_str().ends_with("/plant/truth") {
+                a.lock().unwrap().push(std::time::Instant::now());
+            }
+        })
+        .await
+        .unwrap();
+    let speed = 2.0;
+    let summary = dom_recorder::replay(
+        &session,
+        &path,
+        dom_recorder::ReplayOptions { speed },
+        &Shutdown::new(),
+    )
+    .await
+    .unwrap();
+    assert!(!summary.stopped_early);
+    let t = arrivals.lock().unwrap().clone();
+    assert_eq!(
+        t.len() as u64,
+        out.report.frames,
+        "every truth sample replayed"
+    );
+    let span = t.last().unwrap().duration_since(t[0]).as_secs_f64();
+    let want = plant_s / speed;
+    eprintln!("replay at speed {speed}: {span:.2} s for {plant_s:.2} s of plant time");
+    assert!(
+        (span - want).abs() <= 0.1 * want + 0.2,
+        "replayed in {span:.2} s, expected {want:.2} s"
+    );
+}
