@@ -747,7 +747,10 @@ impl Regulator {
         let off = ConstraintTerm::inactive(input.r.len());
 
         // Path-set bookkeeping (also for the baseline's status when a plan exists).
-        let lead = self.lead_tau(state.object_clearance.as_ref().map(|o| o.distance_px));
+        let lead = self.lead_tau(
+            &input.s,
+            state.object_clearance.as_ref().map(|o| o.distance_px),
+        );
         let trk = self
             .tracker
             .as_mut()
@@ -943,16 +946,26 @@ impl Regulator {
     /// allow, up to the lead at which K_S · lead reaches `max_ee_speed_px_s`, and no
     /// farther than lets the object (its observed clearance d(O,E), `object_px`) take
     /// [`C1_REACTION_PERIODS`] control periods to close its room beyond c₁.
-    fn lead_tau(&self, object_px: Option<f64>) -> f64 {
+    ///
+    /// The bends' room is the feedback paths' clearance beyond c₁, less how much closer to
+    /// the obstacles the object's body is than its nearest feedback point (`s`, now): a body
+    /// the feedback points do not follow (a sheet hanging below a single point) cuts a bend
+    /// as the points' chord does, and it does so nearer the obstacle.
+    fn lead_tau(&self, s: &[Point], object_px: Option<f64>) -> f64 {
         let c = &self.cfg.control;
         let c1 = self.cfg.constraints.do_obstacle_px;
         let reaction_s = C1_REACTION_PERIODS * self.cfg.nominal_dt();
         let object_room = object_px.map_or(f64::INFINITY, |d| (d - c1) / (c.k_s * reaction_s));
+        let points_px = s
+            .iter()
+            .map(|&p| self.cfg.scene.clearance(p).0)
+            .fold(f64::INFINITY, f64::min);
+        let body_px = object_px.map_or(0.0, |d| (points_px - d).max(0.0));
         match &self.tracker {
             Some(t) if self.in_risk.is_none() => t.lead_tau(
                 &self.cfg.scene,
                 c.xi,
-                c1,
+                c1 + body_px,
                 (c.max_ee_speed_px_s / c.k_s).min(object_room),
             ),
             _ => c.xi,
