@@ -151,8 +151,9 @@ async fn narrow_passage_sheet_is_squeezed_through_the_wider_gap_where_the_baseli
     }
     // the pure deformation controller pulls straight at the targets, into the obstacles,
     // and stays there
+    // (on this seed it also drives an end-effector into E at 3.7 s despite c₂, and the arm
+    // faults: counted since the contact counter follows the plant's own rule)
     let b = run("narrow-passage", ControllerKind::Baseline).await;
-    assert_eq!(b.ee_obstacle_contacts, 0, "{}", b.summary());
     assert!(!b.success, "{}", b.summary());
     for (id, end, _) in final_errors("narrow-passage", &b) {
         assert!(end.x < 360.0, "the baseline's {id} got through: {end:?}");

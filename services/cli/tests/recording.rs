@@ -454,10 +454,13 @@ async fn replay_at_speed_two_takes_half_the_recorded_plant_time() {
     .unwrap();
     assert!(!summary.stopped_early);
     let t = arrivals.lock().unwrap().clone();
-    assert_eq!(
-        t.len() as u64,
-        out.report.frames,
-        "every truth sample replayed"
+    // every frame of the report replayed; the recorder may also hold the truth sample the
+    // plant published as the run ended (after the report's last frame)
+    let n = t.len() as u64;
+    assert!(
+        (out.report.frames..=out.report.frames + 1).contains(&n),
+        "{n} truth samples replayed for {} frames",
+        out.report.frames
     );
     let span = t.last().unwrap().duration_since(t[0]).as_secs_f64();
     let want = plant_s / speed;
