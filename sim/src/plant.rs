@@ -91,8 +91,9 @@ struct Grasp {
     /// Held nodes and their offsets from the end-effector, px.
     held: Vec<(usize, Point)>,
     /// Structural edges near the grasp (an end within [`PULL_ZONE_NODES`] node spacings in
-    /// the rest frame; not both ends held, which cannot strain), as (end nearer the grasp, farther end, rest length px): their net
-    /// strain is what the arm feels as the object's pull ([`Plant::zone_pull`]).
+    /// the rest frame; not both ends held, which cannot strain), as (end nearer the grasp,
+    /// farther end, rest length px): what the arm feels as the object's pull
+    /// ([`Plant::zone_pull`]).
     zone: Vec<(usize, usize, f64)>,
     /// Structural edges from a held node to a free one: (held, free, rest length px).
     rim: Vec<(usize, usize, f64)>,
@@ -579,12 +580,12 @@ impl Plant {
     /// is beyond the pull limit; `None` otherwise.
     ///
     /// * A material slack in compression (`compression_weight` below
-    ///   [`COMPRESSION_CARRYING_WEIGHT`]: cloth) carries load only along
-    ///   taut lines: any zone edge stretched beyond `pull_limit` is a pull, in the direction
-    ///   of the stretched edges from the held nodes to their free neighbours.
-    /// * A material that carries compression (a strip, a cable, a pad) carries bending moments: its outer
-    ///   fibres stretch as much as its inner ones compress, and a bend next to the grasp is
-    ///   no pull. The pull is then the net one, F = Σ sₑ uₑ over the zone's edges (strain sₑ,
+    ///   [`COMPRESSION_CARRYING_WEIGHT`]: cloth) carries load only along taut lines: any
+    ///   zone edge stretched beyond `pull_limit` is a pull, in the direction of the
+    ///   stretched edges from the held nodes to their free neighbours.
+    /// * A material that carries compression (a strip, a cable, a pad) carries bending
+    ///   moments: its outer fibres stretch as much as its inner ones compress, and a bend
+    ///   next to the grasp is no pull. The pull is then the net one, F = Σ sₑ uₑ over the zone's edges (strain sₑ,
     ///   compressed edges weighted by `compression_weight`, direction uₑ away from the
     ///   grasp), and it is beyond the limit when the zone's edges that point along F are
     ///   stretched along it beyond the limit on average: Σ sₑ (uₑ·F̂)⁺ > `pull_limit`·Σ (uₑ·F̂)⁺.
