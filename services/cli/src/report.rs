@@ -159,12 +159,35 @@ pub struct Recorder {
     arms: Vec<ArmName>,
     ee_contacts: u32,
     series: Vec<Sample>,
+    /// The truth stamp of each sample of `series`, ns.
+    series_stamps: Vec<u64>,
     next_sample_t: f64,
     fb_paths: Vec<(String, Vec<Point>)>,
     ee_paths: Vec<(ArmName, Vec<Point>)>,
     status: Option<RegulationStatus>,
+    /// Every status's stamp (ns) with the fields the series plots, in arrival order: the
+    /// series takes them by stamp at the end, so that it does not depend on whether a status
+    /// arrived before or after the truth sample of the same instant.
+    status_log: Vec<(u64, StatusSample)>,
     plan: Option<TaskPlan>,
     failures: FailureLog,
+}
+
+/// The fields of a regulation status that the series plots.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct StatusSample {
+    tracking_error_px: f64,
+    local_path_width_px: f64,
+    c1_active: bool,
+}
+
+impl StatusSample {
+    /// Before any status: no tracking error, no width, c₁ shown active.
+    const NONE: StatusSample = StatusSample {
+        tracking_error_px: 0.0,
+        local_path_width_px: 0.0,
+        c1_active: true,
+    };
 }
 
 impl Recorder {
@@ -213,10 +236,12 @@ impl Recorder {
             arms: object.arms(),
             ee_contacts: 0,
             series: Vec::new(),
+            series_stamps: Vec::new(),
             next_sample_t: 0.0,
             fb_paths: ids.into_iter().map(|i| (i, Vec::new())).collect(),
             ee_paths: Vec::new(),
             status: None,
+            status_log: Vec::new(),
             plan: None,
             failures: FailureLog::default(),
         })
@@ -297,17 +322,18 @@ impl Recorder {
         self.count_ee_contacts(t);
         if now >= self.next_sample_t {
             self.next_sample_t = now + 1.0 / SERIES_HZ;
-            let st = self.status.as_ref();
+            // the status fields are filled in by stamp at the end (`fill_status`)
             self.series.push(Sample {
                 t_s: now,
                 feature_error: err,
                 do_obstacle_px: t.do_obstacle_px,
                 ee_obstacle_px: ee_min,
                 max_strain: t.max_strain,
-                tracking_error_px: st.map_or(0.0, |s| s.tracking_error_px),
-                local_path_width_px: st.map_or(0.0, |s| s.local_path_width_px),
-                c1_active: st.is_none_or(|s| s.activation[0]),
+                tracking_error_px: 0.0,
+                local_path_width_px: 0.0,
+                c1_active: true,
             });
+            self.series_stamps.push(t.stamp_ns);
             for (i, p) in t.feedback.iter().enumerate() {
                 if let Some((_, v)) = self.fb_paths.get_mut(i) {
                     v.push(p.px);
@@ -341,7 +367,29 @@ impl Recorder {
 
     pub fn on_status(&mut self, s: &RegulationStatus, stamp_ns: u64) {
         self.failures.on_status(s, stamp_ns as f64 * 1e-9);
+        self.status_log.push((
+            stamp_ns,
+            StatusSample {
+                tracking_error_px: s.tracking_error_px,
+                local_path_width_px: s.local_path_width_px,
+                c1_active: s.activation[0],
+            },
+        ));
         self.status = Some(s.clone());
+    }
+
+    /// Gives every sample of the series the status of the latest stamp at or before its
+    /// own (the last to arrive among equal stamps).
+    fn fill_status(&mut self) {
+        let mut log = std::mem::take(&mut self.status_log);
+        log.sort_by_key(|(stamp, _)| *stamp);
+        for (sample, &stamp) in self.series.iter_mut().zip(&self.series_stamps) {
+            let n = log.partition_point(|(s, _)| *s <= stamp);
+            let st = n.checked_sub(1).map_or(StatusSample::NONE, |i| log[i].1);
+            sample.tracking_error_px = st.tracking_error_px;
+            sample.local_path_width_px = st.local_path_width_px;
+            sample.c1_active = st.c1_active;
+        }
     }
 
     /// σ_EE as regulation published it (an episode's start, or its end).
@@ -357,7 +405,12 @@ impl Recorder {
 
     /// The report, with its failure diagnosed from the run and the services' errors (which
     /// it also carries).
-    pub fn finish(self, status: Option<&RegulationStatus>, service_errors: &[String]) -> RunReport {
+    pub fn finish(
+        mut self,
+        status: Option<&RegulationStatus>,
+        service_errors: &[String],
+    ) -> RunReport {
+        self.fill_status();
         let status = status.or(self.status.as_ref());
         let (err, deg, ok) = self
             .last_truth
