@@ -25,6 +25,19 @@ cargo fmt --all -- --check
 echo "== cargo clippy (release, all targets, warnings are errors)"
 cargo clippy --release --workspace --all-targets -- -D warnings
 
+# The algorithm crates build without the network: their Zenoh wrappers sit behind the
+# `service` feature, which only the binaries and the integration tests enable.
+ALGORITHMS="dom-planner dom-target dom-transfer dom-sim dom-regulation dom-perception dom-actuation"
+echo "== the algorithm crates without zenoh, tokio or clap"
+for crate in $ALGORITHMS; do
+    if cargo tree -p "$crate" -e normal --prefix none | grep -E '^(zenoh|tokio|clap) '; then
+        echo "$crate depends on the network stack (above)"
+        exit 1
+    fi
+done
+# shellcheck disable=SC2086
+cargo check --release $(printf -- '-p %s ' $ALGORITHMS)
+
 echo "== cargo test --release --workspace"
 cargo test --release --workspace
 

@@ -62,6 +62,7 @@ pub mod object;
 pub mod plant;
 pub mod render;
 pub mod script;
+#[cfg(feature = "service")]
 pub mod service;
 pub mod tasks;
 

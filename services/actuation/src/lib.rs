@@ -32,6 +32,7 @@
 //!
 //! No I/O, no async: a service wraps it.
 
+#[cfg(feature = "service")]
 pub mod service;
 
 use dom_proto::msg::{ArmCommand, VelocityCommand, ABSURD_SPEED_PX_S};

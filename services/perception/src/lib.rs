@@ -14,6 +14,7 @@
 //! leaves the estimator's state unchanged, so the caller can count it and drop it.
 
 pub mod geometry;
+#[cfg(feature = "service")]
 pub mod service;
 
 use dom_proto::features::{FeatureError, FeatureMap, ShapeMap};

@@ -39,6 +39,7 @@ pub mod nodegrid;
 pub mod passages;
 pub mod rrt;
 pub mod scenes;
+#[cfg(feature = "service")]
 pub mod service;
 
 pub use bench::{bench_plan, BenchFigure};

@@ -34,6 +34,7 @@ pub mod ee_path;
 pub mod error;
 pub mod jacobian;
 pub mod risk;
+#[cfg(feature = "service")]
 pub mod service;
 pub mod stuck;
 pub mod tracking;

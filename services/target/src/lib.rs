@@ -14,6 +14,7 @@ pub mod error;
 pub mod pivot;
 pub mod qp;
 pub mod registration;
+#[cfg(feature = "service")]
 pub mod service;
 pub mod solve;
 

@@ -28,6 +28,7 @@ pub mod forward;
 pub mod general;
 pub mod homotopy;
 pub mod resolve;
+#[cfg(feature = "service")]
 pub mod service;
 pub mod smooth;
 
