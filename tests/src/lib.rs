@@ -358,15 +358,7 @@ pub struct Stack {
 }
 
 /// The services of a closed loop in the order `dom run` starts them (the plant last).
-pub const PIPELINE: [dom_proto::keys::Service; 7] = [
-    dom_proto::keys::Service::Perception,
-    dom_proto::keys::Service::Target,
-    dom_proto::keys::Service::Planner,
-    dom_proto::keys::Service::Transfer,
-    dom_proto::keys::Service::Regulation,
-    dom_proto::keys::Service::Actuation,
-    dom_proto::keys::Service::Plant,
-];
+pub use dom_cli::registry::CLOSED_LOOP as PIPELINE;
 
 impl Stack {
     /// A stack of nothing yet on `session` (install faults on it first, if any).
@@ -399,51 +391,21 @@ impl Stack {
 
     /// Starts `service` (the real one) and waits until it is alive.
     pub async fn start(&mut self, service: dom_proto::keys::Service) {
-        use dom_proto::keys::Service;
         let node = dom_runtime::Node::on_session(self.session.clone(), self.keys.clone(), service)
             .await
             .expect("a node declares");
-        let (s, clock, seed) = (self.scenario.clone(), self.clock, self.seed);
-        let lockstep_timeout = self.lockstep_timeout;
+        let opts = dom_cli::registry::LoopOptions {
+            clock: Some(self.clock),
+            seed: Some(self.seed),
+            lockstep_timeout: Some(self.lockstep_timeout),
+            ..dom_cli::registry::LoopOptions::of(self.scenario.clone())
+        };
         let stop = dom_runtime::Shutdown::new();
         let st = stop.clone();
         let task = tokio::spawn(async move {
-            let e = |e: dom_runtime::ServeError| e.to_string();
-            match service {
-                Service::Perception => dom_perception::service::serve(&node, &s, st)
-                    .await
-                    .map_err(e),
-                Service::Target => dom_target::service::serve(&node, st)
-                    .await
-                    .map_err(|x| x.to_string()),
-                Service::Planner => dom_planner::service::serve(&node, st)
-                    .await
-                    .map_err(|x| x.to_string()),
-                Service::Transfer => dom_transfer::service::serve(&node, st)
-                    .await
-                    .map_err(|x| x.to_string()),
-                Service::Regulation => {
-                    let opts = dom_regulation::service::RegulationOptions {
-                        controller: None,
-                        clock,
-                    };
-                    dom_regulation::service::serve(&node, &s, opts, st)
-                        .await
-                        .map_err(e)
-                }
-                Service::Actuation => dom_actuation::service::serve(&node, &s, clock, st)
-                    .await
-                    .map_err(e),
-                Service::Plant => {
-                    let mut opts = dom_sim::service::PlantOptions::new(clock, seed);
-                    opts.lockstep_timeout = lockstep_timeout;
-                    dom_sim::service::serve(&node, &s, opts, st)
-                        .await
-                        .map(|_| ())
-                        .map_err(e)
-                }
-                other => Err(format!("{other} is not part of a closed loop")),
-            }
+            dom_cli::registry::serve_loop(&node, &opts, st)
+                .await
+                .map_err(|e| e.to_string())
         });
         self.push_alive(service, stop, task).await;
     }

@@ -89,18 +89,6 @@ pub fn figures(suite: Suite, filter: Option<&str>) -> Vec<BenchFigure> {
 /// Scenario of the loop benchmark.
 pub const LOOP_SCENARIO: &str = "sim/scenarios/narrow-passage.toml";
 
-/// The services of `loop_processes`, one `dom serve` process each, in start order (the plant
-/// last, once every other service is alive, as in `dom run`).
-pub const LOOP_PROCESSES: [Service; 7] = [
-    Service::Perception,
-    Service::Target,
-    Service::Planner,
-    Service::Transfer,
-    Service::Regulation,
-    Service::Actuation,
-    Service::Plant,
-];
-
 /// How long each child process gets to come up, s.
 pub const CHILD_STARTUP_S: f64 = 20.0;
 
@@ -154,7 +142,7 @@ fn loop_embedded() -> anyhow::Result<BenchFigure> {
         let startup = Duration::from_secs_f64(CHILD_STARTUP_S);
         let mut tasks = Vec::new();
         let mut probe = None;
-        for service in LOOP_PROCESSES {
+        for service in crate::registry::CLOSED_LOOP {
             if service == Service::Plant {
                 probe = Some(LatencyProbe::start(&monitor, &keys, &s).await?);
             }
@@ -208,31 +196,12 @@ fn fresh_rig(prefix: &str) -> String {
 /// One service of the loop, lockstep, the path-set controller, the scenario's seed (what
 /// `dom serve <service> --clock lockstep --controller pathset` runs).
 async fn serve_lockstep(node: &Node, s: &Scenario, stop: Shutdown) -> Result<(), ServeError> {
-    let clock = ClockKind::Lockstep;
-    match node.service() {
-        Service::Perception => dom_perception::service::serve(node, s, stop).await,
-        Service::Target => Ok(dom_target::service::serve(node, stop).await?),
-        Service::Planner => Ok(dom_planner::service::serve(node, stop).await?),
-        Service::Transfer => Ok(dom_transfer::service::serve(node, stop).await?),
-        Service::Regulation => {
-            let opts = dom_regulation::service::RegulationOptions {
-                controller: Some(ControllerKind::Pathset),
-                clock,
-            };
-            dom_regulation::service::serve(node, s, opts, stop).await
-        }
-        Service::Actuation => dom_actuation::service::serve(node, s, clock, stop).await,
-        Service::Plant => {
-            let opts = dom_sim::service::PlantOptions::new(clock, s.run.seed);
-            dom_sim::service::serve(node, s, opts, stop)
-                .await
-                .map(|_| ())
-        }
-        other => {
-            tracing::warn!(service = other.as_str(), "not part of the loop");
-            Ok(())
-        }
-    }
+    let opts = crate::registry::LoopOptions {
+        clock: Some(ClockKind::Lockstep),
+        controller: Some(ControllerKind::Pathset),
+        ..crate::registry::LoopOptions::of(s.clone())
+    };
+    crate::registry::serve_loop(node, &opts, stop).await
 }
 
 /// Child processes, killed (and reaped) when dropped: on success, on error and on panic.
@@ -308,7 +277,7 @@ fn loop_processes() -> anyhow::Result<BenchFigure> {
     let rig = fresh_rig("bench");
     let log_dir = std::env::temp_dir().join(format!("dom-{rig}"));
     crate::ensure_dir(&log_dir)?;
-    let ports = free_ports(LOOP_PROCESSES.len() + 1)?;
+    let ports = free_ports(crate::registry::CLOSED_LOOP.len() + 1)?;
     let hub = tcp(ports[0]);
     let mut children = Children {
         procs: Vec::new(),
@@ -329,7 +298,7 @@ fn loop_processes() -> anyhow::Result<BenchFigure> {
         let keys = monitor.keys().clone();
         let startup = Duration::from_secs_f64(CHILD_STARTUP_S);
         let mut probe = None;
-        for (i, &service) in LOOP_PROCESSES.iter().enumerate() {
+        for (i, &service) in crate::registry::CLOSED_LOOP.iter().enumerate() {
             if service == Service::Plant {
                 // every consumer is up: listen before the first frame
                 probe = Some(LatencyProbe::start(&monitor, &keys, &s).await?);

@@ -7,6 +7,7 @@ pub mod gen;
 pub mod health;
 pub mod monitor;
 pub mod plan;
+pub mod registry;
 pub mod replay;
 pub mod report;
 pub mod router;

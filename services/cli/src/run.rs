@@ -7,6 +7,7 @@
 //! reports a final phase, or when the plant's time passes `run.duration_s` plus
 //! [`END_GRACE_S`] (regulation times out first; the grace only catches a silent regulation).
 
+use crate::registry::{LoopOptions, CLOSED_LOOP};
 use crate::report::{Recorder, RunReport};
 use anyhow::Context;
 use clap::Args;
@@ -207,43 +208,15 @@ async fn spawn_service(
     shutdown: &Shutdown,
 ) -> anyhow::Result<Task> {
     let node = Node::on_session(session.clone(), keys.clone(), service).await?;
-    let s = cfg.scenario.clone();
+    let opts = LoopOptions {
+        controller: Some(cfg.controller),
+        clock: Some(cfg.clock),
+        seed: Some(cfg.seed),
+        ..LoopOptions::of(cfg.scenario.clone())
+    };
     let stop = shutdown.clone();
-    let clock = cfg.clock;
-    let controller = cfg.controller;
-    let seed = cfg.seed;
     Ok(tokio::spawn(async move {
-        match service {
-            Service::Perception => dom_perception::service::serve(&node, &s, stop).await,
-            Service::Target => Ok(dom_target::service::serve(&node, stop).await?),
-            Service::Planner => Ok(dom_planner::service::serve(&node, stop).await?),
-            Service::Transfer => Ok(dom_transfer::service::serve(&node, stop).await?),
-            Service::Regulation => {
-                let opts = dom_regulation::service::RegulationOptions {
-                    controller: Some(controller),
-                    clock,
-                };
-                dom_regulation::service::serve(&node, &s, opts, stop).await
-            }
-            Service::Actuation => dom_actuation::service::serve(&node, &s, clock, stop).await,
-            Service::Plant => {
-                let opts = dom_sim::service::PlantOptions::new(clock, seed);
-                dom_sim::service::serve(&node, &s, opts, stop)
-                    .await
-                    .map(|c| {
-                        tracing::info!(
-                            frames = c.frames,
-                            misses = c.misses,
-                            refused = c.refused,
-                            "plant done"
-                        );
-                    })
-            }
-            other => {
-                tracing::warn!(service = other.as_str(), "not part of an embedded run");
-                Ok(())
-            }
-        }
+        crate::registry::serve_loop(&node, &opts, stop).await
     }))
 }
 
@@ -276,14 +249,9 @@ pub async fn run_embedded_with(
     let stop = attach.stop.clone().unwrap_or_default();
     let mut tasks = Vec::new();
     let startup = Duration::from_secs_f64(STARTUP_TIMEOUT_S);
-    for service in [
-        Service::Perception,
-        Service::Target,
-        Service::Planner,
-        Service::Transfer,
-        Service::Regulation,
-        Service::Actuation,
-    ] {
+    // every service of the loop but the plant, each alive before the next
+    let (plant, consumers) = CLOSED_LOOP.split_last().expect("the loop is not empty");
+    for &service in consumers {
         tasks.push((
             service,
             spawn_service(&session, &keys, service, cfg, &shutdown).await?,
@@ -311,8 +279,8 @@ pub async fn run_embedded_with(
         .put(0, &SceneSpec::of(&cfg.scenario))
         .await?;
     tasks.push((
-        Service::Plant,
-        spawn_service(&session, &keys, Service::Plant, cfg, &shutdown).await?,
+        *plant,
+        spawn_service(&session, &keys, *plant, cfg, &shutdown).await?,
     ));
 
     let s = &cfg.scenario;

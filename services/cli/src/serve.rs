@@ -8,6 +8,7 @@
 //! dom serve router --zenoh deploy/zenoh/router.json5
 //! ```
 
+use crate::registry::LoopOptions;
 use clap::Args;
 use dom_proto::keys::Service;
 use dom_proto::msg::SceneSpec;
@@ -72,11 +73,6 @@ pub async fn serve(a: &ServeArgs) -> anyhow::Result<()> {
         Some(p) => Some(crate::load_scenario(p)?),
         None => None,
     };
-    let need = || -> anyhow::Result<&Scenario> {
-        scenario
-            .as_ref()
-            .ok_or_else(|| anyhow::anyhow!("`dom serve {service}` needs --scenario FILE"))
-    };
     let node = Node::open(a.common.config()?, a.common.keys()?, service).await?;
     let shutdown = Shutdown::new();
     shutdown.on_signals();
@@ -89,27 +85,29 @@ pub async fn serve(a: &ServeArgs) -> anyhow::Result<()> {
     // On a stop request the liveliness token goes first, before the service winds down:
     // actuation zeroes the arms on regulation's withdrawal, and the time a service takes to
     // finish what it was doing (a step, a planning query) must not delay that.
+    if service == Service::Plant {
+        if let Some(s) = &scenario {
+            spawn_scene_publisher(&node, s, shutdown.clone()).await?;
+        }
+    }
     let withdraw = async {
         shutdown.wait().await;
         node.withdraw().await;
     };
     let run = async {
         let r: Result<(), ServeError> = match service {
-            Service::Target => Ok(dom_target::service::serve(&node, stop).await?),
-            Service::Planner => Ok(dom_planner::service::serve(&node, stop).await?),
-            Service::Transfer => Ok(dom_transfer::service::serve(&node, stop).await?),
-            Service::Perception => dom_perception::service::serve(&node, need()?, stop).await,
-            Service::Actuation => {
-                let s = need()?;
-                dom_actuation::service::serve(&node, s, a.clock.unwrap_or(s.run.clock), stop).await
-            }
-            Service::Regulation => {
-                let s = need()?;
-                let opts = dom_regulation::service::RegulationOptions {
+            s if crate::registry::in_loop(s) => {
+                let opts = LoopOptions {
+                    scenario: scenario.clone(),
+                    clock: a.clock,
                     controller: a.controller,
-                    clock: a.clock.unwrap_or(s.run.clock),
+                    seed: a.seed,
+                    // a distributed plant is not ended by a driver: once the task is over it
+                    // must not spin the whole stack
+                    idle_pacing: true,
+                    lockstep_timeout: None,
                 };
-                dom_regulation::service::serve(&node, s, opts, stop).await
+                crate::registry::serve_loop(&node, &opts, stop).await
             }
             Service::Recorder => {
                 let opts = dom_recorder::RecorderOptions {
@@ -131,27 +129,6 @@ pub async fn serve(a: &ServeArgs) -> anyhow::Result<()> {
                     scene: scenario.as_ref().map(SceneSpec::of),
                 };
                 dom_dashboard::serve(&node, listener, opts, stop).await
-            }
-            Service::Plant => {
-                let s = need()?;
-                spawn_scene_publisher(&node, s, shutdown.clone()).await?;
-                let mut opts = dom_sim::service::PlantOptions::new(
-                    a.clock.unwrap_or(s.run.clock),
-                    a.seed.unwrap_or(s.run.seed),
-                );
-                // a distributed plant is not ended by a driver: once the task is over it must
-                // not spin the whole stack
-                opts.idle_pacing = true;
-                dom_sim::service::serve(&node, s, opts, stop)
-                    .await
-                    .map(|c| {
-                        tracing::info!(
-                            frames = c.frames,
-                            misses = c.misses,
-                            refused = c.refused,
-                            "plant stopped"
-                        );
-                    })
             }
             other => anyhow::bail!("`dom serve {other}` is not available in this build"),
         };

@@ -101,8 +101,8 @@ pub struct LockstepSoak {
     pub scenario: String,
     pub runs: usize,
     pub successes: usize,
-    /// Runs whose frames and final feature error equal the first run's (lockstep runs are
-    /// deterministic for a seed; every run here has the same seed).
+    /// Runs whose report.json equals the first run's in everything but `wall_s` (lockstep
+    /// runs are deterministic for a seed; every run here has the same seed).
     pub identical_to_first: usize,
     /// Runs that ended with a service error (listed in `errors`, the first few).
     pub failed_runs: usize,
@@ -230,7 +230,7 @@ pub fn lockstep(scenario: &Path, runs: usize) -> anyhow::Result<LockstepSoak> {
         run_wall_ms_max: 0.0,
         run_wall_ms: Vec::new(),
     };
-    let mut first: Option<(u64, f64)> = None;
+    let mut first: Option<String> = None;
     let mut walls = Vec::with_capacity(runs);
     let mut trend = Vec::new();
     for run in 1..=runs {
@@ -241,13 +241,17 @@ pub fn lockstep(scenario: &Path, runs: usize) -> anyhow::Result<LockstepSoak> {
         let sample = SoakSample { run, mem };
         out.runs = run;
         out.successes += usize::from(report.success);
-        let fingerprint = (report.frames, report.final_feature_error);
-        match first {
+        // the whole report but its wall-clock time: a lockstep run repeats exactly
+        let fingerprint = serde_json::to_string(&crate::report::RunReport {
+            wall_s: 0.0,
+            ..report.clone()
+        })?;
+        match &first {
             None => {
                 first = Some(fingerprint);
                 out.identical_to_first += 1;
             }
-            Some(f) => out.identical_to_first += usize::from(f == fingerprint),
+            Some(f) => out.identical_to_first += usize::from(*f == fingerprint),
         }
         if !report.service_errors.is_empty() {
             out.failed_runs += 1;
