@@ -215,6 +215,7 @@ impl Regulator {
         tracing::debug!(
             frame = st.frame(),
             error = ?o.error.as_slice(),
+            jd = ?st.jd.as_slice(),
             v_s = ?v_s.as_slice(),
             v = ?v.as_slice(),
             c1_active,
