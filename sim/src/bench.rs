@@ -2,28 +2,15 @@
 
 use crate::arm::ArmCommand;
 use crate::plant::Plant;
+pub use dom_proto::bench::BenchFigure;
 use dom_proto::scenario::ArmName;
 use dom_proto::Scenario;
-use serde::Serialize;
 use std::time::Instant;
 
 /// Timed runs per figure (after one warm-up run).
 pub const BENCH_RUNS: usize = 7;
 /// Command rate of the benchmark's scripted arms, Hz.
 pub const BENCH_COMMAND_HZ: f64 = 25.0;
-
-/// One benchmark figure.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct BenchFigure {
-    pub name: String,
-    /// Median wall time of one run, ms (for `sim_*`: per simulated second).
-    pub median_ms: f64,
-    /// Fastest run, ms.
-    pub min_ms: f64,
-    pub runs: usize,
-    /// Simulated time per wall time (for simulation figures).
-    pub realtime_factor: Option<f64>,
-}
 
 /// The benchmark scene: a 20 × 10-node sheet held by both arms among 10 obstacles, one of
 /// which it rubs against.
@@ -89,16 +76,10 @@ fn one_second(s: &Scenario) -> f64 {
     t0.elapsed().as_secs_f64() * 1e3
 }
 
-fn figure(name: &str, mut ms: Vec<f64>, per_second: bool) -> BenchFigure {
-    ms.sort_by(f64::total_cmp);
-    let median = ms[ms.len() / 2];
-    BenchFigure {
-        name: name.to_string(),
-        median_ms: median,
-        min_ms: ms[0],
-        runs: ms.len(),
-        realtime_factor: per_second.then(|| 1e3 / median),
-    }
+fn figure(name: &str, ms: Vec<f64>, per_second: bool) -> BenchFigure {
+    let mut f = BenchFigure::from_samples(name, &ms);
+    f.realtime_factor = (per_second && f.median_ms > 0.0).then(|| 1e3 / f.median_ms);
+    f
 }
 
 /// Runs the plant benchmarks: `sim_sheet_20x10` (ms per simulated second at 1 kHz

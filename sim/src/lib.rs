@@ -72,7 +72,7 @@ pub use arm::{
 };
 pub use bench::{bench_sim, BenchFigure};
 pub use camera::{EePixel, Observation, TrackedPoint};
-pub use plant::{ArmPoint, BendAngle, EeClearance, FaultEvent, NamedPoint, Plant, Truth};
+pub use plant::{ArmPoint, BendAngle, EeClearance, FaultEvent, Plant, Truth, TruthPoint};
 pub use script::{run_script, MovesFile, ScriptError, ScriptRun, Waypoint};
 
 use dom_proto::geom::Point;

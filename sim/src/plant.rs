@@ -48,7 +48,7 @@ pub const COMPRESSION_CARRYING_WEIGHT: f64 = 1e-3;
 pub const CAMERA_STREAM: u64 = 1;
 
 pub use dom_proto::msg::plant::{
-    ArmPoint, BendAngle, EeObstacle as EeClearance, FaultEvent, Truth, TruthPoint as NamedPoint,
+    ArmPoint, BendAngle, EeObstacle as EeClearance, FaultEvent, Truth, TruthPoint,
 };
 
 /// An obstacle blocks a long-range attachment's line of sight (see the module doc) only when
@@ -762,7 +762,7 @@ impl Plant {
                 .feedback
                 .iter()
                 .zip(&fb)
-                .map(|(f, &p)| NamedPoint {
+                .map(|(f, &p)| TruthPoint {
                     id: f.0.clone(),
                     px: p,
                 })

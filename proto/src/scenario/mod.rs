@@ -555,7 +555,8 @@ pub struct ControlParams {
     pub stuck_repeats: u32,
     /// k_c1 of eq. (30).
     pub k_c1: f64,
-    /// k_E,2 of Table I (c₂ repulsion gain).
+    /// Gain of c₂'s repulsion, 1/s: an end-effector inside c₂'s activation distance backs
+    /// out at k_c2 px/s per px it is inside.
     pub k_c2: f64,
     /// Gain of the c₃ gradient step.
     pub k_c3: f64,
@@ -578,7 +579,7 @@ impl Default for ControlParams {
             pivot_radius_px: 20.0,
             stuck_repeats: 5,
             k_c1: 1.0,
-            k_c2: 200.0,
+            k_c2: 10.0,
             k_c3: 1.0,
             broyden_rate: 0.3,
             explore_px: 4.0,

@@ -71,15 +71,6 @@ pub fn figures(suite: Suite, filter: Option<&str>) -> Vec<BenchFigure> {
         Suite::Sim => dom_sim::bench::bench_sim()
             .into_iter()
             .filter(|b| filter.is_none_or(|f| b.name.contains(f)))
-            .map(|b| BenchFigure {
-                name: b.name,
-                median_ms: b.median_ms,
-                min_ms: b.min_ms,
-                runs: b.runs,
-                realtime_factor: b.realtime_factor,
-                p50_ms: None,
-                p99_ms: None,
-            })
             .collect(),
         Suite::Loop => loop_figures(filter),
         Suite::Soak => Vec::new(),

@@ -63,12 +63,8 @@ pub fn iteration_bounded(mut s: Scenario) -> Scenario {
     s
 }
 
-/// A named point of S₀ or S_d.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct NamedPoint {
-    pub id: String,
-    pub at: Point,
-}
+/// A named point of S₀ or S_d: the message type of the same name.
+pub use dom_proto::msg::NamedPoint;
 
 /// A valid passage as plan.json lists it.
 #[derive(Clone, Debug, PartialEq, Serialize)]

@@ -18,10 +18,6 @@ use dom_proto::msg::{EeClearance, ObjectClearance};
 use dom_proto::Point;
 use nalgebra::{DMatrix, DVector};
 
-/// Distances below this are clamped in the c₂ repulsion k/d³ (Table I), px: bounds the push
-/// when an end-effector touches an obstacle.
-pub const C2_MIN_DISTANCE_PX: f64 = 1.0;
-
 /// Shortest p_o − E vector used in eq. (30), px: near contact ‖p_o − E‖ → 0 and eq. (30) would
 /// stop pushing exactly when it matters; the push keeps at least this size along the normal.
 pub const C1_MIN_PUSH_PX: f64 = 2.0;
@@ -76,9 +72,15 @@ fn direction(from: Point, to: Point) -> Option<Point> {
 }
 
 /// c₂ for every arm (a₂ ≡ 1): active for arm `a` when d(r_a, E) < `activate_px` (the c₂
-/// threshold plus the regulator's one-step look-ahead margin). Its velocity is the negative
-/// Table-I gradient k_c2·(r − p_E)/d⁴ = k_c2·n/d³ (n the unit normal away from the obstacle,
-/// d clamped at [`C2_MIN_DISTANCE_PX`]), its guard is n in the arm's two entries.
+/// threshold plus the regulator's one-step look-ahead margin). Its velocity backs the arm out
+/// along n (the unit normal away from the obstacle) at k_c2·(activate_px − d) px/s, k_c2 in
+/// 1/s like c₁'s gain; its guard is n in the arm's two entries.
+///
+/// Table I's repulsion k/d³ is a departure taken on purpose: at the activation distance it is
+/// a fraction of a px/s for any gain that stays bounded near contact, so it never acts
+/// before the guard. The arm can be carried towards an obstacle without a command to do so
+/// (a taut object pulls a force-limited grasp sideways); the guard stops commanded approach,
+/// and this term is what takes the arm back out.
 ///
 /// `ee[a]` is arm `a`'s clearance. Returns the term and which arms are active.
 pub fn c2_term(ee: &[&EeClearance], activate_px: f64, k_c2: f64) -> (ConstraintTerm, Vec<bool>) {
@@ -93,8 +95,7 @@ pub fn c2_term(ee: &[&EeClearance], activate_px: f64, k_c2: f64) -> (ConstraintT
         let Some(nrm) = direction(c.on_obstacle, c.at) else {
             continue;
         };
-        let d = c.distance_px.max(C2_MIN_DISTANCE_PX);
-        let push = nrm * (k_c2 / (d * d * d));
+        let push = nrm * (k_c2 * (activate_px - c.distance_px));
         term.velocity[2 * a] += push.x;
         term.velocity[2 * a + 1] += push.y;
         let mut g = DVector::zeros(n);
@@ -313,7 +314,7 @@ mod tests {
             Point::new(50.0, 50.0),
             Point::new(53.0, 54.0),
         );
-        let (c2, active) = c2_term(&[&left, &right], 12.0, 200.0);
+        let (c2, active) = c2_term(&[&left, &right], 12.0, 10.0);
         assert_eq!(active, vec![true, true]);
         let n_left = Point::new(0.0, 1.0);
         let n_right = Point::new(-0.6, -0.8);

@@ -536,7 +536,7 @@ impl Regulator {
             ex.record(dr, ds);
         }
         if let Some(v) = ex.next_velocity() {
-            return Some(self.moving(frame, &v, std::mem::take(events)));
+            return Some(self.moving(frame, &v, None, std::mem::take(events)));
         }
         let samples = ex.samples().to_vec();
         let k2 = 2 * self.cfg.ids.len();
@@ -575,7 +575,7 @@ impl Regulator {
                         _ => None,
                     }
                     .unwrap_or_else(|| DVector::zeros(a2));
-                    return Some(self.moving(frame, &v, std::mem::take(events)));
+                    return Some(self.moving(frame, &v, None, std::mem::take(events)));
                 }
                 self.mode = Mode::Ended(Phase::Failed);
                 self.status.message = e.to_string();
@@ -626,12 +626,20 @@ impl Regulator {
     }
 
     /// A velocity command for `frame` from the stacked velocity `v`, px/s, after the stretch
-    /// guard and the speed limit.
-    fn moving(&mut self, frame: u64, v: &DVector<f64>, events: Vec<Event>) -> StepOutput {
+    /// guard, c₂'s guards again (`c2`: what the stretch guard adds must not take an arm
+    /// towards an obstacle either) and the speed limit (a uniform scaling, which keeps both).
+    fn moving(
+        &mut self,
+        frame: u64,
+        v: &DVector<f64>,
+        c2: Option<&crate::constraints::ConstraintTerm>,
+        events: Vec<Event>,
+    ) -> StepOutput {
         let v = match (&self.r_now, self.cfg.grasp_rest_px) {
             (Some(r), Some(rest)) => crate::constraints::stretch_guard(v, r, rest),
             _ => v.clone(),
         };
+        let v = c2.map_or(v.clone(), |t| t.project(&v));
         let v = crate::constraints::saturate(&v, self.cfg.control.max_ee_speed_px_s);
         let command = VelocityCommand {
             arms: self

@@ -306,6 +306,51 @@ fn c2_keeps_the_end_effector_clear_and_never_approaches() {
     assert_eq!(log.last().unwrap().1.status.phase, Phase::Succeeded);
 }
 
+#[test]
+fn c2_backs_the_arm_out_even_when_the_task_asks_far_beyond_the_top_speed() {
+    // The EE starts 7 px below a block, inside c₂'s threshold; the target is 380 px to the
+    // right, so the baseline law asks for several times the top speed along the block.
+    let scene = Scene::new(
+        640.0,
+        480.0,
+        vec![rect("block", (200.0, 60.0), (40.0, 110.0))],
+    );
+    let r0 = Point::new(220.0, 177.0);
+    let features = point_feature("p", Point::new(600.0, 217.0));
+    let mut plant = Plant::new(
+        &["p"],
+        &[ArmName::Left],
+        vec![r0 + Point::new(0.0, 40.0)],
+        vec![r0],
+        DMatrix::identity(2, 2),
+        scene,
+        &features,
+    );
+    let cfg = config(&plant, &features, ControllerKind::Baseline);
+    let (k_c2, top) = (cfg.control.k_c2, cfg.control.max_ee_speed_px_s);
+    let activate = cfg.constraints.ee_obstacle_px + top * DT;
+    let mut reg = Regulator::new(cfg).unwrap();
+    let mut checked = 0;
+    for k in 0..200 {
+        let (st, o) = step(&mut reg, &mut plant, k);
+        let e = &st.ee[0];
+        if o.status.phase != Phase::Tracking || e.distance_px >= activate || o.command.hold {
+            continue;
+        }
+        let n = (e.at - e.on_obstacle).normalized().unwrap();
+        let out = o.command.arms[0].vel_px_s.dot(n);
+        let push = (k_c2 * (activate - e.distance_px)).min(top);
+        assert!(
+            out >= 0.5 * push,
+            "step {k}: backs out at {out:.1} px/s of c₂'s {push:.1} (d = {:.1} px)",
+            e.distance_px
+        );
+        checked += 1;
+    }
+    assert!(checked > 0, "the arm never tracked inside c₂'s threshold");
+    assert!(plant.ee_clearance(0) >= activate - 1.0);
+}
+
 /// A thin wall across the straight path of a single grasped point, and a path-set
 /// regulator with the straight plan through it.
 fn walled_single_point() -> (Plant, Regulator) {

@@ -7,7 +7,7 @@ use super::sigma_ee::EeEpisode;
 use super::TRACKING_STALL_S;
 use super::{Event, Mode, Regulator, StepOutput, C1_REACTION_PERIODS, STUCK_CONTACT_PX};
 use crate::baseline::baseline_velocity;
-use crate::constraints::{c1_term, c2_term, c3_term, combine, ConstraintTerm};
+use crate::constraints::{c1_term, c2_term, c3_term, combine, saturate, ConstraintTerm};
 use crate::jacobian::{damped_pinv, PINV_DAMPING};
 use crate::risk::local_path_width;
 use crate::tracking::{PathSetTracker, TrackingOutput, TAU_WINDOW_AHEAD_PX};
@@ -35,6 +35,20 @@ impl Step<'_> {
     }
     fn off(&self) -> ConstraintTerm {
         ConstraintTerm::inactive(self.input.r.len())
+    }
+    /// The constraints over the task velocity (eq. 31: c₂ over c₁ over c₃), with the task
+    /// first limited to `max_speed` px/s: the command is scaled back to that speed in the end,
+    /// and a task asking for several times more would otherwise scale the constraints' own
+    /// velocities down with it (c₂ backing an arm out of an obstacle's way at a fraction of
+    /// what it asks).
+    fn combine(
+        &self,
+        c1: &ConstraintTerm,
+        c3: &ConstraintTerm,
+        task: &DVector<f64>,
+        max_speed: f64,
+    ) -> DVector<f64> {
+        combine(&self.c2.0, c1, c3, &saturate(task, max_speed))
     }
 }
 
@@ -100,7 +114,7 @@ impl Regulator {
         }
         if matches!(self.mode, Mode::EePath(_)) {
             if let Some(v) = self.ee_path_step(&st, fine, &mut events) {
-                return self.moving(st.frame(), &v, events);
+                return self.moving(st.frame(), &v, Some(&st.c2.0), events);
             }
             // Tracking resumes from the pivot's new place on σ_p.
             if let Some(t) = self.tracker.as_mut() {
@@ -131,10 +145,17 @@ impl Regulator {
             return self.hold(st.frame(), events, None);
         };
         let off = st.off();
-        let v = combine(&st.c2.0, &off, &off, &v_b);
+        let v = st.combine(&off, &off, &v_b, self.cfg.control.max_ee_speed_px_s);
+        tracing::debug!(
+            frame = st.frame(),
+            v_b = ?v_b.as_slice(),
+            c2 = ?st.c2.0.velocity.as_slice(),
+            v = ?v.as_slice(),
+            "baseline control"
+        );
         self.status.activation = [false, true, false];
         self.status.message = "baseline deformation control (eq. 34), c₂ enforced".into();
-        self.moving(st.frame(), &v, events)
+        self.moving(st.frame(), &v, Some(&st.c2.0), events)
     }
 
     /// One step of σ_EE: the arms' velocity along their paths (c₂ on top), or `None` when
@@ -156,7 +177,7 @@ impl Regulator {
             let off = st.off();
             self.relaxed_s += st.dt;
             self.status.message = "tracking the end-effector path σ_EE".into();
-            return Some(combine(&st.c2.0, &off, &off, &task));
+            return Some(st.combine(&off, &off, &task, self.cfg.control.max_ee_speed_px_s));
         };
         events.push(Event::EePathEnded { how });
         let hi = ep.tau_target + TAU_WINDOW_AHEAD_PX / self.pivot_len();
@@ -211,7 +232,7 @@ impl Regulator {
         } else {
             st.off()
         };
-        let v = combine(&st.c2.0, &c1, &c3, &v_s);
+        let v = st.combine(&c1, &c3, &v_s, c.max_ee_speed_px_s);
         tracing::debug!(
             frame = st.frame(),
             error = ?o.error.as_slice(),
@@ -235,7 +256,7 @@ impl Regulator {
             .stuck
             .update(st.t_s, violation, remaining, c.stuck_repeats)
         {
-            return self.moving(st.frame(), &v, events);
+            return self.moving(st.frame(), &v, Some(&st.c2.0), events);
         }
         self.stuck_events += 1;
         self.status.stuck_events = self.stuck_events;
@@ -249,7 +270,7 @@ impl Regulator {
                 events.push(Event::EePathFailed {
                     reason: e.to_string(),
                 });
-                self.moving(st.frame(), &v, events)
+                self.moving(st.frame(), &v, Some(&st.c2.0), events)
             }
         }
     }
@@ -269,8 +290,8 @@ impl Regulator {
         let task = ep.carrot(st.input);
         self.mode = Mode::EePath(ep);
         let off = st.off();
-        let v = combine(&st.c2.0, &off, &off, &task);
-        self.moving(st.frame(), &v, events)
+        let v = st.combine(&off, &off, &task, self.cfg.control.max_ee_speed_px_s);
+        self.moving(st.frame(), &v, Some(&st.c2.0), events)
     }
 
     /// c₁ (Table I) on the feedback point nearest an obstacle, when a₁ is set and the
