@@ -198,8 +198,7 @@ struct Waiting {
 /// the ns), and actuation has the frame's arm states.
 fn own_answer_due(w: &Waiting, last_answered_ns: Option<u64>, period_ns: u64) -> bool {
     w.states_out
-        && last_answered_ns
-            .is_some_and(|c| w.stamp_ns.saturating_sub(c).saturating_mul(2) > 3 * period_ns)
+        && dom_runtime::clock::lockstep::own_answer_due(w.stamp_ns, last_answered_ns, period_ns)
 }
 
 /// The scenario as the plant runs it under `clock`: in lockstep the camera runs at the
@@ -288,7 +287,7 @@ pub async fn serve(
         answered: BTreeMap::new(),
         own: BTreeMap::new(),
         last_answered_ns: None,
-        period_ns: (dt * 1e9).round() as u64,
+        period_ns: dom_runtime::clock::lockstep::period_ns(dt),
     };
     // lockstep idle pacing: idle frames in a row, when the last step was made, and while
     // pacing the wall instant the next step is due

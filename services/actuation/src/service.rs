@@ -52,9 +52,10 @@
 //!   the trip shows in the `watchdog_trips` of the next status;
 //! * the plant steps a frame whose observation went out on the command answers (tag = the
 //!   frame), and a lost frame at least two frames after the last frame it stepped on
-//!   command answers on actuation's own answers (stamp = the frame's) — the same rule, on
-//!   the same stamps, so both sides agree on which frames actuation answers itself
-//!   without telling each other. A lost frame right after an answered one is stepped over
+//!   command answers on actuation's own answers (stamp = the frame's): both sides apply
+//!   the one rule [`dom_runtime::clock::lockstep::own_answer_due`] to the same stamps, so
+//!   they agree on which frames actuation answers itself with no message between them for
+//!   it. A lost frame right after an answered one is stepped over
 //!   at once: one lost frame is tolerated;
 //! * the provisional tick is committed ([`Actuator::commit`]: the trip counted in
 //!   `watchdog_trips`, the velocities the start of the next acceleration limit) as soon as
@@ -172,7 +173,7 @@ impl LockstepWatchdog {
     fn new(arms: &[ArmName], period_s: f64) -> LockstepWatchdog {
         LockstepWatchdog {
             arms: arms.to_vec(),
-            period_ns: (period_s * 1e9).round() as u64,
+            period_ns: dom_runtime::clock::lockstep::period_ns(period_s),
             frame_ns: None,
             reported: Vec::new(),
             considered: false,
@@ -216,10 +217,7 @@ impl LockstepWatchdog {
             return false;
         }
         self.considered = true;
-        // at least the second frame since the last command (1.5 periods: stamps are
-        // rounded to the ns)
-        self.last_command_ns
-            .is_some_and(|c| stamp_ns.saturating_sub(c).saturating_mul(2) > 3 * self.period_ns)
+        dom_runtime::clock::lockstep::own_answer_due(stamp_ns, self.last_command_ns, self.period_ns)
     }
 
     /// A command stamped `stamp_ns` was accepted: it answers its frame, so an own answer to
