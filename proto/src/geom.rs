@@ -138,7 +138,7 @@ impl Neg for Point {
 }
 
 /// A closed line segment from `a` to `b`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Segment {
     pub a: Point,
     pub b: Point,
@@ -256,7 +256,7 @@ fn on_segment(a: Point, b: Point, p: Point) -> bool {
 }
 
 /// An axis-aligned bounding box.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Aabb {
     pub min: Point,
     pub max: Point,

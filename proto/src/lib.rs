@@ -12,6 +12,8 @@
 //! * [`pathset`] — [`PathSet`], one path per feedback point.
 //! * [`scenario`] — the TOML scenario file of DESIGN.md, with validation that names the key,
 //!   the value and what was expected.
+//! * [`schema`] — the JSON Schemas of the wire messages, generated from their types, their
+//!   Foxglove form, and [`for_each_message!`], the one list of message types.
 //! * [`rng`] — the one seeded random generator of the project, so that a seed means the same
 //!   run on every machine and every dependency version.
 //!
@@ -37,5 +39,6 @@ pub mod bench;
 pub mod features;
 pub mod keys;
 pub mod msg;
+pub mod schema;
 pub mod svg;
 pub mod wire;

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 /// `segment` joins the closest points of the two obstacle polygons, so `width` (its length) is
 /// the narrowest gap between them. A passage is *valid* when its segment is free of every other
 /// obstacle (the visibility condition); only valid passages are kept by the planner.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Passage {
     /// Name of the first obstacle (as in the scenario; the border walls are `wall_top`,
     /// `wall_right`, `wall_bottom`, `wall_left`).
@@ -33,7 +33,7 @@ impl Passage {
 }
 
 /// One crossing of a path through a passage: the entries of the ordered list P_σ(1).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct PassageCrossing {
     /// Index into the list of valid passages the path was planned against.
     pub passage: usize,

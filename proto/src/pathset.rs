@@ -4,7 +4,7 @@ use crate::path::Path;
 use serde::{Deserialize, Serialize};
 
 /// The path of one feedback point.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct PointPath {
     /// Feedback point id, as in the scenario (`s1`, …).
     pub point: String,
@@ -12,7 +12,7 @@ pub struct PointPath {
 }
 
 /// A path set: the paths of every feedback point, from S₀ to S_d, and which one is the pivot.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct PathSet {
     /// Id of the pivot feedback point s_p.
     pub pivot: String,

@@ -291,33 +291,9 @@ macro_rules! decoders {
     };
 }
 
-/// Every message type any service decodes (`grep decode:: services/`): the plant's inputs
-/// and outputs, the pipeline's topics, and the requests and replies of every queryable.
+/// Every wire message type, from the one registry of dom-proto (`for_each_message!`).
 fn all_decoders() -> Vec<Decoder> {
-    decoders![
-        Observation,
-        ArmState,
-        Truth,
-        EstopRequest,
-        ClearFaultRequest,
-        PlantReply,
-        VelocityCommand,
-        ArmCommand,
-        PerceptionState,
-        RegulationStatus,
-        TaskPlan,
-        SceneSpec,
-        TargetRequest,
-        TargetReply,
-        PivotPlanRequest,
-        PivotPlanReply,
-        PathSetRequest,
-        ActuationReport,
-        ControlRequest,
-        ControlReply,
-        EePathPlan,
-    ]
-    .to_vec()
+    dom_proto::for_each_message!(decoders).to_vec()
 }
 
 /// One valid encoding of every message type (the seed corpus), with different seq/stamps.
@@ -520,6 +496,14 @@ fn corpus() -> Vec<Vec<u8>> {
     fault.last_reject = Some(RejectReason::Stale { seq: 3, last: 9 });
     v.push(encode(24, 0, &fault));
     v.push(encode(25, 0, &VelocityCommand::zero(&ArmName::ALL)));
+    v.push(encode(
+        26,
+        0,
+        &RpcFailure {
+            kind: "infeasible".into(),
+            message: "no path".into(),
+        },
+    ));
     v
 }
 
@@ -614,6 +598,7 @@ impl Exercise for TargetReply {}
 impl Exercise for ActuationReport {}
 impl Exercise for ControlRequest {}
 impl Exercise for ControlReply {}
+impl Exercise for RpcFailure {}
 
 impl Exercise for EePathPlan {
     fn exercise(&self) -> Result<(), String> {
@@ -794,30 +779,13 @@ fn bytes_name_schema(bytes: &[u8], schema: &str) -> bool {
 
 // --- structure-aware mutation of JSON trees --------------------------------------------------
 
-const SCHEMAS: [&str; 22] = [
-    "dom.Observation",
-    "dom.ArmState",
-    "dom.Truth",
-    "dom.EstopRequest",
-    "dom.ClearFaultRequest",
-    "dom.PlantReply",
-    "dom.VelocityCommand",
-    "dom.ArmCommand",
-    "dom.PerceptionState",
-    "dom.RegulationStatus",
-    "dom.TaskPlan",
-    "dom.SceneSpec",
-    "dom.TargetRequest",
-    "dom.TargetReply",
-    "dom.PivotPlanRequest",
-    "dom.PivotPlanReply",
-    "dom.PathSetRequest",
-    "dom.ActuationReport",
-    "dom.ControlRequest",
-    "dom.ControlReply",
-    "dom.EePathPlan",
-    "dom.RpcFailure",
-];
+/// The schema names of every message type (the registry's).
+static SCHEMAS: std::sync::LazyLock<Vec<&'static str>> = std::sync::LazyLock::new(|| {
+    dom_proto::schema::message_types()
+        .iter()
+        .map(|t| t.schema)
+        .collect()
+});
 
 fn extreme_number(rng: &mut Rng) -> Value {
     match rng.below(24) {
@@ -933,7 +901,7 @@ fn mutate_tree(rng: &mut Rng, v: &mut Value, donor: &Value) {
                     m.insert("v".into(), nv);
                 }
                 1 => {
-                    m.insert("schema".into(), json!(*choose(rng, &SCHEMAS)));
+                    m.insert("schema".into(), json!(*choose(rng, &SCHEMAS[..])));
                 }
                 2 => {
                     let k = *choose(rng, &["seq", "stamp_ns"]);
@@ -1010,7 +978,7 @@ fn mutate_tree(rng: &mut Rng, v: &mut Value, donor: &Value) {
                 )
                 .to_string()
             }
-            3 => *s = choose(rng, &SCHEMAS).to_string(),
+            3 => *s = choose(rng, &SCHEMAS[..]).to_string(),
             _ => *node = other_value(rng),
         },
         Value::Array(a) => {

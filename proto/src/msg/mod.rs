@@ -20,7 +20,7 @@ pub const ABSURD_SPEED_M_S: f64 = 10.0;
 pub const ABSURD_SPEED_PX_S: f64 = 10_000.0;
 
 /// One arm's image-space end-effector velocity, px/s.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct ArmVelocity {
     pub arm: ArmName,
     pub vel_px_s: Point,
@@ -28,7 +28,7 @@ pub struct ArmVelocity {
 
 /// Regulation → actuation: the end-effector velocities for control step `seq`.
 /// `hold` asks actuation to bring the arms to rest (pause, stuck handling, end of task).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct VelocityCommand {
     pub arms: Vec<ArmVelocity>,
     pub hold: bool,
@@ -75,7 +75,7 @@ impl Message for VelocityCommand {
 }
 
 /// Actuation → arm: Cartesian end-effector velocity in the arm's base frame, m/s.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct ArmCommand {
     pub arm: ArmName,
     pub vel_m_s: [f64; 2],
@@ -96,7 +96,7 @@ impl Message for ArmCommand {
 }
 
 /// A dense row-major matrix on the wire (Jacobians).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Matrix {
     pub rows: usize,
     pub cols: usize,
@@ -141,7 +141,7 @@ impl Matrix {
 }
 
 /// One feedback point as perception estimates it.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct PointEstimate {
     pub id: String,
     /// Image position, px: the tracked one, or the last good one when the tracker lost it.
@@ -153,7 +153,7 @@ pub struct PointEstimate {
 }
 
 /// The closest approach of the object (its silhouette) to the obstacles: d(O, E) of eq. (1).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct ObjectClearance {
     /// px (0 when the silhouette touches or overlaps an obstacle).
     pub distance_px: f64,
@@ -167,7 +167,7 @@ pub struct ObjectClearance {
 }
 
 /// An end-effector's distance to the obstacles: d(r, E).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct EeClearance {
     pub arm: ArmName,
     /// End-effector image position, px.
@@ -178,7 +178,7 @@ pub struct EeClearance {
 }
 
 /// Perception → regulation: the feedback vector and everything computed from it (§II-A).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct PerceptionState {
     /// The observation frame this was computed from.
     pub frame: u64,
@@ -258,7 +258,7 @@ impl Message for PerceptionState {
 }
 
 /// What regulation is doing.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Phase {
     /// Waiting for a start request or the first perception state.
@@ -296,7 +296,7 @@ impl Phase {
 }
 
 /// Regulation status, published at control rate.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct RegulationStatus {
     pub phase: Phase,
     pub controller: crate::scenario::ControllerKind,
@@ -343,7 +343,7 @@ impl Message for RegulationStatus {
 /// The plan regulation tracks: the path set with its pivot path's passage list, as the
 /// planning services produced it (regulation never recomputes it). Also latched on
 /// `regulation/plan` for the dashboard and the recorder.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct TaskPlan {
     /// Feedback ids, in scenario order; `s0`, `sd` follow it.
     pub ids: Vec<String>,
@@ -419,7 +419,7 @@ impl Message for TaskPlan {
 }
 
 /// How a σ_EE episode ended (§V-C).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum EePathEnd {
     /// Every end-effector reached the end of its σ_EE.
@@ -435,7 +435,7 @@ pub enum EePathEnd {
 }
 
 /// One arm's local end-effector path σ_EE, image px.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct ArmEePath {
     pub arm: ArmName,
     pub path: crate::Path,
@@ -446,7 +446,7 @@ pub struct ArmEePath {
 /// `regulation/ee_path` whenever an episode starts (`paths` non-empty, `ended` empty) and
 /// when it ends (`paths` empty, `ended` says how), for the dashboard, the recorder and the
 /// run report.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct EePathPlan {
     /// Perception frame at which the episode started or ended.
     pub frame: u64,
@@ -487,7 +487,7 @@ impl Message for EePathPlan {
 // --- planning queryables ----------------------------------------------------------------
 
 /// A scene on the wire: the image size and the obstacle polygons (the walls are implied).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct SceneSpec {
     pub width: f64,
     pub height: f64,
@@ -542,7 +542,7 @@ impl Message for SceneSpec {
 }
 
 /// A feedback point id and its position, px.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct NamedPoint {
     pub id: String,
     pub at: Point,
@@ -556,7 +556,7 @@ fn check_named(field: &str, pts: &[NamedPoint]) -> Result<(), Invalid> {
 }
 
 /// Regulation → target: determine S_d and the pivot (Algorithm 5, eq. 12).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct TargetRequest {
     pub scene: SceneSpec,
     /// S₀: the current feedback vector.
@@ -574,7 +574,7 @@ impl Message for TargetRequest {
 }
 
 /// The target service's answer.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct TargetReply {
     pub pivot: String,
     pub s_d: Vec<NamedPoint>,
@@ -596,7 +596,7 @@ impl Message for TargetReply {
 }
 
 /// Regulation → planner: plan the pivot path (Algorithms 1–2).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct PivotPlanRequest {
     pub scene: SceneSpec,
     pub start: Point,
@@ -618,7 +618,7 @@ impl Message for PivotPlanRequest {
 }
 
 /// The planner's answer: the pivot path and its passage list.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct PivotPlanReply {
     pub path: crate::Path,
     pub cost: f64,
@@ -638,7 +638,7 @@ impl Message for PivotPlanReply {
 }
 
 /// Regulation → transfer: build the path set (§IV).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct PathSetRequest {
     pub scene: SceneSpec,
     pub passages: Vec<crate::Passage>,
@@ -668,7 +668,7 @@ impl Message for PathSetRequest {
 }
 
 /// One arm in an [`ActuationReport`].
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct ArmActuation {
     pub arm: ArmName,
     /// The command sent this tick, m/s in the base frame (`None`: nothing sent, e.g. e-stop).
@@ -684,7 +684,7 @@ pub struct ArmActuation {
 }
 
 /// Actuation status, published at every tick: limits, guard, watchdog, faults.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct ActuationReport {
     pub arms: Vec<ArmActuation>,
     pub accepted: u64,
@@ -700,7 +700,7 @@ impl Message for ActuationReport {
 }
 
 /// What a client asks regulation to do.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum ControlAction {
     /// Hold the arms (the task state is kept).
@@ -716,7 +716,7 @@ pub enum ControlAction {
 }
 
 /// Request to regulation's control queryable.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct ControlRequest {
     pub action: ControlAction,
 }
@@ -726,11 +726,24 @@ impl Message for ControlRequest {
 }
 
 /// Regulation's answer: its status after the request.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct ControlReply {
     pub status: RegulationStatus,
 }
 
 impl Message for ControlReply {
     const SCHEMA: &'static str = "dom.ControlReply";
+}
+
+/// The error body of a failed query (sent with `reply_err` by every queryable).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+pub struct RpcFailure {
+    /// A stable machine-readable kind (`bad_request`, `infeasible`, `internal`, …).
+    pub kind: String,
+    /// What a person needs to know.
+    pub message: String,
+}
+
+impl Message for RpcFailure {
+    const SCHEMA: &'static str = "dom.RpcFailure";
 }

@@ -7,7 +7,7 @@ use crate::wire::{check_all_finite, check_finite, check_point, Invalid, Message}
 use serde::{Deserialize, Serialize};
 
 /// A feedback point as the tracker reports it.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct TrackedPoint {
     pub id: String,
     /// Image position, px; `None` when the tracker lost the point in this frame.
@@ -15,7 +15,7 @@ pub struct TrackedPoint {
 }
 
 /// An end-effector's image position.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct EePixel {
     pub arm: ArmName,
     /// px.
@@ -23,7 +23,7 @@ pub struct EePixel {
 }
 
 /// One camera frame: what the controllers see.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Observation {
     /// Frame number, from 0.
     pub seq: u64,
@@ -56,7 +56,7 @@ impl Message for Observation {
 }
 
 /// Why an arm faulted.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum FaultCode {
     ObstacleCollision,
@@ -66,7 +66,7 @@ pub enum FaultCode {
 }
 
 /// The mode of an arm's state machine (like the Flexiv RDK's).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum ArmMode {
     /// Not enabled: the arm holds still and rejects commands.
@@ -78,7 +78,9 @@ pub enum ArmMode {
 }
 
 /// Why an arm refused a command. A refused command never moves anything.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, thiserror::Error)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema, thiserror::Error,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum RejectReason {
     #[error("e-stop engaged")]
@@ -96,7 +98,9 @@ pub enum RejectReason {
 }
 
 /// Refused commands, by reason.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema,
+)]
 pub struct RejectCounters {
     pub estop: u64,
     pub not_operational: u64,
@@ -119,7 +123,7 @@ impl RejectCounters {
 }
 
 /// What an arm reports (telemetry, published at the camera rate).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct ArmState {
     pub arm: ArmName,
     pub mode: ArmMode,
@@ -154,7 +158,7 @@ impl Message for ArmState {
 }
 
 /// A feedback point's exact position (ground truth).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct TruthPoint {
     pub id: String,
     /// px.
@@ -162,7 +166,7 @@ pub struct TruthPoint {
 }
 
 /// An end-effector's exact position (ground truth).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct ArmPoint {
     pub arm: ArmName,
     /// px.
@@ -170,7 +174,7 @@ pub struct ArmPoint {
 }
 
 /// Distance from an end-effector to the nearest obstacle or wall (ground truth).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct EeObstacle {
     pub arm: ArmName,
     /// px.
@@ -180,7 +184,7 @@ pub struct EeObstacle {
 }
 
 /// The angle at `vertex` between the sides to `a` and `b` (ground truth).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct BendAngle {
     pub vertex: String,
     pub a: String,
@@ -190,7 +194,7 @@ pub struct BendAngle {
 }
 
 /// A fault as it happened.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct FaultEvent {
     /// Sim time, ns.
     pub t_ns: u64,
@@ -200,7 +204,7 @@ pub struct FaultEvent {
 
 /// Ground truth of the simulation at one instant, for evaluation only: no controller may read
 /// it (it travels on `plant/truth`, which no control service subscribes to).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Truth {
     /// Sim time, ns.
     pub stamp_ns: u64,
@@ -243,7 +247,7 @@ impl Message for Truth {
 }
 
 /// Request to the plant's e-stop queryable.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct EstopRequest {
     /// true: engage (both arms stop at once); false: release (arms stay Idle until enabled).
     pub engage: bool,
@@ -254,7 +258,7 @@ impl Message for EstopRequest {
 }
 
 /// Request to the plant's clear-fault queryable: clears the arm's fault and enables it.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct ClearFaultRequest {
     pub arm: ArmName,
 }
@@ -264,7 +268,7 @@ impl Message for ClearFaultRequest {
 }
 
 /// The plant's answer to an e-stop or clear-fault request: the arm states after it.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct PlantReply {
     pub arms: Vec<ArmState>,
 }

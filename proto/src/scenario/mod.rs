@@ -70,7 +70,7 @@ impl ScenarioError {
 }
 
 /// A whole scenario file.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Scenario {
     pub name: String,
@@ -105,7 +105,7 @@ pub struct Scenario {
 }
 
 /// The image (the configuration space of planning) and the pixel scale at the table.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Workspace {
     /// Image width, px.
@@ -122,7 +122,7 @@ fn default_px_per_m() -> f64 {
 }
 
 /// One obstacle polygon, px, any orientation.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ObstacleSpec {
     pub name: String,
@@ -130,7 +130,7 @@ pub struct ObstacleSpec {
 }
 
 /// What the deformable object is.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum ObjectKind {
     /// A cloth-like sheet (triangulated grid).
@@ -142,7 +142,19 @@ pub enum ObjectKind {
 }
 
 /// Which arm.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    PartialOrd,
+    Ord,
+    Hash,
+    Serialize,
+    Deserialize,
+    schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum ArmName {
     Left,
@@ -161,7 +173,7 @@ impl ArmName {
 
 /// The deformable object at rest. Material points (`at`) are px in the object's rest frame:
 /// (0, 0) is the top-left corner of the rest shape, which sits at `origin` in the image.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ObjectSpec {
     pub kind: ObjectKind,
@@ -216,7 +228,7 @@ impl ObjectSpec {
 }
 
 /// An arm attached rigidly at a material point.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct GraspSpec {
     pub arm: ArmName,
@@ -225,7 +237,7 @@ pub struct GraspSpec {
 }
 
 /// A feedback point s_i (a tracked material point).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct FeedbackSpec {
     pub id: String,
@@ -234,7 +246,7 @@ pub struct FeedbackSpec {
 }
 
 /// The task: the target feature y_d, as a list of feature terms.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct TaskSpec {
     pub features: Vec<FeatureSpec>,
@@ -244,7 +256,7 @@ pub struct TaskSpec {
 }
 
 /// One term of the feature vector y = F(S) and its target.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum FeatureSpec {
     /// The image position of a feedback point (2 components). Point terms are *complete*.
@@ -276,7 +288,7 @@ impl FeatureSpec {
 }
 
 /// Constraint thresholds and the DO shape constraint c₃ terms.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Constraints {
     /// c₁ threshold: DO–obstacle distance below which the constraint acts, px.
@@ -307,7 +319,7 @@ impl Default for Constraints {
 }
 
 /// One c₃ term h ∈ [h̲, h̄].
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum ShapeConstraint {
     /// |‖s_a − s_b‖ / ‖s_a,0 − s_b,0‖ − 1| ≤ max_change (e.g. 0.02 for the 2 % side change).
@@ -327,7 +339,7 @@ pub enum ShapeConstraint {
 }
 
 /// Which cost the pivot planner minimises.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum CostKind {
     /// Len(σ) / f_P(σ) of eq. (10)–(11).
@@ -354,7 +366,9 @@ impl std::str::FromStr for CostKind {
 
 /// How RRT* picks the Near() set for choose-parent and rewire (Karaman & Frazzoli 2011).
 /// Both variants are asymptotically optimal.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum NearKind {
     /// k-nearest RRT*: the k(n) = ⌈2e · ln n⌉ nearest nodes (k_RRT = 2e > e(1 + 1/d) in 2-D),
@@ -380,7 +394,7 @@ impl std::str::FromStr for NearKind {
 }
 
 /// Parameters of the pivot planner (Algorithms 1–2) and path-set generation (§IV).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct PlannerParams {
     pub seed: u64,
@@ -491,7 +505,7 @@ impl Default for PlannerParams {
 }
 
 /// Which controller runs the task.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum ControllerKind {
     /// Path-set tracking with constraint regulation (§V).
@@ -537,7 +551,7 @@ impl ControllerKind {
 }
 
 /// Parameters of regulation (§V).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControlParams {
     pub controller: ControllerKind,
@@ -588,7 +602,7 @@ impl Default for ControlParams {
 }
 
 /// Which clock drives the run (DESIGN.md "Time").
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum ClockKind {
     Lockstep,
@@ -609,7 +623,7 @@ impl std::str::FromStr for ClockKind {
 }
 
 /// Run-level settings.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct RunParams {
     pub clock: ClockKind,

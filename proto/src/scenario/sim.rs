@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 /// stiff in stretch and soft under compression (it squeezes through a gap narrower than
 /// itself), a `strip` (foam) resists compression and bends, a `cable` is a stiff chain that
 /// bends.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct MaterialSpec {
     /// Simulation grid nodes along the length and across the width; absent means chosen from
@@ -82,7 +82,7 @@ impl Default for MaterialSpec {
 
 /// The compliances of a material once the kind's defaults are filled in (see
 /// [`MaterialSpec`] for units).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Compliances {
     pub stretch: f64,
     pub compression: f64,
@@ -142,7 +142,7 @@ impl MaterialSpec {
 }
 
 /// The top-down camera (what the tracker reports).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct CameraSpec {
     /// Frame rate, Hz.
@@ -168,7 +168,7 @@ impl Default for CameraSpec {
 /// The base frame is right-handed with z up, seen from the top camera: its x axis points along
 /// the image direction `yaw_deg` (0 = image x), its y axis 90° counter-clockwise on the table,
 /// which is *up* on the screen for yaw 0 (image y points down).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ArmSpec {
     pub name: ArmName,

@@ -101,12 +101,11 @@ struct Entity {
 }
 
 impl Entity {
-    fn into_update(self, id: &str, stamp_ns: u64) -> Value {
-        let t = json!({"sec": stamp_ns / 1_000_000_000, "nsec": stamp_ns % 1_000_000_000});
+    fn into_update(self, id: &str, time_ns: u64) -> Value {
         json!({
             "deletions": [],
             "entities": [{
-                "timestamp": t,
+                "timestamp": time(time_ns),
                 "frame_id": FRAME_ID,
                 "id": id,
                 "lifetime": {"sec": 0, "nsec": 0},
@@ -121,9 +120,17 @@ impl Entity {
     }
 }
 
-/// The `foxglove.SceneUpdate` that draws `d` (received on `key` with stamp `stamp_ns`), or
-/// `None` for a message type that is not drawn.
-pub fn scene_update(key: &str, stamp_ns: u64, d: &Drawable) -> Option<Value> {
+/// A Foxglove `time` `{sec, nsec}` of `ns` since the Unix epoch.
+pub fn time(ns: u64) -> Value {
+    json!({"sec": ns / NS_PER_S, "nsec": ns % NS_PER_S})
+}
+
+const NS_PER_S: u64 = 1_000_000_000;
+
+/// The `foxglove.SceneUpdate` that draws `d` (received on `key`, its entity stamped
+/// `time_ns`: the message's log time, ns since the Unix epoch), or `None` for a message
+/// type that is not drawn.
+pub fn scene_update(key: &str, time_ns: u64, d: &Drawable) -> Option<Value> {
     let mut e = Entity::default();
     match d {
         Drawable::Nothing => return None,
@@ -212,64 +219,230 @@ pub fn scene_update(key: &str, stamp_ns: u64, d: &Drawable) -> Option<Value> {
             }
         }
     }
-    Some(e.into_update(key, stamp_ns))
+    Some(e.into_update(key, time_ns))
 }
 
-fn obj(props: Value) -> Value {
-    json!({"type": "object", "properties": props})
+fn obj(title: &str, props: Value) -> Value {
+    json!({"title": title, "type": "object", "properties": props})
 }
 fn arr(items: Value) -> Value {
     json!({"type": "array", "items": items})
 }
+fn num() -> Value {
+    json!({"type": "number"})
+}
+fn int() -> Value {
+    json!({"type": "integer", "minimum": 0})
+}
+fn string() -> Value {
+    json!({"type": "string"})
+}
+fn boolean() -> Value {
+    json!({"type": "boolean"})
+}
+/// An integer enum as Foxglove writes it: `oneOf` numeric constants, each titled.
+fn int_enum(title: &str, names: &[&str]) -> Value {
+    let alts: Vec<Value> = names
+        .iter()
+        .enumerate()
+        .map(|(i, n)| json!({"title": n, "const": i}))
+        .collect();
+    json!({"title": title, "oneOf": alts})
+}
+fn time_schema() -> Value {
+    obj("time", json!({"sec": int(), "nsec": int()}))
+}
+fn vec3() -> Value {
+    obj(
+        "foxglove.Vector3",
+        json!({"x": num(), "y": num(), "z": num()}),
+    )
+}
+fn quat() -> Value {
+    obj(
+        "foxglove.Quaternion",
+        json!({"x": num(), "y": num(), "z": num(), "w": num()}),
+    )
+}
+fn pose() -> Value {
+    obj(
+        "foxglove.Pose",
+        json!({"position": vec3(), "orientation": quat()}),
+    )
+}
+fn rgba() -> Value {
+    obj(
+        "foxglove.Color",
+        json!({"r": num(), "g": num(), "b": num(), "a": num()}),
+    )
+}
 
-/// The JSON Schema of the `foxglove.SceneUpdate` messages written here: the fields of
-/// Foxglove's schema that this module fills (field names and types as Foxglove defines them).
+/// Foxglove's `foxglove.SceneEntity`, every primitive with all its fields.
+fn entity_schema() -> Value {
+    let kv = obj(
+        "foxglove.KeyValuePair",
+        json!({"key": string(), "value": string()}),
+    );
+    let arrow = obj(
+        "foxglove.ArrowPrimitive",
+        json!({
+            "pose": pose(), "shaft_length": num(), "shaft_diameter": num(),
+            "head_length": num(), "head_diameter": num(), "color": rgba(),
+        }),
+    );
+    let cube = obj(
+        "foxglove.CubePrimitive",
+        json!({"pose": pose(), "size": vec3(), "color": rgba()}),
+    );
+    let sphere = obj(
+        "foxglove.SpherePrimitive",
+        json!({"pose": pose(), "size": vec3(), "color": rgba()}),
+    );
+    let cylinder = obj(
+        "foxglove.CylinderPrimitive",
+        json!({
+            "pose": pose(), "size": vec3(), "bottom_scale": num(), "top_scale": num(), "color": rgba(),
+        }),
+    );
+    let line = obj(
+        "foxglove.LinePrimitive",
+        json!({
+            "type": int_enum("foxglove.LineType", &["LINE_STRIP", "LINE_LOOP", "LINE_LIST"]),
+            "pose": pose(), "thickness": num(), "scale_invariant": boolean(),
+            "points": arr(vec3()), "color": rgba(), "colors": arr(rgba()), "indices": arr(int()),
+        }),
+    );
+    let triangles = obj(
+        "foxglove.TriangleListPrimitive",
+        json!({
+            "pose": pose(), "points": arr(vec3()), "color": rgba(), "colors": arr(rgba()),
+            "indices": arr(int()),
+        }),
+    );
+    let text = obj(
+        "foxglove.TextPrimitive",
+        json!({
+            "pose": pose(), "billboard": boolean(), "font_size": num(),
+            "scale_invariant": boolean(), "color": rgba(), "text": string(),
+        }),
+    );
+    let model = obj(
+        "foxglove.ModelPrimitive",
+        json!({
+            "pose": pose(), "scale": vec3(), "color": rgba(), "override_color": boolean(),
+            "url": string(), "media_type": string(),
+            "data": {"type": "string", "contentEncoding": "base64"},
+        }),
+    );
+    obj(
+        "foxglove.SceneEntity",
+        json!({
+            "timestamp": time_schema(), "frame_id": string(), "id": string(),
+            "lifetime": obj("duration", json!({"sec": {"type": "integer"}, "nsec": int()})),
+            "frame_locked": boolean(), "metadata": arr(kv),
+            "arrows": arr(arrow), "cubes": arr(cube), "spheres": arr(sphere),
+            "cylinders": arr(cylinder), "lines": arr(line), "triangles": arr(triangles),
+            "texts": arr(text), "models": arr(model),
+        }),
+    )
+}
+
+/// The JSON Schema of Foxglove's well-known `foxglove.SceneUpdate`: every entity and
+/// primitive field with Foxglove's names and types (integer enums as `oneOf` constants).
 pub fn scene_update_schema() -> Value {
-    let num = json!({"type": "number"});
-    let int = json!({"type": "integer"});
-    let time = obj(json!({"sec": int, "nsec": int}));
-    let vec3 = obj(json!({"x": num, "y": num, "z": num}));
-    let quat = obj(json!({"x": num, "y": num, "z": num, "w": num}));
-    let pose = obj(json!({"position": vec3, "orientation": quat}));
-    let rgba = obj(json!({"r": num, "g": num, "b": num, "a": num}));
-    let kv = obj(json!({"key": {"type": "string"}, "value": {"type": "string"}}));
-    let any_obj = json!({"type": "object"});
-    let line = obj(json!({
-        "type": int, "pose": pose, "thickness": num, "scale_invariant": {"type": "boolean"},
-        "points": arr(vec3.clone()), "color": rgba, "colors": arr(rgba.clone()), "indices": arr(int.clone()),
-    }));
-    let sphere = obj(json!({"pose": pose, "size": vec3, "color": rgba}));
-    let text = obj(json!({
-        "pose": pose, "billboard": {"type": "boolean"}, "font_size": num,
-        "scale_invariant": {"type": "boolean"}, "color": rgba, "text": {"type": "string"},
-    }));
-    let entity = obj(json!({
-        "timestamp": time, "frame_id": {"type": "string"}, "id": {"type": "string"},
-        "lifetime": time, "frame_locked": {"type": "boolean"}, "metadata": arr(kv),
-        "arrows": arr(any_obj.clone()), "cubes": arr(any_obj.clone()),
-        "cylinders": arr(any_obj.clone()), "triangles": arr(any_obj.clone()),
-        "models": arr(any_obj.clone()),
-        "spheres": arr(sphere), "lines": arr(line), "texts": arr(text),
-    }));
-    let deletion = obj(json!({"timestamp": time, "type": int, "id": {"type": "string"}}));
-    let mut s = obj(json!({"deletions": arr(deletion), "entities": arr(entity)}));
-    if let Some(o) = s.as_object_mut() {
-        o.insert("title".into(), json!(SCENE_SCHEMA));
-        o.insert(
-            "description".into(),
-            json!("An update to the entities displayed in a 3D scene (the fields dom writes)"),
-        );
-    }
+    let deletion = obj(
+        "foxglove.SceneEntityDeletion",
+        json!({
+            "timestamp": time_schema(),
+            "type": int_enum("foxglove.SceneEntityDeletionType", &["MATCHING_ID", "ALL"]),
+            "id": string(),
+        }),
+    );
+    let mut s = obj(
+        SCENE_SCHEMA,
+        json!({"deletions": arr(deletion), "entities": arr(entity_schema())}),
+    );
+    s["description"] = json!("An update to the entities displayed in a 3D scene");
     s
+}
+
+/// Topic of the frame transform channel.
+pub const TRANSFORM_TOPIC: &str = "/foxglove/tf";
+/// Schema name of Foxglove's frame transform.
+pub const TRANSFORM_SCHEMA: &str = "foxglove.FrameTransform";
+/// The root frame: the image frame [`FRAME_ID`] is placed in it unmoved.
+pub const ROOT_FRAME_ID: &str = "world";
+
+/// The JSON Schema of Foxglove's well-known `foxglove.FrameTransform`.
+pub fn frame_transform_schema() -> Value {
+    let mut s = obj(
+        TRANSFORM_SCHEMA,
+        json!({
+            "timestamp": time_schema(), "parent_frame_id": string(), "child_frame_id": string(),
+            "translation": vec3(), "rotation": quat(),
+        }),
+    );
+    s["description"] = json!("A transform between two reference frames in 3D space");
+    s
+}
+
+/// The transform placing [`FRAME_ID`] in [`ROOT_FRAME_ID`] (identity), stamped `time_ns`.
+pub fn frame_transform(time_ns: u64) -> Value {
+    json!({
+        "timestamp": time(time_ns),
+        "parent_frame_id": ROOT_FRAME_ID,
+        "child_frame_id": FRAME_ID,
+        "translation": {"x": 0.0, "y": 0.0, "z": 0.0},
+        "rotation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+    })
+}
+
+/// Topic of the event log.
+pub const LOG_TOPIC: &str = "/foxglove/log";
+/// Schema name of Foxglove's log message.
+pub const LOG_SCHEMA: &str = "foxglove.Log";
+
+/// Foxglove `LogLevel`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Level {
+    Info = 2,
+    Warning = 3,
+    Error = 4,
+}
+
+/// The JSON Schema of Foxglove's well-known `foxglove.Log`.
+pub fn log_schema() -> Value {
+    let mut s = obj(
+        LOG_SCHEMA,
+        json!({
+            "timestamp": time_schema(),
+            "level": int_enum("foxglove.LogLevel", &["UNKNOWN", "DEBUG", "INFO", "WARNING", "ERROR", "FATAL"]),
+            "message": string(), "name": string(), "file": string(), "line": int(),
+        }),
+    );
+    s["description"] = json!("A log message");
+    s
+}
+
+/// A `foxglove.Log` from `name` (the key it came from) at `time_ns`.
+pub fn log(time_ns: u64, level: Level, name: &str, message: &str) -> Value {
+    json!({
+        "timestamp": time(time_ns),
+        "level": level as u8,
+        "message": message,
+        "name": name,
+        "file": "",
+        "line": 0,
+    })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::schema::conforms;
     use dom_proto::msg::plant::{EePixel, TrackedPoint};
     use dom_proto::msg::{Observation, SceneSpec};
     use dom_proto::scenario::{ArmName, ObstacleSpec};
+    use dom_proto::schema::conforms;
     use dom_proto::Polygon;
 
     #[test]
@@ -289,6 +462,7 @@ mod tests {
         )
         .unwrap();
         conforms(&scene_update_schema(), &u).unwrap();
+        dom_proto::schema::foxglove_refusal(&scene_update_schema()).unwrap();
         let ent = &u["entities"][0];
         assert_eq!(ent["id"], "dom/@v1/r/plant/scene");
         assert_eq!(ent["timestamp"], json!({"sec": 1, "nsec": 500_000_000}));

@@ -1,20 +1,18 @@
-//! The message types the recorder knows: every [`Message`] of dom-proto and dom-runtime, each
-//! decoded with the one `dom_proto::wire::decode` before it is written.
+//! The message types the recorder knows: every type of dom-proto's one registry
+//! ([`dom_proto::schema::message_types`]), each decoded with the one `dom_proto::wire::decode`
+//! before it is written, and written in its Foxglove form ([`dom_proto::schema`]): points as
+//! `{x, y}`, enums as strings, empty options left out, under the type's generated schema.
 //!
 //! A sample is identified by the schema name of its Zenoh encoding
 //! (`application/json;<schema>`, set by every dom publisher). Unknown schema names and
 //! payloads that do not decode are refused and counted, never written: every message in a
 //! recording passed the same validation a service applies.
 
-use dom_proto::msg::plant::{ClearFaultRequest, EstopRequest, PlantReply};
-use dom_proto::msg::{
-    ActuationReport, ArmCommand, ArmState, ControlReply, ControlRequest, EePathPlan, Observation,
-    PathSetRequest, PerceptionState, PivotPlanReply, PivotPlanRequest, RegulationStatus, SceneSpec,
-    TargetReply, TargetRequest, TaskPlan, Truth, VelocityCommand,
-};
-use dom_proto::wire::{decode, DecodeError, Envelope, Message};
-use dom_runtime::RpcFailure;
+use dom_proto::msg::{EePathPlan, Observation, PerceptionState, SceneSpec, TaskPlan};
+use dom_proto::schema::{message_types, MessageType};
+use dom_proto::wire::DecodeError;
 use serde_json::Value;
+use std::any::Any;
 
 /// Why a sample was not recorded.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -52,8 +50,26 @@ pub enum Drawable {
     Nothing,
 }
 
+impl Drawable {
+    /// What of a decoded body is drawn (by its type).
+    pub fn of(body: &dyn Any) -> Drawable {
+        if let Some(s) = body.downcast_ref::<SceneSpec>() {
+            Drawable::Scene(s.clone())
+        } else if let Some(p) = body.downcast_ref::<TaskPlan>() {
+            Drawable::Plan(Box::new(p.clone()))
+        } else if let Some(o) = body.downcast_ref::<Observation>() {
+            Drawable::Observation(o.clone())
+        } else if let Some(p) = body.downcast_ref::<PerceptionState>() {
+            Drawable::Perception(Box::new(p.clone()))
+        } else if let Some(p) = body.downcast_ref::<EePathPlan>() {
+            Drawable::EePath(p.clone())
+        } else {
+            Drawable::Nothing
+        }
+    }
+}
+
 /// A sample that decoded.
-#[derive(Clone, Debug, PartialEq)]
 pub struct Checked {
     /// The schema name (a dom-proto `Message::SCHEMA`).
     pub schema: &'static str,
@@ -63,148 +79,131 @@ pub struct Checked {
     pub stamp_ns: u64,
     /// The body, when the recorder draws this type.
     pub drawable: Drawable,
-    /// The whole envelope as a JSON value, when asked for (to infer the type's JSON schema).
-    pub value: Option<Value>,
+    /// The decoded body (for the events the recorder logs).
+    pub body: Box<dyn Any + Send>,
+    /// The envelope in its Foxglove form, as written.
+    pub foxglove: Value,
 }
 
-fn checked<T: Message>(
-    env: Envelope<T>,
-    want_value: bool,
-    draw: impl FnOnce(T) -> Drawable,
-) -> Checked {
-    // serialising a decoded dom message to a JSON value cannot fail (string keys only)
-    let value = if want_value {
-        serde_json::to_value(&env).ok()
-    } else {
-        None
-    };
-    Checked {
-        schema: T::SCHEMA,
-        seq: env.seq,
-        stamp_ns: env.stamp_ns,
-        value,
-        drawable: draw(env.body),
+struct Entry {
+    ty: MessageType,
+    schema: Value,
+}
+
+/// The registry with each type's Foxglove-form schema, generated once.
+pub struct Known {
+    entries: Vec<Entry>,
+}
+
+impl Known {
+    /// Every message type of dom-proto's registry with its schema.
+    ///
+    /// Fails when a type's schema has no Foxglove form (dom-proto's tests hold every type
+    /// to it, so a build of dom does not fail here).
+    pub fn new() -> Result<Known, String> {
+        let entries = message_types()
+            .into_iter()
+            .map(|ty| {
+                (ty.foxglove_schema)()
+                    .map(|schema| Entry { ty, schema })
+                    .map_err(|e| format!("{}: {e}", ty.schema))
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(Known { entries })
     }
-}
 
-fn plain<T: Message>(bytes: &[u8], want_value: bool) -> Result<Checked, Refusal> {
-    Ok(checked(decode::<T>(bytes)?, want_value, |_| {
-        Drawable::Nothing
-    }))
-}
+    fn entry(&self, schema: &str) -> Option<&Entry> {
+        self.entries.iter().find(|e| e.ty.schema == schema)
+    }
 
-type CheckFn = fn(&[u8], bool) -> Result<Checked, Refusal>;
+    /// The schema names the recorder accepts.
+    pub fn names(&self) -> impl Iterator<Item = &'static str> + '_ {
+        self.entries.iter().map(|e| e.ty.schema)
+    }
 
-fn scene(b: &[u8], w: bool) -> Result<Checked, Refusal> {
-    Ok(checked(decode::<SceneSpec>(b)?, w, Drawable::Scene))
-}
-fn plan(b: &[u8], w: bool) -> Result<Checked, Refusal> {
-    Ok(checked(decode::<TaskPlan>(b)?, w, |p| {
-        Drawable::Plan(Box::new(p))
-    }))
-}
-fn observation(b: &[u8], w: bool) -> Result<Checked, Refusal> {
-    Ok(checked(decode::<Observation>(b)?, w, Drawable::Observation))
-}
-fn perception(b: &[u8], w: bool) -> Result<Checked, Refusal> {
-    Ok(checked(decode::<PerceptionState>(b)?, w, |p| {
-        Drawable::Perception(Box::new(p))
-    }))
-}
+    /// The Foxglove-form JSON Schema of the envelope of the type named `schema`.
+    pub fn schema(&self, schema: &str) -> Option<&Value> {
+        self.entry(schema).map(|e| &e.schema)
+    }
 
-fn ee_path(b: &[u8], w: bool) -> Result<Checked, Refusal> {
-    Ok(checked(decode::<EePathPlan>(b)?, w, Drawable::EePath))
-}
+    /// Decodes `bytes` as the message type named `schema` (from the sample's encoding) with
+    /// the one wire decode, and converts it to its Foxglove form.
+    ///
+    /// Fails when the schema is missing or unknown, or the payload does not decode or
+    /// validate.
+    pub fn check(&self, schema: Option<&str>, bytes: &[u8]) -> Result<Checked, Refusal> {
+        let schema = schema.ok_or(Refusal::NoSchema)?;
+        let e = self
+            .entry(schema)
+            .ok_or_else(|| Refusal::UnknownSchema(schema.to_string()))?;
+        let d = (e.ty.decode)(bytes, &e.schema)?;
+        Ok(Checked {
+            schema: e.ty.schema,
+            seq: d.seq,
+            stamp_ns: d.stamp_ns,
+            drawable: Drawable::of(d.body.as_ref()),
+            body: d.body,
+            foxglove: d.foxglove,
+        })
+    }
 
-/// Every known schema and its check.
-const KNOWN: &[(&str, CheckFn)] = &[
-    (SceneSpec::SCHEMA, scene),
-    (TaskPlan::SCHEMA, plan),
-    (Observation::SCHEMA, observation),
-    (PerceptionState::SCHEMA, perception),
-    (EePathPlan::SCHEMA, ee_path),
-    (ArmState::SCHEMA, plain::<ArmState>),
-    (Truth::SCHEMA, plain::<Truth>),
-    (ArmCommand::SCHEMA, plain::<ArmCommand>),
-    (VelocityCommand::SCHEMA, plain::<VelocityCommand>),
-    (RegulationStatus::SCHEMA, plain::<RegulationStatus>),
-    (ActuationReport::SCHEMA, plain::<ActuationReport>),
-    (TargetRequest::SCHEMA, plain::<TargetRequest>),
-    (TargetReply::SCHEMA, plain::<TargetReply>),
-    (PivotPlanRequest::SCHEMA, plain::<PivotPlanRequest>),
-    (PivotPlanReply::SCHEMA, plain::<PivotPlanReply>),
-    (PathSetRequest::SCHEMA, plain::<PathSetRequest>),
-    (ControlRequest::SCHEMA, plain::<ControlRequest>),
-    (ControlReply::SCHEMA, plain::<ControlReply>),
-    (EstopRequest::SCHEMA, plain::<EstopRequest>),
-    (ClearFaultRequest::SCHEMA, plain::<ClearFaultRequest>),
-    (PlantReply::SCHEMA, plain::<PlantReply>),
-    (RpcFailure::SCHEMA, plain::<RpcFailure>),
-];
-
-/// The schema names the recorder accepts.
-pub fn known_schemas() -> impl Iterator<Item = &'static str> {
-    KNOWN.iter().map(|(s, _)| *s)
-}
-
-/// Decodes `bytes` as the message type named `schema` (from the sample's encoding) with the
-/// one wire decode; `want_value` also returns the envelope as a JSON value.
-///
-/// Fails when the schema is missing or unknown, or the payload does not decode or validate.
-pub fn check(schema: Option<&str>, bytes: &[u8], want_value: bool) -> Result<Checked, Refusal> {
-    let schema = schema.ok_or(Refusal::NoSchema)?;
-    let (_, f) = KNOWN
-        .iter()
-        .find(|(s, _)| *s == schema)
-        .ok_or_else(|| Refusal::UnknownSchema(schema.to_string()))?;
-    f(bytes, want_value)
+    /// The wire payload of a recorded (Foxglove-form) message of the type named `schema`:
+    /// the payload the publisher sent.
+    ///
+    /// Fails when the type is unknown or the message is not its Foxglove form.
+    pub fn to_wire(&self, schema: &str, recorded: &[u8]) -> Result<Vec<u8>, String> {
+        let e = self
+            .entry(schema)
+            .ok_or_else(|| format!("unknown schema {schema:?}"))?;
+        let v: Value = serde_json::from_slice(recorded).map_err(|e| e.to_string())?;
+        (e.ty.encode_foxglove)(&v, &e.schema)
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use dom_proto::msg::{ArmCommand, Truth};
     use dom_proto::scenario::ArmName;
-    use dom_proto::wire::encode;
+    use dom_proto::wire::{encode, Message};
 
     #[test]
     fn known_types_decode_and_the_rest_is_refused() {
+        let k = Known::new().unwrap();
         let cmd = ArmCommand {
             arm: ArmName::Left,
             vel_m_s: [0.01, 0.0],
             frame: 3,
         };
         let bytes = encode(9, 40, &cmd);
-        let c = check(Some(ArmCommand::SCHEMA), &bytes, true).unwrap();
+        let c = k.check(Some(ArmCommand::SCHEMA), &bytes).unwrap();
         assert_eq!((c.schema, c.seq, c.stamp_ns), ("dom.ArmCommand", 9, 40));
         assert_eq!(c.drawable, Drawable::Nothing);
-        assert_eq!(c.value.unwrap()["body"]["frame"], 3);
-        assert_eq!(check(None, &bytes, false).unwrap_err().kind(), "no_schema");
+        assert_eq!(c.foxglove["body"]["frame"], 3);
+        assert_eq!(c.foxglove["body"]["arm"], "left");
+        // the recorded form gives back the payload as sent
+        let recorded = c.foxglove.to_string();
         assert_eq!(
-            check(Some("dom.Nope"), &bytes, false).unwrap_err().kind(),
-            "unknown_schema"
+            k.to_wire(ArmCommand::SCHEMA, recorded.as_bytes()).unwrap(),
+            bytes
         );
+        assert!(k.to_wire("dom.Nope", recorded.as_bytes()).is_err());
+        let check = |s: Option<&str>, b: &[u8]| k.check(s, b).err().map(|e| e.kind());
+        assert_eq!(check(None, &bytes), Some("no_schema"));
+        assert_eq!(check(Some("dom.Nope"), &bytes), Some("unknown_schema"));
         // the encoding says one type, the payload is another: the wire decode refuses it
-        assert_eq!(
-            check(Some(Truth::SCHEMA), &bytes, false)
-                .unwrap_err()
-                .kind(),
-            "schema"
-        );
-        assert_eq!(
-            check(Some(ArmCommand::SCHEMA), b"{oops", false)
-                .unwrap_err()
-                .kind(),
-            "not_json"
-        );
+        assert_eq!(check(Some(Truth::SCHEMA), &bytes), Some("schema"));
+        assert_eq!(check(Some(ArmCommand::SCHEMA), b"{oops"), Some("not_json"));
     }
 
     #[test]
-    fn every_schema_name_is_listed_once() {
-        let mut names: Vec<_> = known_schemas().collect();
-        let n = names.len();
-        names.sort();
-        names.dedup();
-        assert_eq!(names.len(), n);
-        assert!(names.contains(&"dom.SceneSpec"));
+    fn every_registry_type_is_known_with_a_schema() {
+        let k = Known::new().unwrap();
+        let names: Vec<_> = k.names().collect();
+        assert_eq!(names.len(), message_types().len());
+        assert!(names.contains(&"dom.SceneSpec") && names.contains(&"dom.RpcFailure"));
+        for n in names {
+            dom_proto::schema::foxglove_refusal(k.schema(n).unwrap()).unwrap();
+        }
     }
 }

@@ -1,9 +1,11 @@
 //! Reading a recording back: `dom replay FILE [--speed X]` publishes every wire message of an
-//! MCAP file written by [`crate::writer`] on its key, with its original payload and encoding,
-//! in file order, paced by the log times (plant time) divided by the speed; liveliness
+//! MCAP file written by [`crate::writer`] on its key, with its original payload (converted
+//! back from the recorded Foxglove form, [`crate::known::Known::to_wire`]) and encoding, in
+//! file order, paced by the log times (the run's epoch plus plant time) divided by the speed; liveliness
 //! tokens recorded for the rig are declared and undeclared at the same points, so a dashboard
 //! watching the replay sees the services of the original run.
 
+use crate::known::Known;
 use crate::writer::{CHANNEL_KIND, LIVELINESS_TOPIC};
 use dom_proto::wire::MIME_JSON;
 use dom_runtime::Shutdown;
@@ -33,6 +35,14 @@ pub enum ReplayError {
     BadSpeed(f64),
     #[error("zenoh: {0}")]
     Zenoh(#[source] zenoh::Error),
+    #[error("{path}: a message on {topic} is not its type's recorded form: {reason}")]
+    NotWire {
+        path: PathBuf,
+        topic: String,
+        reason: String,
+    },
+    #[error("the message types have no schemas: {0}")]
+    Schema(String),
 }
 
 /// How to replay.
@@ -80,7 +90,10 @@ pub fn recorded_rig(path: &Path) -> Result<Option<String>, ReplayError> {
     Ok(None)
 }
 
-/// Reads every wire message of `path` (for tests and tools).
+/// Reads every wire message of `path` (for tests and tools), as its wire payload.
+///
+/// Fails when the file cannot be read, is not MCAP, or holds a wire message that does not
+/// convert back to its type's payload.
 pub fn read_wire_messages(path: &Path) -> Result<Vec<WireMessage>, ReplayError> {
     let buf = std::fs::read(path).map_err(|source| ReplayError::Read {
         path: path.to_path_buf(),
@@ -90,6 +103,7 @@ pub fn read_wire_messages(path: &Path) -> Result<Vec<WireMessage>, ReplayError> 
         path: path.to_path_buf(),
         source,
     })?;
+    let known = Known::new().map_err(ReplayError::Schema)?;
     let mut out = Vec::new();
     for m in stream {
         let m = m.map_err(|source| ReplayError::Mcap {
@@ -103,12 +117,14 @@ pub fn read_wire_messages(path: &Path) -> Result<Vec<WireMessage>, ReplayError> 
                 .as_ref()
                 .map(|s| s.name.clone())
                 .unwrap_or_default();
-            out.push((
-                m.channel.topic.clone(),
-                schema,
-                m.log_time,
-                m.data.into_owned(),
-            ));
+            let data = known
+                .to_wire(&schema, &m.data)
+                .map_err(|reason| ReplayError::NotWire {
+                    path: path.to_path_buf(),
+                    topic: m.channel.topic.clone(),
+                    reason,
+                })?;
+            out.push((m.channel.topic.clone(), schema, m.log_time, data));
         }
     }
     Ok(out)
@@ -135,6 +151,7 @@ pub async fn replay(
         source,
     };
     let stream = mcap::MessageStream::new(&buf).map_err(mcap_err)?;
+    let known = Known::new().map_err(ReplayError::Schema)?;
     let mut summary = ReplaySummary::default();
     let mut tokens: HashMap<String, LivelinessToken> = HashMap::new();
     let start = tokio::time::Instant::now();
@@ -157,13 +174,23 @@ pub async fn replay(
         }
         match kind {
             Some("wire") => {
-                let schema = m.channel.schema.as_ref().map(|s| s.name.clone());
-                let mut enc = Encoding::from(MIME_JSON);
-                if let Some(s) = schema {
-                    enc = enc.with_schema(s);
-                }
+                let schema = m
+                    .channel
+                    .schema
+                    .as_ref()
+                    .map(|s| s.name.clone())
+                    .unwrap_or_default();
+                let data =
+                    known
+                        .to_wire(&schema, &m.data)
+                        .map_err(|reason| ReplayError::NotWire {
+                            path: path.to_path_buf(),
+                            topic: m.channel.topic.clone(),
+                            reason,
+                        })?;
+                let enc = Encoding::from(MIME_JSON).with_schema(schema);
                 session
-                    .put(m.channel.topic.as_str(), m.data.into_owned())
+                    .put(m.channel.topic.as_str(), data)
                     .encoding(enc)
                     .await
                     .map_err(ReplayError::Zenoh)?;

@@ -1,26 +1,33 @@
 //! The MCAP file of a recording.
 //!
-//! * one channel per Zenoh key (topic = the key, message encoding `json`, the payload exactly
-//!   as it travelled), with one schema per message type (encoding `jsonschema`, see
-//!   [`crate::schema`]); channel metadata `dom.channel = wire`;
+//! * one channel per Zenoh key (topic = the key, message encoding `json`): each message in
+//!   its Foxglove form (points `{x, y}`, enums strings, empty options left out; see
+//!   [`dom_proto::schema`]), under its type's schema generated from the Rust type (encoding
+//!   `jsonschema`, named by the type: `dom.TaskPlan`, …); channel metadata
+//!   `dom.channel = wire`. [`crate::known::Known::to_wire`] gives back the payload as sent;
 //! * [`crate::foxglove::SCENE_TOPIC`] with `foxglove.SceneUpdate` messages derived from the
-//!   drawn types (`dom.channel = foxglove`);
+//!   drawn types, [`crate::foxglove::TRANSFORM_TOPIC`] with the `foxglove.FrameTransform`
+//!   placing their frame, and [`crate::foxglove::LOG_TOPIC`] with `foxglove.Log` events
+//!   (phase changes, arm faults and e-stops, failed queries) (`dom.channel = foxglove`);
 //! * [`LIVELINESS_TOPIC`]: the rig's liveliness tokens appearing and going away
 //!   (`dom.channel = liveliness`), so a replay can announce the same services;
 //! * zstd-compressed chunks, message and chunk indexes, statistics and a summary;
 //!   a metadata record `dom.recording` with the refusal counts.
 //!
-//! Log time is the envelope's stamp (plant time, ns); publish time is the wall-clock time of
-//! arrival (ns since the Unix epoch). The file is valid once [`Recording::finish`] ran; a
+//! Log time is the run's wall-clock epoch plus the envelope's stamp (plant time, ns), so the
+//! timeline shows the date of the run and its messages in plant-time order; the epoch is the
+//! wall-clock time of arrival of the first recorded sample minus its stamp. Publish time is
+//! the wall-clock time of arrival (ns since the Unix epoch). Plant time stays the envelope's
+//! `stamp_ns` field. The file is valid once [`Recording::finish`] ran; a
 //! chunk is closed at least every [`FLUSH_EVERY`] so that a killed process loses at most that
 //! much of the run.
 
 use crate::foxglove;
-use crate::known::{check, Refusal};
-use crate::schema;
+use crate::foxglove::Level;
+use crate::known::{Checked, Known, Refusal};
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions, Writer};
-use serde_json::json;
+use serde_json::{json, Value};
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
 use std::io::{BufWriter, Seek, Write};
@@ -51,6 +58,8 @@ pub enum RecordError {
     Mcap(#[from] mcap::McapError),
     #[error("the recording has more than 65535 channels")]
     TooManyChannels,
+    #[error("a message type has no Foxglove-form schema: {0}")]
+    Schema(String),
 }
 
 /// What a finished recording holds.
@@ -62,6 +71,8 @@ pub struct RecordSummary {
     pub per_key: BTreeMap<String, u64>,
     /// Derived `foxglove.SceneUpdate` messages.
     pub scene_updates: u64,
+    /// Derived `foxglove.Log` events.
+    pub log_events: u64,
     /// Liveliness events.
     pub liveliness_events: u64,
     /// Samples refused, by kind (`unknown_schema`, `not_json`, …).
@@ -88,6 +99,11 @@ pub struct Recording<W: Write + Seek> {
     summary: RecordSummary,
     last_stamp_ns: u64,
     last_flush: Instant,
+    known: Known,
+    /// Wall-clock ns at plant time 0 (set by the first sample).
+    epoch_ns: Option<u64>,
+    /// Per key, the last logged state (phase, arm mode, e-stop) of its messages.
+    logged: HashMap<String, String>,
 }
 
 impl Recording<BufWriter<File>> {
@@ -106,7 +122,11 @@ impl Recording<BufWriter<File>> {
 
 impl<W: Write + Seek> Recording<W> {
     /// Starts a recording on `w` (zstd chunks, single-threaded compression).
+    ///
+    /// Fails when `w` cannot be written, or (never in a tested build) a message type has no
+    /// Foxglove-form schema.
     pub fn new(w: W) -> Result<Self, RecordError> {
+        let known = Known::new().map_err(RecordError::Schema)?;
         let w = WriteOptions::new()
             .compression(Some(Compression::Zstd))
             .compression_threads(0)
@@ -118,6 +138,9 @@ impl<W: Write + Seek> Recording<W> {
             channels: HashMap::new(),
             summary: RecordSummary::default(),
             last_stamp_ns: 0,
+            known,
+            epoch_ns: None,
+            logged: HashMap::new(),
             last_flush: Instant::now(),
         })
     }
@@ -164,6 +187,32 @@ impl<W: Write + Seek> Recording<W> {
         Ok(())
     }
 
+    /// The log time of a message stamped `stamp_ns` (plant time) arriving at wall time
+    /// `wall_ns`: the run's epoch plus the stamp. The first call sets the epoch and writes
+    /// the frame transform.
+    fn log_time(&mut self, stamp_ns: u64, wall_ns: u64) -> Result<u64, RecordError> {
+        let epoch = match self.epoch_ns {
+            Some(e) => e,
+            None => {
+                let e = wall_ns.saturating_sub(stamp_ns);
+                self.epoch_ns = Some(e);
+                let id =
+                    self.schema_id(foxglove::TRANSFORM_SCHEMA, foxglove::frame_transform_schema)?;
+                let tf = foxglove::frame_transform(e).to_string();
+                self.write(
+                    foxglove::TRANSFORM_TOPIC,
+                    id,
+                    "foxglove",
+                    e,
+                    wall_ns,
+                    tf.as_bytes(),
+                )?;
+                e
+            }
+        };
+        Ok(epoch.saturating_add(stamp_ns))
+    }
+
     /// Records one sample that arrived on `key` with the schema named by its encoding, at
     /// wall time `publish_time_ns`. A sample that does not pass the wire decode is refused
     /// and counted (the result says so); errors are I/O errors of the file only.
@@ -174,8 +223,7 @@ impl<W: Write + Seek> Recording<W> {
         bytes: &[u8],
         publish_time_ns: u64,
     ) -> Result<Outcome, RecordError> {
-        let first_of_type = schema_name.is_some_and(|s| !self.schemas.contains_key(s));
-        let c = match check(schema_name, bytes, first_of_type) {
+        let c = match self.known.check(schema_name, bytes) {
             Ok(c) => c,
             Err(r) => {
                 *self
@@ -189,7 +237,7 @@ impl<W: Write + Seek> Recording<W> {
         let schema_id = match self.schemas.get(c.schema) {
             Some(&id) => id,
             None => {
-                let s = schema::envelope_schema(c.schema, c.value.as_ref().unwrap_or(&json!({})));
+                let s = self.known.schema(c.schema).cloned().unwrap_or_default();
                 let id = self
                     .w
                     .add_schema(c.schema, "jsonschema", s.to_string().as_bytes())?;
@@ -197,40 +245,101 @@ impl<W: Write + Seek> Recording<W> {
                 id
             }
         };
+        let log_time = self.log_time(c.stamp_ns, publish_time_ns)?;
         self.last_stamp_ns = self.last_stamp_ns.max(c.stamp_ns);
-        self.write(key, schema_id, "wire", c.stamp_ns, publish_time_ns, bytes)?;
+        let data = c.foxglove.to_string();
+        self.write(
+            key,
+            schema_id,
+            "wire",
+            log_time,
+            publish_time_ns,
+            data.as_bytes(),
+        )?;
         self.summary.messages += 1;
         *self.summary.per_key.entry(key.to_string()).or_insert(0) += 1;
-        if let Some(update) = foxglove::scene_update(key, c.stamp_ns, &c.drawable) {
-            let id = self.scene_schema()?;
+        if let Some(update) = foxglove::scene_update(key, log_time, &c.drawable) {
+            let id = self.schema_id(foxglove::SCENE_SCHEMA, foxglove::scene_update_schema)?;
             let data = update.to_string();
             self.write(
                 foxglove::SCENE_TOPIC,
                 id,
                 "foxglove",
-                c.stamp_ns,
+                log_time,
                 publish_time_ns,
                 data.as_bytes(),
             )?;
             self.summary.scene_updates += 1;
         }
+        for (level, message) in self.events(key, &c) {
+            let id = self.schema_id(foxglove::LOG_SCHEMA, foxglove::log_schema)?;
+            let data = foxglove::log(log_time, level, key, &message).to_string();
+            self.write(
+                foxglove::LOG_TOPIC,
+                id,
+                "foxglove",
+                log_time,
+                publish_time_ns,
+                data.as_bytes(),
+            )?;
+            self.summary.log_events += 1;
+        }
         Ok(Outcome::Recorded)
     }
 
-    fn scene_schema(&mut self) -> Result<u16, RecordError> {
-        if let Some(&id) = self.schemas.get(foxglove::SCENE_SCHEMA) {
+    /// The events of a message worth a log line: a regulation phase change, an arm's mode or
+    /// e-stop change, a failed query.
+    fn events(&mut self, key: &str, c: &Checked) -> Vec<(Level, String)> {
+        let body = &c.foxglove["body"];
+        let text = |v: &Value| v.as_str().unwrap_or_default().to_string();
+        let (state, level, message) = match c.schema {
+            "dom.RegulationStatus" => {
+                let phase = text(&body["phase"]);
+                let level = match phase.as_str() {
+                    "failed" | "timed_out" => Level::Warning,
+                    _ => Level::Info,
+                };
+                let msg = format!("phase {phase}: {}", text(&body["message"]));
+                (phase, level, msg)
+            }
+            "dom.ArmState" => {
+                let (arm, mode) = (text(&body["arm"]), text(&body["mode"]));
+                let estop = body["estop"].as_bool().unwrap_or(false);
+                let level = if mode.starts_with("fault") {
+                    Level::Error
+                } else if estop {
+                    Level::Warning
+                } else {
+                    Level::Info
+                };
+                let state = format!("{mode} estop={estop}");
+                (state.clone(), level, format!("arm {arm}: {state}"))
+            }
+            "dom.RpcFailure" => {
+                let msg = format!("{}: {}", text(&body["kind"]), text(&body["message"]));
+                return vec![(Level::Warning, msg)];
+            }
+            _ => return Vec::new(),
+        };
+        if self.logged.get(key) == Some(&state) {
+            return Vec::new();
+        }
+        self.logged.insert(key.to_string(), state);
+        vec![(level, message)]
+    }
+
+    fn schema_id(&mut self, name: &'static str, schema: fn() -> Value) -> Result<u16, RecordError> {
+        if let Some(&id) = self.schemas.get(name) {
             return Ok(id);
         }
-        let s = foxglove::scene_update_schema().to_string();
-        let id = self
-            .w
-            .add_schema(foxglove::SCENE_SCHEMA, "jsonschema", s.as_bytes())?;
-        self.schemas.insert(foxglove::SCENE_SCHEMA, id);
+        let s = schema().to_string();
+        let id = self.w.add_schema(name, "jsonschema", s.as_bytes())?;
+        self.schemas.insert(name, id);
         Ok(id)
     }
 
-    /// Records that the liveliness token `key` appeared (`alive`) or went away, at the plant
-    /// time of the last recorded message.
+    /// Records that the liveliness token `key` appeared (`alive`) or went away, at the log
+    /// time of the last recorded plant time.
     pub fn record_liveliness(
         &mut self,
         key: &str,
@@ -255,7 +364,7 @@ impl<W: Write + Seek> Recording<W> {
             }
         };
         let data = json!({"key": key, "alive": alive}).to_string();
-        let t = self.last_stamp_ns;
+        let t = self.log_time(self.last_stamp_ns, publish_time_ns)?;
         self.write(
             LIVELINESS_TOPIC,
             id,
@@ -361,18 +470,33 @@ mod tests {
             .unwrap()
             .expect("a summary section");
         let stats = summary.stats.expect("statistics");
-        assert_eq!(stats.message_count, 8);
-        assert_eq!(summary.channels.len(), 4);
+        // + the frame transform written with the first message
+        assert_eq!(stats.message_count, 9);
+        assert_eq!(summary.channels.len(), 5);
         for ch in summary.channels.values() {
             let sc = ch.schema.as_ref().expect("every channel has a schema");
             assert_eq!(sc.encoding, "jsonschema");
+            let schema: Value = serde_json::from_slice(&sc.data).unwrap();
+            crate::schema::foxglove_refusal(&schema).unwrap_or_else(|e| panic!("{}: {e}", sc.name));
         }
         let msgs: Vec<_> = mcap::MessageStream::new(&buf)
             .unwrap()
             .collect::<Result<_, _>>()
             .unwrap();
-        assert_eq!(msgs.len(), 8);
-        assert_eq!(msgs[4].log_time, 40);
-        assert_eq!(msgs[4].channel.topic, "dom/@v1/t/a");
+        assert_eq!(msgs.len(), 9);
+        assert_eq!(msgs[0].channel.topic, foxglove::TRANSFORM_TOPIC);
+        for m in &msgs {
+            let schema: Value =
+                serde_json::from_slice(&m.channel.schema.as_ref().unwrap().data).unwrap();
+            let v: Value = serde_json::from_slice(&m.data).unwrap();
+            crate::schema::conforms(&schema, &v)
+                .unwrap_or_else(|e| panic!("{}: {e}", m.channel.topic));
+        }
+        // log time: the epoch (first arrival 1 ns − stamp 0) plus the stamp (40 ns)
+        assert_eq!(msgs[5].log_time, 41);
+        assert_eq!(msgs[5].channel.topic, "dom/@v1/t/a");
+        let v: Value = serde_json::from_slice(&msgs[5].data).unwrap();
+        assert_eq!(v["stamp_ns"], 40);
+        assert_eq!(v["body"]["vel_m_s"], json!([0.0, 0.0]));
     }
 }

@@ -4,7 +4,6 @@ use crate::error::{QueryError, RuntimeError};
 use crate::faults::{Fate, Injector};
 use crate::node::Stats;
 use dom_proto::wire::{decode, encode, Envelope, Message, SeqGuard, MIME_JSON};
-use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::marker::PhantomData;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -287,18 +286,8 @@ impl<T: Message> Subscriber<T> {
     }
 }
 
-/// The error body of a failed query (sent with `reply_err`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct RpcFailure {
-    /// A stable machine-readable kind (`bad_request`, `infeasible`, `internal`, …).
-    pub kind: String,
-    /// What a person needs to know.
-    pub message: String,
-}
-
-impl Message for RpcFailure {
-    const SCHEMA: &'static str = "dom.RpcFailure";
-}
+/// The error body of a failed query (sent with `reply_err`); a dom-proto message type.
+pub use dom_proto::msg::RpcFailure;
 
 /// Sends `req` to the queryable on `key` and decodes the first reply as `Rep`.
 pub async fn query<Req: Message, Rep: Message>(
