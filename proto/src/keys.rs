@@ -42,13 +42,15 @@ pub enum Service {
     Actuation,
     Recorder,
     Dashboard,
+    /// The live Foxglove WebSocket bridge (`dom serve foxglove`), a read-only viewer.
+    Foxglove,
     /// A command-line tool (`dom run`, `dom watch`, …).
     Cli,
 }
 
 impl Service {
     /// Every service, in pipeline order.
-    pub const ALL: [Service; 10] = [
+    pub const ALL: [Service; 11] = [
         Service::Plant,
         Service::Perception,
         Service::Target,
@@ -58,6 +60,7 @@ impl Service {
         Service::Actuation,
         Service::Recorder,
         Service::Dashboard,
+        Service::Foxglove,
         Service::Cli,
     ];
     pub fn as_str(self) -> &'static str {
@@ -71,6 +74,7 @@ impl Service {
             Service::Actuation => "actuation",
             Service::Recorder => "recorder",
             Service::Dashboard => "dashboard",
+            Service::Foxglove => "foxglove",
             Service::Cli => "cli",
         }
     }

@@ -113,7 +113,7 @@ async fn alive(names: &[String], all: bool, timeout_s: f64, common: &CommonArgs)
     if all {
         names.push(crate::router::ROUTER_TOKEN.into());
         for s in Service::ALL {
-            if s != Service::Cli {
+            if s != Service::Cli && s != Service::Foxglove {
                 names.push(s.as_str().into());
             }
         }

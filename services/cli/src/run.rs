@@ -43,6 +43,11 @@ pub struct RunArgs {
     /// and keep it up after the run until Ctrl-C.
     #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8090")]
     pub dashboard: Option<std::net::SocketAddr>,
+    /// Serve the live Foxglove view (WebSocket, `foxglove.websocket.v1`, read-only) on this
+    /// port of 127.0.0.1 (default 8765) during the run, and keep it up after the run until
+    /// Ctrl-C; open ws://127.0.0.1:PORT in the Foxglove app.
+    #[arg(long, value_name = "PORT", num_args = 0..=1, default_missing_value = "8765")]
+    pub foxglove: Option<u16>,
     /// No live progress line.
     #[arg(long)]
     pub quiet: bool,
@@ -141,9 +146,11 @@ pub struct RunAttach {
     pub record: Option<PathBuf>,
     /// Serve the dashboard of the run on this (bound) listener.
     pub dashboard: Option<std::net::TcpListener>,
+    /// Serve the live Foxglove bridge of the run on this (bound) listener.
+    pub foxglove: Option<std::net::TcpListener>,
     /// End the run early when this fires (e.g. on SIGINT / SIGTERM).
     pub stop: Option<Shutdown>,
-    /// After the run, keep the dashboard up until this fires.
+    /// After the run, keep the dashboard and the Foxglove bridge up until this fires.
     pub keep_dashboard: Option<Shutdown>,
 }
 
@@ -154,18 +161,21 @@ pub struct RunOutcome {
     pub recording: Option<dom_recorder::RecordSummary>,
 }
 
-/// Starts the recorder and the dashboard of `attach` on the run's session, before any
-/// service, so that they see every message; they stop on `viewers`.
+/// The recorder task, and the other viewers' tasks by name.
+type Viewers = (
+    Option<tokio::task::JoinHandle<Result<dom_recorder::RecordSummary, ServeError>>>,
+    Vec<(&'static str, Task)>,
+);
+
+/// Starts the recorder, the dashboard and the Foxglove bridge of `attach` on the run's
+/// session, before any service, so that they see every message; they stop on `viewers`.
 async fn spawn_viewers(
     session: &zenoh::Session,
     keys: &Keys,
     cfg: &RunConfig,
     attach: &mut RunAttach,
     viewers: &Shutdown,
-) -> anyhow::Result<(
-    Option<tokio::task::JoinHandle<Result<dom_recorder::RecordSummary, ServeError>>>,
-    Option<Task>,
-)> {
+) -> anyhow::Result<Viewers> {
     let startup = Duration::from_secs_f64(STARTUP_TIMEOUT_S);
     let mut recorder = None;
     if let Some(path) = attach.record.clone() {
@@ -179,7 +189,19 @@ async fn spawn_viewers(
             "the recorder did not come up"
         );
     }
-    let mut dashboard = None;
+    let mut others = Vec::new();
+    if let Some(l) = attach.foxglove.take() {
+        let node = Node::on_session(session.clone(), keys.clone(), Service::Foxglove).await?;
+        let stop = viewers.clone();
+        others.push((
+            "foxglove",
+            tokio::spawn(async move { dom_recorder::bridge::serve(&node, l, stop).await }),
+        ));
+        anyhow::ensure!(
+            wait_alive(session, keys, Service::Foxglove, startup).await,
+            "the Foxglove bridge did not come up"
+        );
+    }
     if let Some(l) = attach.dashboard.take() {
         l.set_nonblocking(true)?;
         let listener = tokio::net::TcpListener::from_std(l)?;
@@ -188,15 +210,16 @@ async fn spawn_viewers(
         let opts = dom_dashboard::DashboardOptions {
             scene: Some(SceneSpec::of(&cfg.scenario)),
         };
-        dashboard = Some(tokio::spawn(async move {
-            dom_dashboard::serve(&node, listener, opts, stop).await
-        }));
+        others.push((
+            "dashboard",
+            tokio::spawn(async move { dom_dashboard::serve(&node, listener, opts, stop).await }),
+        ));
         anyhow::ensure!(
             wait_alive(session, keys, Service::Dashboard, startup).await,
             "the dashboard did not come up"
         );
     }
-    Ok((recorder, dashboard))
+    Ok((recorder, others))
 }
 
 async fn spawn_service(
@@ -272,7 +295,7 @@ pub async fn run_embedded_with(
     let keys = attach.keys.take().unwrap_or_else(fresh_rig);
     let shutdown = Shutdown::new();
     let viewers = Shutdown::new();
-    let (recorder, dashboard) = spawn_viewers(&session, &keys, cfg, &mut attach, &viewers).await?;
+    let (recorder, others) = spawn_viewers(&session, &keys, cfg, &mut attach, &viewers).await?;
     let stop = attach.stop.clone().unwrap_or_default();
     let mut tasks = Vec::new();
     let startup = Duration::from_secs_f64(STARTUP_TIMEOUT_S);
@@ -413,10 +436,10 @@ pub async fn run_embedded_with(
     let mut report = rec.finish(last_status.as_ref(), &failures);
     report.wall_s = wall.elapsed().as_secs_f64();
     // the viewers stop last, so the recording holds everything the services published
-    if let (Some(_), Some(keep)) = (&dashboard, &attach.keep_dashboard) {
+    if let (false, Some(keep)) = (others.is_empty(), &attach.keep_dashboard) {
         if !keep.is_triggered() {
             eprintln!("{}", report.summary());
-            eprintln!("the run has ended; the dashboard stays up until Ctrl-C");
+            eprintln!("the run has ended; the live views stay up until Ctrl-C");
         }
         keep.wait().await;
     }
@@ -430,12 +453,12 @@ pub async fn run_embedded_with(
             Err(_) => failures.push("recorder did not finish its file".to_string()),
         }
     }
-    if let Some(t) = dashboard {
+    for (name, t) in others {
         match tokio::time::timeout(Duration::from_secs(10), t).await {
             Ok(Ok(Ok(()))) => {}
-            Ok(Ok(Err(e))) => failures.push(format!("dashboard: {e}")),
-            Ok(Err(e)) => failures.push(format!("dashboard panicked: {e}")),
-            Err(_) => failures.push("dashboard did not stop".to_string()),
+            Ok(Ok(Err(e))) => failures.push(format!("{name}: {e}")),
+            Ok(Err(e)) => failures.push(format!("{name} panicked: {e}")),
+            Err(_) => failures.push(format!("{name} did not stop")),
         }
     }
     report.service_errors = failures;
@@ -488,6 +511,17 @@ pub fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
                 .with_context(|| format!("cannot listen on {addr} for the dashboard"))?;
             eprintln!("dashboard: http://{}/", l.local_addr()?);
             attach.dashboard = Some(l);
+            attach.keep_dashboard = Some(stop.clone());
+        }
+        if let Some(port) = a.foxglove {
+            let addr = std::net::SocketAddr::from(([127, 0, 0, 1], port));
+            let l = dom_recorder::bridge::bind(addr)
+                .with_context(|| format!("cannot listen on {addr} for the Foxglove bridge"))?;
+            eprintln!(
+                "foxglove: ws://{}/ (open it in the Foxglove app)",
+                l.local_addr()?
+            );
+            attach.foxglove = Some(l);
             attach.keep_dashboard = Some(stop);
         }
         run_embedded_with(&cfg, attach).await

@@ -5,6 +5,7 @@
 //! dom serve plant --scenario sim/scenarios/narrow-passage.toml --connect tcp/127.0.0.1:7447
 //! dom serve recorder --out out/cell1.mcap --connect tcp/127.0.0.1:7447
 //! dom serve dashboard --http 127.0.0.1:8090 --connect tcp/127.0.0.1:7447
+//! dom serve foxglove --port 8765 --connect tcp/127.0.0.1:7447
 //! dom serve router --zenoh deploy/zenoh/router.json5
 //! ```
 
@@ -38,7 +39,7 @@ impl std::str::FromStr for Served {
 #[derive(Args, Debug)]
 pub struct ServeArgs {
     /// plant, perception, target, planner, transfer, regulation, actuation, recorder,
-    /// dashboard, or router (a router-mode Zenoh session for the distributed deployment).
+    /// dashboard, foxglove (the live Foxglove WebSocket bridge), or router (a router-mode Zenoh session for the distributed deployment).
     pub service: Served,
     /// The scenario (needed by plant, perception, regulation and actuation).
     #[arg(long)]
@@ -58,6 +59,12 @@ pub struct ServeArgs {
     /// The dashboard's HTTP address.
     #[arg(long, default_value = "127.0.0.1:8090")]
     pub http: std::net::SocketAddr,
+    /// The Foxglove bridge's WebSocket port.
+    #[arg(long, default_value_t = 8765)]
+    pub port: u16,
+    /// The Foxglove bridge's listening address.
+    #[arg(long, default_value = "127.0.0.1")]
+    pub bind: std::net::IpAddr,
     #[command(flatten)]
     pub common: CommonArgs,
 }
@@ -131,6 +138,14 @@ pub async fn serve(a: &ServeArgs) -> anyhow::Result<()> {
                     scene: scenario.as_ref().map(SceneSpec::of),
                 };
                 dom_dashboard::serve(&node, listener, opts, stop).await
+            }
+            Service::Foxglove => {
+                let l = dom_recorder::bridge::bind((a.bind, a.port).into())?;
+                eprintln!(
+                    "foxglove: ws://{}/ (open it in the Foxglove app)",
+                    l.local_addr()?
+                );
+                dom_recorder::bridge::serve(&node, l, stop).await
             }
             Service::Plant => {
                 let s = need()?;

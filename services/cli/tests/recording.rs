@@ -1,5 +1,6 @@
 //! MCAP recordings: a lockstep run's file holds exactly what was published (per key), every
-//! channel has a schema and every message conforms to it, the file of a run cut by SIGTERM
+//! channel has a schema and every message conforms to it, every channel's schema of a
+//! recording of each task scenario passes Foxglove's `parseJsonSchema` rules, the file of a run cut by SIGTERM
 //! is finished and valid, `dom serve recorder` finishes its file on SIGTERM, and a replay
 //! publishes the recording back (and a dashboard watching it sees the run).
 
@@ -10,7 +11,7 @@ use dom_cli::run::{run_embedded_with, RunAttach};
 use dom_proto::keys::{Keys, Service};
 use dom_proto::msg::ArmCommand;
 use dom_proto::scenario::{ArmName, ClockKind};
-use dom_recorder::schema::conforms;
+use dom_recorder::schema::{conforms, foxglove_refusal};
 use dom_runtime::{embedded_config, wait_alive, Node, Qos, Shutdown};
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
@@ -113,7 +114,15 @@ async fn a_lockstep_recording_holds_every_published_message() {
                 assert!(schema.starts_with("dom."), "{topic}: {schema}");
                 recorded.insert(topic.clone(), *n);
             }
-            "foxglove" => assert_eq!(schema, "foxglove.SceneUpdate"),
+            "foxglove" => assert!(
+                [
+                    "foxglove.SceneUpdate",
+                    "foxglove.FrameTransform",
+                    "foxglove.Log"
+                ]
+                .contains(&schema.as_str()),
+                "{topic}: {schema}"
+            ),
             "liveliness" => assert_eq!(schema, "dom.recorder.Liveliness"),
             other => panic!("{topic}: unknown channel kind {other:?}"),
         }
@@ -469,4 +478,89 @@ async fn replay_at_speed_two_takes_half_the_recorded_plant_time() {
         (span - want).abs() <= 0.1 * want + 0.2,
         "replayed in {span:.2} s, expected {want:.2} s"
     );
+}
+
+/// The task scenarios of sim/scenarios (the figure scenes fig12–fig14 are planning-only).
+const TASK_SCENARIOS: [&str; 7] = [
+    "bending-move",
+    "box-insertion",
+    "cable-insertion",
+    "foam-block",
+    "narrow-passage",
+    "single-point",
+    "squeeze-sheet",
+];
+
+/// Plant seconds of each recorded task run: long enough to plan and start tracking.
+const TASK_RUN_S: f64 = 3.0;
+
+/// Wall-clock ns of 2020-01-01: log times are on the run's wall-clock epoch, not from 0.
+const YEAR_2020_NS: u64 = 1_577_836_800_000_000_000;
+
+/// Every task scenario, recorded in lockstep for [`TASK_RUN_S`]: Foxglove's `parseJsonSchema`
+/// rules refuse none of the file's schemas, every message decodes as JSON and conforms to its
+/// channel's schema, every wire message converts back to a payload its type's wire decode
+/// accepts, the Foxglove channels are there, and log times are on the run's wall-clock
+/// epoch (plant time stays the `stamp_ns` field).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn every_task_scenario_records_schemas_foxglove_accepts() {
+    let _g = SERIAL.lock().await;
+    let dir = tmp_dir("rec-foxglove");
+    for name in TASK_SCENARIOS {
+        let path = dir.join(format!("{name}.mcap"));
+        let mut cfg = config(name, ClockKind::Lockstep);
+        cfg.scenario.run.duration_s = TASK_RUN_S;
+        let attach = RunAttach {
+            record: Some(path.clone()),
+            ..RunAttach::default()
+        };
+        let out = run_embedded_with(&cfg, attach).await.unwrap();
+        let rec = out.recording.expect("a recording summary");
+        assert!(rec.refused.is_empty(), "{name}: {:?}", rec.refused);
+        let buf = std::fs::read(&path).unwrap();
+        let summary = mcap::Summary::read(&buf).unwrap().unwrap();
+        let mut names = BTreeMap::new();
+        for ch in summary.channels.values() {
+            let sc = ch.schema.as_ref().expect("every channel has a schema");
+            assert_eq!(sc.encoding, "jsonschema", "{name} {}", ch.topic);
+            assert_eq!(ch.message_encoding, "json", "{name} {}", ch.topic);
+            let schema: serde_json::Value = serde_json::from_slice(&sc.data).unwrap();
+            foxglove_refusal(&schema)
+                .unwrap_or_else(|e| panic!("{name}: {} ({}) refused: {e}", ch.topic, sc.name));
+            names.insert(sc.name.clone(), ch.topic.clone());
+        }
+        for want in [
+            "foxglove.SceneUpdate",
+            "foxglove.FrameTransform",
+            "foxglove.Log",
+            "dom.Observation",
+            "dom.TaskPlan",
+            "dom.RegulationStatus",
+            "dom.ArmState",
+        ] {
+            assert!(
+                names.contains_key(want),
+                "{name}: no {want} channel: {names:?}"
+            );
+        }
+        let n = check_all_messages(&buf);
+        assert_eq!(n, summary.stats.as_ref().unwrap().message_count, "{name}");
+        let mut first_log = u64::MAX;
+        for m in mcap::MessageStream::new(&buf).unwrap() {
+            first_log = first_log.min(m.unwrap().log_time);
+        }
+        assert!(first_log > YEAR_2020_NS, "{name}: log time {first_log}");
+        let wire = dom_recorder::replay::read_wire_messages(&path).unwrap();
+        assert_eq!(wire.len() as u64, rec.messages, "{name}");
+        let stamp: serde_json::Value = serde_json::from_slice(&wire[0].3).unwrap();
+        assert!(
+            stamp["stamp_ns"].as_u64().unwrap() < YEAR_2020_NS,
+            "{name}: plant time"
+        );
+        eprintln!(
+            "{name}: {} channels, {n} messages, {} bytes, 0 refused",
+            summary.channels.len(),
+            buf.len()
+        );
+    }
 }

@@ -23,21 +23,18 @@
 //! much of the run.
 
 use crate::foxglove;
-use crate::foxglove::Level;
-use crate::known::{Checked, Known, Refusal};
+use crate::known::Refusal;
+use crate::transcode::{Kind, Out, Transcoder};
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions, Writer};
-use serde_json::{json, Value};
+use serde_json::Value;
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
 use std::io::{BufWriter, Seek, Write};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-/// Topic of the liveliness channel.
-pub const LIVELINESS_TOPIC: &str = "/dom/liveliness";
-/// Schema of the liveliness channel's messages: `{"key": <token key>, "alive": bool}`.
-pub const LIVELINESS_SCHEMA: &str = "dom.recorder.Liveliness";
+pub use crate::transcode::{LIVELINESS_SCHEMA, LIVELINESS_TOPIC};
 /// Channel metadata key telling what a channel holds (`wire`, `foxglove`, `liveliness`).
 pub const CHANNEL_KIND: &str = "dom.channel";
 /// Name of the recording's metadata record.
@@ -97,13 +94,8 @@ pub struct Recording<W: Write + Seek> {
     schemas: HashMap<&'static str, u16>,
     channels: HashMap<String, Channel>,
     summary: RecordSummary,
-    last_stamp_ns: u64,
     last_flush: Instant,
-    known: Known,
-    /// Wall-clock ns at plant time 0 (set by the first sample).
-    epoch_ns: Option<u64>,
-    /// Per key, the last logged state (phase, arm mode, e-stop) of its messages.
-    logged: HashMap<String, String>,
+    transcoder: Transcoder,
 }
 
 impl Recording<BufWriter<File>> {
@@ -126,7 +118,7 @@ impl<W: Write + Seek> Recording<W> {
     /// Fails when `w` cannot be written, or (never in a tested build) a message type has no
     /// Foxglove-form schema.
     pub fn new(w: W) -> Result<Self, RecordError> {
-        let known = Known::new().map_err(RecordError::Schema)?;
+        let transcoder = Transcoder::new().map_err(RecordError::Schema)?;
         let w = WriteOptions::new()
             .compression(Some(Compression::Zstd))
             .compression_threads(0)
@@ -137,10 +129,7 @@ impl<W: Write + Seek> Recording<W> {
             schemas: HashMap::new(),
             channels: HashMap::new(),
             summary: RecordSummary::default(),
-            last_stamp_ns: 0,
-            known,
-            epoch_ns: None,
-            logged: HashMap::new(),
+            transcoder,
             last_flush: Instant::now(),
         })
     }
@@ -187,35 +176,10 @@ impl<W: Write + Seek> Recording<W> {
         Ok(())
     }
 
-    /// The log time of a message stamped `stamp_ns` (plant time) arriving at wall time
-    /// `wall_ns`: the run's epoch plus the stamp. The first call sets the epoch and writes
-    /// the frame transform.
-    fn log_time(&mut self, stamp_ns: u64, wall_ns: u64) -> Result<u64, RecordError> {
-        let epoch = match self.epoch_ns {
-            Some(e) => e,
-            None => {
-                let e = wall_ns.saturating_sub(stamp_ns);
-                self.epoch_ns = Some(e);
-                let id =
-                    self.schema_id(foxglove::TRANSFORM_SCHEMA, foxglove::frame_transform_schema)?;
-                let tf = foxglove::frame_transform(e).to_string();
-                self.write(
-                    foxglove::TRANSFORM_TOPIC,
-                    id,
-                    "foxglove",
-                    e,
-                    wall_ns,
-                    tf.as_bytes(),
-                )?;
-                e
-            }
-        };
-        Ok(epoch.saturating_add(stamp_ns))
-    }
-
     /// Records one sample that arrived on `key` with the schema named by its encoding, at
-    /// wall time `publish_time_ns`. A sample that does not pass the wire decode is refused
-    /// and counted (the result says so); errors are I/O errors of the file only.
+    /// wall time `publish_time_ns`, with what it derives ([`crate::transcode`]). A sample that
+    /// does not pass the wire decode is refused and counted (the result says so); errors are
+    /// I/O errors of the file only.
     pub fn record(
         &mut self,
         key: &str,
@@ -223,8 +187,11 @@ impl<W: Write + Seek> Recording<W> {
         bytes: &[u8],
         publish_time_ns: u64,
     ) -> Result<Outcome, RecordError> {
-        let c = match self.known.check(schema_name, bytes) {
-            Ok(c) => c,
+        let outs = match self
+            .transcoder
+            .sample(key, schema_name, bytes, publish_time_ns)
+        {
+            Ok(o) => o,
             Err(r) => {
                 *self
                     .summary
@@ -234,108 +201,41 @@ impl<W: Write + Seek> Recording<W> {
                 return Ok(Outcome::Refused(r));
             }
         };
-        let schema_id = match self.schemas.get(c.schema) {
-            Some(&id) => id,
-            None => {
-                let s = self.known.schema(c.schema).cloned().unwrap_or_default();
-                let id = self
-                    .w
-                    .add_schema(c.schema, "jsonschema", s.to_string().as_bytes())?;
-                self.schemas.insert(c.schema, id);
-                id
+        for o in outs {
+            match (o.kind, o.topic.as_str()) {
+                (Kind::Wire, _) => {
+                    self.summary.messages += 1;
+                    *self.summary.per_key.entry(o.topic.clone()).or_insert(0) += 1;
+                }
+                (_, foxglove::SCENE_TOPIC) => self.summary.scene_updates += 1,
+                (_, foxglove::LOG_TOPIC) => self.summary.log_events += 1,
+                _ => {}
             }
-        };
-        let log_time = self.log_time(c.stamp_ns, publish_time_ns)?;
-        self.last_stamp_ns = self.last_stamp_ns.max(c.stamp_ns);
-        let data = c.foxglove.to_string();
-        self.write(
-            key,
-            schema_id,
-            "wire",
-            log_time,
-            publish_time_ns,
-            data.as_bytes(),
-        )?;
-        self.summary.messages += 1;
-        *self.summary.per_key.entry(key.to_string()).or_insert(0) += 1;
-        if let Some(update) = foxglove::scene_update(key, log_time, &c.drawable) {
-            let id = self.schema_id(foxglove::SCENE_SCHEMA, foxglove::scene_update_schema)?;
-            let data = update.to_string();
-            self.write(
-                foxglove::SCENE_TOPIC,
-                id,
-                "foxglove",
-                log_time,
-                publish_time_ns,
-                data.as_bytes(),
-            )?;
-            self.summary.scene_updates += 1;
-        }
-        for (level, message) in self.events(key, &c) {
-            let id = self.schema_id(foxglove::LOG_SCHEMA, foxglove::log_schema)?;
-            let data = foxglove::log(log_time, level, key, &message).to_string();
-            self.write(
-                foxglove::LOG_TOPIC,
-                id,
-                "foxglove",
-                log_time,
-                publish_time_ns,
-                data.as_bytes(),
-            )?;
-            self.summary.log_events += 1;
+            self.write_out(o, publish_time_ns)?;
         }
         Ok(Outcome::Recorded)
     }
 
-    /// The events of a message worth a log line: a regulation phase change, an arm's mode or
-    /// e-stop change, a failed query.
-    fn events(&mut self, key: &str, c: &Checked) -> Vec<(Level, String)> {
-        let body = &c.foxglove["body"];
-        let text = |v: &Value| v.as_str().unwrap_or_default().to_string();
-        let (state, level, message) = match c.schema {
-            "dom.RegulationStatus" => {
-                let phase = text(&body["phase"]);
-                let level = match phase.as_str() {
-                    "failed" | "timed_out" => Level::Warning,
-                    _ => Level::Info,
-                };
-                let msg = format!("phase {phase}: {}", text(&body["message"]));
-                (phase, level, msg)
+    fn write_out(&mut self, o: Out, publish_time_ns: u64) -> Result<(), RecordError> {
+        let schema_id = match self.schemas.get(o.schema) {
+            Some(&id) => id,
+            None => {
+                let s = self.transcoder.schema(o.schema).unwrap_or_default();
+                let id = self
+                    .w
+                    .add_schema(o.schema, "jsonschema", s.to_string().as_bytes())?;
+                self.schemas.insert(o.schema, id);
+                id
             }
-            "dom.ArmState" => {
-                let (arm, mode) = (text(&body["arm"]), text(&body["mode"]));
-                let estop = body["estop"].as_bool().unwrap_or(false);
-                let level = if mode.starts_with("fault") {
-                    Level::Error
-                } else if estop {
-                    Level::Warning
-                } else {
-                    Level::Info
-                };
-                let state = format!("{mode} estop={estop}");
-                (state.clone(), level, format!("arm {arm}: {state}"))
-            }
-            "dom.RpcFailure" => {
-                let msg = format!("{}: {}", text(&body["kind"]), text(&body["message"]));
-                return vec![(Level::Warning, msg)];
-            }
-            _ => return Vec::new(),
         };
-        if self.logged.get(key) == Some(&state) {
-            return Vec::new();
-        }
-        self.logged.insert(key.to_string(), state);
-        vec![(level, message)]
-    }
-
-    fn schema_id(&mut self, name: &'static str, schema: fn() -> Value) -> Result<u16, RecordError> {
-        if let Some(&id) = self.schemas.get(name) {
-            return Ok(id);
-        }
-        let s = schema().to_string();
-        let id = self.w.add_schema(name, "jsonschema", s.as_bytes())?;
-        self.schemas.insert(name, id);
-        Ok(id)
+        self.write(
+            &o.topic,
+            schema_id,
+            o.kind.as_str(),
+            o.log_time,
+            publish_time_ns,
+            &o.data,
+        )
     }
 
     /// Records that the liveliness token `key` appeared (`alive`) or went away, at the log
@@ -346,34 +246,12 @@ impl<W: Write + Seek> Recording<W> {
         alive: bool,
         publish_time_ns: u64,
     ) -> Result<(), RecordError> {
-        let id = match self.schemas.get(LIVELINESS_SCHEMA) {
-            Some(&id) => id,
-            None => {
-                let s = json!({
-                    "title": LIVELINESS_SCHEMA,
-                    "description": "A liveliness token of the rig appeared (alive) or went away",
-                    "type": "object",
-                    "properties": {"key": {"type": "string"}, "alive": {"type": "boolean"}},
-                    "required": ["key", "alive"],
-                });
-                let id =
-                    self.w
-                        .add_schema(LIVELINESS_SCHEMA, "jsonschema", s.to_string().as_bytes())?;
-                self.schemas.insert(LIVELINESS_SCHEMA, id);
-                id
+        for o in self.transcoder.liveliness(key, alive, publish_time_ns) {
+            if o.kind == Kind::Liveliness {
+                self.summary.liveliness_events += 1;
             }
-        };
-        let data = json!({"key": key, "alive": alive}).to_string();
-        let t = self.log_time(self.last_stamp_ns, publish_time_ns)?;
-        self.write(
-            LIVELINESS_TOPIC,
-            id,
-            "liveliness",
-            t,
-            publish_time_ns,
-            data.as_bytes(),
-        )?;
-        self.summary.liveliness_events += 1;
+            self.write_out(o, publish_time_ns)?;
+        }
         Ok(())
     }
 
