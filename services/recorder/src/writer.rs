@@ -27,7 +27,6 @@ use crate::known::Refusal;
 use crate::transcode::{Kind, Out, Transcoder};
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions, Writer};
-use serde_json::Value;
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
 use std::io::{BufWriter, Seek, Write};
@@ -296,6 +295,7 @@ mod tests {
     use dom_proto::msg::{ArmCommand, SceneSpec};
     use dom_proto::scenario::ArmName;
     use dom_proto::wire::{encode, Message};
+    use serde_json::{json, Value};
     use std::io::Cursor;
 
     #[test]
