@@ -253,20 +253,27 @@ function drawScene() {
 
 // ---- plots ------------------------------------------------------------------------------
 
+// One plot: `get` gives a sample's value (or an array of getters, one line each, with
+// `color` an array of colours); `shade` marks samples with a band.
 function plot(id, get, color, shade) {
   const cv = $(id), g = cv.getContext("2d");
   const W = cv.width, H = cv.height, L = 44, R = 8, T = 8, B = 20;
+  const gets = Array.isArray(get) ? get : [get];
+  const colors = Array.isArray(color) ? color : [color];
   g.clearRect(0, 0, W, H);
-  const pts = [];
-  for (const s of st.series) {
-    const y = get(s);
-    if (y !== null && y !== undefined && isFinite(y)) pts.push([s.t, y, s]);
-  }
+  const lines = gets.map((f) => {
+    const pts = [];
+    for (const s of st.series) {
+      const y = f(s);
+      if (y !== null && y !== undefined && isFinite(y)) pts.push([s.t, y, s]);
+    }
+    return pts;
+  });
   g.strokeStyle = "#e2e5ea"; g.lineWidth = 1; g.strokeRect(L, T, W - L - R, H - T - B);
   if (!st.series.length) return 0;
   const t0 = st.series[0].t, t1 = Math.max(st.series[st.series.length - 1].t, t0 + 1e-3);
   let ymax = 0;
-  for (const p of pts) ymax = Math.max(ymax, p[1]);
+  for (const pts of lines) for (const p of pts) ymax = Math.max(ymax, p[1]);
   ymax = ymax > 0 ? ymax * 1.1 : 1;
   const X = (t) => L + (t - t0) / (t1 - t0) * (W - L - R);
   const Y = (y) => T + (1 - Math.min(y, ymax) / ymax) * (H - T - B);
@@ -283,11 +290,14 @@ function plot(id, get, color, shade) {
   g.fillText("0", L - 4, H - B);
   g.textAlign = "start"; g.fillText(fmt(t0, 1) + " s", L, H - 5);
   g.textAlign = "right"; g.fillText(fmt(t1, 1) + " s", W - R, H - 5); g.textAlign = "start";
-  g.strokeStyle = color; g.lineWidth = 1.6;
-  g.beginPath();
-  pts.forEach((p, i) => (i ? g.lineTo(X(p[0]), Y(p[1])) : g.moveTo(X(p[0]), Y(p[1]))));
-  g.stroke();
-  return pts.length;
+  g.lineWidth = 1.6;
+  lines.forEach((pts, k) => {
+    g.strokeStyle = colors[k % colors.length];
+    g.beginPath();
+    pts.forEach((p, i) => (i ? g.lineTo(X(p[0]), Y(p[1])) : g.moveTo(X(p[0]), Y(p[1]))));
+    g.stroke();
+  });
+  return lines.reduce((n, pts) => n + pts.length, 0);
 }
 
 function drawPlots() {
@@ -295,7 +305,9 @@ function drawPlots() {
   n.tracking = plot("p-tracking", (s) => s.tracking_px, "#3a73e6");
   n.target = plot("p-target", (s) => s.target_err, "#1a9c41");
   n.doObstacle = plot("p-do", (s) => s.do_obstacle_px, "#f28c1a", (s) => s.activation[0]);
-  n.eeObstacle = plot("p-ee", (s) => s.ee_obstacle_px, "#8c33bf");
+  // d(r, E) per grasping arm (the idle arm is not in the series)
+  n.eeObstacle = plot("p-ee", [(s) => s.ee_obstacle_px.left, (s) => s.ee_obstacle_px.right],
+    ["#8c33bf", "#1a9c9c"]);
   n.width = plot("p-width", (s) => s.width_px, "#5a6070", (s) => s.activation[0]);
 }
 

@@ -13,6 +13,7 @@ use axum::routing::get;
 use axum::Router;
 use dom_proto::msg::{
     EePathPlan, Observation, PerceptionState, RegulationStatus, SceneSpec, TaskPlan,
+    VelocityCommand,
 };
 use dom_runtime::{Node, RuntimeError, ServeError, Shutdown};
 use futures_util::stream::Stream;
@@ -142,6 +143,9 @@ pub async fn serve(
     let mut ee_path = node
         .subscriber::<EePathPlan>(keys.regulation_ee_path())
         .await?;
+    let mut command = node
+        .subscriber::<VelocityCommand>(keys.velocity_command())
+        .await?;
     let alive_state = state.clone();
     let alive_keys = keys.clone();
     let alive = node
@@ -184,6 +188,7 @@ pub async fn serve(
             },
             r = perception.recv() => match r { Some(r) => lock(&state).on_perception(r.msg.body), None => break },
             r = observation.recv() => match r { Some(r) => lock(&state).on_observation(r.msg.body), None => break },
+            r = command.recv() => match r { Some(r) => lock(&state).on_command(&r.msg.body), None => break },
             _ = tokio::time::sleep(Duration::from_millis(250)) => {}
         }
         let n = stats.rejected_total();

@@ -4,10 +4,12 @@
 
 use dom_proto::msg::{
     EePathPlan, Observation, PerceptionState, Phase, RegulationStatus, SceneSpec, TaskPlan,
+    VelocityCommand,
 };
+use dom_proto::scenario::ArmName;
 use serde::Serialize;
 use serde_json::{json, Map, Value};
-use std::collections::{BTreeSet, VecDeque};
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
 
 /// Most plot samples kept (the oldest are dropped first), per run.
 pub const MAX_SERIES: usize = 20_000;
@@ -25,8 +27,10 @@ pub struct SeriesPoint {
     pub target_err: f64,
     /// d(O, E) from the latest perception state, px (`None` before one, or no silhouette).
     pub do_obstacle_px: Option<f64>,
-    /// The smallest d(r, E) of the latest perception state, px.
-    pub ee_obstacle_px: Option<f64>,
+    /// d(r, E) of each grasping arm (by name) from the latest perception state, px. An idle
+    /// arm is not part of the task and is left out; the grasping arms are those regulation
+    /// commands (empty until its first command).
+    pub ee_obstacle_px: BTreeMap<String, f64>,
     /// Local path width μ at the pivot, px.
     pub width_px: f64,
     /// The activation vector a = [a₁, a₂, a₃].
@@ -89,6 +93,8 @@ pub struct DashState {
     series: VecDeque<SeriesPoint>,
     next_id: u64,
     messages: u64,
+    /// The arms of regulation's last command: the grasping arms.
+    grasping: Vec<ArmName>,
 }
 
 /// A status as the page gets it: the message and its plant time.
@@ -159,11 +165,14 @@ impl DashState {
             tracking_px: st.tracking_error_px,
             target_err: st.feature_error,
             do_obstacle_px: p.and_then(|p| p.object_clearance.as_ref().map(|c| c.distance_px)),
-            ee_obstacle_px: p.and_then(|p| {
-                p.ee.iter()
-                    .map(|e| e.distance_px)
-                    .min_by(|a, b| a.total_cmp(b))
-            }),
+            ee_obstacle_px: p
+                .map(|p| {
+                    p.ee.iter()
+                        .filter(|e| self.grasping.contains(&e.arm))
+                        .map(|e| (e.arm.as_str().to_string(), e.distance_px))
+                        .collect()
+                })
+                .unwrap_or_default(),
             width_px: st.local_path_width_px,
             activation: st.activation,
             phase: st.phase,
@@ -174,6 +183,11 @@ impl DashState {
         }
         self.series.push_back(point);
         self.status.set(StatusView { t, status: st });
+    }
+    /// Regulation's velocity command: its arms are the grasping arms.
+    pub fn on_command(&mut self, c: &VelocityCommand) {
+        self.messages += 1;
+        self.grasping = c.arms.iter().map(|a| a.arm).collect();
     }
     /// A liveliness token of `service` appeared (`alive`) or went away.
     pub fn on_liveliness(&mut self, service: &str, alive: bool) {
@@ -287,6 +301,55 @@ mod tests {
             relaxed_s: 0.0,
             message: String::new(),
         }
+    }
+
+    #[test]
+    fn the_ee_obstacle_plot_has_the_grasping_arms_only() {
+        use dom_proto::msg::{ArmVelocity, EeClearance, Matrix};
+        let mut s = DashState::new("sim");
+        let clearance = |arm, d| EeClearance {
+            arm,
+            at: dom_proto::Point::new(1.0, 1.0),
+            distance_px: d,
+            on_obstacle: dom_proto::Point::new(1.0, 1.0 + d),
+            obstacle: "E1".into(),
+        };
+        s.on_perception(PerceptionState {
+            frame: 1,
+            frame_stamp_ns: 0,
+            points: vec![],
+            y: vec![],
+            y_error: vec![],
+            jy: Matrix::default(),
+            h: vec![],
+            h_lo: vec![],
+            h_hi: vec![],
+            jh: Matrix::default(),
+            object_clearance: None,
+            // the idle left arm parked at the border, 1.1 px from the wall
+            ee: vec![
+                clearance(ArmName::Left, 1.1),
+                clearance(ArmName::Right, 80.0),
+            ],
+            contour: vec![],
+        });
+        s.on_status(status(Phase::Tracking, 1.0), 0);
+        s.on_command(&VelocityCommand {
+            arms: vec![ArmVelocity {
+                arm: ArmName::Right,
+                vel_px_s: dom_proto::Point::ZERO,
+            }],
+            hold: false,
+            source_seq: 1,
+        });
+        s.on_status(status(Phase::Tracking, 1.0), 40_000_000);
+        let d = s.delta(&mut Cursor::default()).unwrap();
+        assert_eq!(
+            d["series"][0]["ee_obstacle_px"],
+            json!({}),
+            "no command yet"
+        );
+        assert_eq!(d["series"][1]["ee_obstacle_px"], json!({"right": 80.0}));
     }
 
     #[test]
