@@ -8,14 +8,15 @@
 # with its own client config (its credentials) from deploy/zenoh/. Health = the service's
 # liveliness token (`dom health alive <service>`), seen through the router with the service's
 # own credentials. Start order: router → target/planner/transfer → perception, regulation,
-# actuation, recorder, dashboard, monitor → plant (in lockstep the plant's first frame must
+# actuation, recorder, dashboard, foxglove, monitor → plant (in lockstep the plant's first frame must
 # find every consumer listening). The run's report (monitor) and recording (recorder) land in
 # ${DOM_OUT:-./out}/${DOM_RUN:-run}/ on the host.
 #
 # Variables: DOM_SCENARIO (name in sim/scenarios, default narrow-passage), DOM_CLOCK
 # (lockstep | realtime, default lockstep), DOM_RUN (output folder name), DOM_OUT (host dir),
-# DOM_DASHBOARD_PORT (default 8090), DOM_ROUTER_PORT (host port of the router, 127.0.0.1 only,
-# default 7447), DOM_UID / DOM_GID (the containers' user, default root), RUST_LOG.
+# DOM_DASHBOARD_PORT (default 8090), DOM_FOXGLOVE_PORT (the live Foxglove view, default 8765),
+# DOM_ROUTER_PORT (host port of the router, 127.0.0.1 only, default 7447), DOM_UID / DOM_GID
+# (the containers' user, default root), RUST_LOG.
 version: "2.4"
 
 x-dom: &dom
@@ -130,6 +131,18 @@ services:
       <<: *health
       test: ["CMD", "/usr/local/bin/dom", "health", "alive", "dashboard", "--zenoh", "/etc/dom/zenoh/client-dashboard.json5"]
 
+  # the live Foxglove view (read-only): ws://127.0.0.1:${DOM_FOXGLOVE_PORT:-8765} in the Foxglove app
+  foxglove:
+    <<: *dom
+    command: ["serve", "foxglove", "--bind", "0.0.0.0", "--port", "8765",
+              "--zenoh", "/etc/dom/zenoh/client-foxglove.json5"]
+    ports:
+      - "127.0.0.1:${DOM_FOXGLOVE_PORT:-8765}:8765"
+    depends_on: { router: { condition: service_healthy } }
+    healthcheck:
+      <<: *health
+      test: ["CMD", "/usr/local/bin/dom", "health", "alive", "foxglove", "--zenoh", "/etc/dom/zenoh/client-foxglove.json5"]
+
   # the run's report, from the plant's truth (like `dom run`): exits when the task ends
   monitor:
     <<: *dom
@@ -154,6 +167,7 @@ services:
       actuation: { condition: service_healthy }
       recorder: { condition: service_healthy }
       dashboard: { condition: service_healthy }
+      foxglove: { condition: service_healthy }
       monitor: { condition: service_healthy }
     healthcheck:
       <<: *health

@@ -5,8 +5,8 @@
 //! or reply arrives), so a test that waits too little fails instead of passing:
 //!
 //! * only `plant` puts on `plant/**`, only `actuation` on `actuation/**`, perception and
-//!   regulation on their own topics; target, planner, transfer, recorder, dashboard, monitor
-//!   and intruder put nothing anywhere;
+//!   regulation on their own topics; target, planner, transfer, recorder, dashboard, foxglove,
+//!   monitor and intruder put nothing anywhere;
 //! * a queryable is honoured only on its service's own rpc keys (`<service>/rpc/**`): nobody
 //!   else can answer the planner's queries with a forged plan;
 //! * only regulation queries, and only the planning services.
@@ -28,7 +28,7 @@ const COLLECT: Duration = Duration::from_millis(2000);
 /// The rig of the test's keys.
 const RIG: &str = "acltest";
 
-const USERS: [&str; 11] = [
+const USERS: [&str; 12] = [
     "plant",
     "perception",
     "target",
@@ -38,6 +38,7 @@ const USERS: [&str; 11] = [
     "actuation",
     "recorder",
     "dashboard",
+    "foxglove",
     "monitor",
     "intruder",
 ];

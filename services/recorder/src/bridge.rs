@@ -48,6 +48,9 @@ enum ToClient {
     },
 }
 
+/// A message as sent: its log time (ns) and the JSON message.
+type Sent = (u64, Arc<Vec<u8>>);
+
 struct Channel {
     topic: String,
     schema_name: &'static str,
@@ -60,7 +63,7 @@ struct Hub {
     channels: BTreeMap<u32, Channel>,
     by_topic: HashMap<String, u32>,
     /// Last message per (channel, source key), sent to a new subscriber.
-    latched: BTreeMap<(u32, String), (u64, Arc<Vec<u8>>)>,
+    latched: BTreeMap<(u32, String), Sent>,
     clients: Vec<mpsc::Sender<ToClient>>,
 }
 
@@ -266,7 +269,7 @@ fn client(stream: TcpStream, hub: &Mutex<Hub>, stop: &AtomicBool) -> Result<(), 
         match ws.read() {
             Ok(Frame::Text(t)) => {
                 for (sub, ch) in requests(t.as_str(), &mut subs) {
-                    let latched: Vec<(u64, Arc<Vec<u8>>)> = match hub.lock() {
+                    let latched: Vec<Sent> = match hub.lock() {
                         Ok(h) => h
                             .latched
                             .range((ch, String::new())..)
