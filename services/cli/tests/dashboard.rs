@@ -246,6 +246,14 @@ async fn the_page_shows_a_live_run_in_headless_chromium() {
             (n(&l, &["plots", "tracking"]) > before + 5).then_some(l)
         });
         assert!(n(&later, &["plots", "target"]) > n(&s, &["plots", "target"]));
+        // the EE–obstacle plot draws d(r,E) of the grasping arm (single-point: the right
+        // one), not of the idle left arm parked at the border
+        assert!(n(&later, &["plots", "eeObstacle"]) > n(&s, &["plots", "eeObstacle"]));
+        let (_, state) = http("GET", addr, "/state").unwrap();
+        let state: Value = serde_json::from_str(&state).unwrap();
+        let series = state["series"].as_array().unwrap();
+        assert!(series.iter().any(|p| p["ee_obstacle_px"]["right"].is_number()));
+        assert!(series.iter().all(|p| p["ee_obstacle_px"].get("left").is_none()));
         assert!(n(&later, &["renders"]) > n(&s, &["renders"]));
         assert!(later["phase"].is_string());
         // single-point gets stuck: σ_EE arrives on regulation/ee_path and is drawn
