@@ -43,6 +43,7 @@ export DOM_SCENARIO=narrow-passage
 export DOM_OUT="$here/out/test"
 export DOM_ROUTER_PORT="${DOM_ROUTER_PORT:-17447}"
 export DOM_DASHBOARD_PORT="${DOM_DASHBOARD_PORT:-18090}"
+export DOM_FOXGLOVE_PORT="${DOM_FOXGLOVE_PORT:-18765}"
 # the containers run as the calling user, so everything they write into deploy/out is ours
 export DOM_UID="${DOM_UID:-$(id -u)}" DOM_GID="${DOM_GID:-$(id -g)}"
 project=domtest
