@@ -2,7 +2,8 @@
 //! channel has a schema and every message conforms to it, every channel's schema of a
 //! recording of each task scenario passes Foxglove's `parseJsonSchema` rules, the file of a run cut by SIGTERM
 //! is finished and valid, `dom serve recorder` finishes its file on SIGTERM, and a replay
-//! publishes the recording back (and a dashboard watching it sees the run).
+//! publishes the recording back (and a dashboard watching it sees the run), and `dom run
+//! --foxglove` serves the run to a Foxglove WebSocket client.
 
 mod common;
 
@@ -563,4 +564,96 @@ async fn every_task_scenario_records_schemas_foxglove_accepts() {
             buf.len()
         );
     }
+}
+
+/// `dom run --foxglove` (the run's Foxglove bridge, kept up after the run like the
+/// dashboard): a `foxglove.websocket.v1` client sees every channel advertised with a schema
+/// Foxglove accepts, and on subscribing gets the drawn scene of the run (the scene and the
+/// plan, latched) and its regulation status, conforming to their schemas.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn dom_run_foxglove_serves_the_run_to_a_foxglove_client() {
+    use tungstenite::client::IntoClientRequest;
+    use tungstenite::Message as Frame;
+    let _g = SERIAL.lock().await;
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = listener.local_addr().unwrap();
+    let keep = Shutdown::new();
+    let mut cfg = config("single-point", ClockKind::Lockstep);
+    cfg.scenario.run.duration_s = TASK_RUN_S;
+    let attach = RunAttach {
+        foxglove: Some(listener),
+        keep_dashboard: Some(keep.clone()),
+        ..RunAttach::default()
+    };
+    let run = tokio::spawn(async move { run_embedded_with(&cfg, attach).await });
+    let client = tokio::task::spawn_blocking(move || {
+        let mut req = format!("ws://{addr}/").into_client_request().unwrap();
+        req.headers_mut().insert(
+            "Sec-WebSocket-Protocol",
+            dom_recorder::bridge::SUBPROTOCOL.parse().unwrap(),
+        );
+        let (mut ws, _) = tungstenite::connect(req).expect("the handshake succeeds");
+        let mut schemas: HashMap<u64, (String, serde_json::Value)> = HashMap::new();
+        let find = |s: &HashMap<u64, (String, serde_json::Value)>, end: &str| {
+            s.iter()
+                .find(|(_, (t, _))| t.ends_with(end))
+                .map(|(id, _)| *id)
+        };
+        // every channel of the run is advertised as it appears
+        while find(&schemas, "/foxglove/scene").is_none()
+            || find(&schemas, "/regulation/status").is_none()
+            || find(&schemas, "/regulation/plan").is_none()
+        {
+            let Frame::Text(t) = ws.read().unwrap() else {
+                continue;
+            };
+            let m: serde_json::Value = serde_json::from_str(t.as_str()).unwrap();
+            for c in m["channels"].as_array().into_iter().flatten() {
+                let s: serde_json::Value =
+                    serde_json::from_str(c["schema"].as_str().unwrap()).unwrap();
+                foxglove_refusal(&s).unwrap_or_else(|e| panic!("{}: {e}", c["topic"]));
+                let topic = c["topic"].as_str().unwrap().to_string();
+                schemas.insert(c["id"].as_u64().unwrap(), (topic, s));
+            }
+        }
+        let scene = find(&schemas, "/foxglove/scene").unwrap();
+        let status = find(&schemas, "/regulation/status").unwrap();
+        let sub = serde_json::json!({"op": "subscribe", "subscriptions": [
+            {"id": 1, "channelId": scene}, {"id": 2, "channelId": status}]});
+        ws.send(Frame::text(sub.to_string())).unwrap();
+        let mut drawn = std::collections::BTreeSet::new();
+        let mut statuses = 0;
+        while !(drawn.iter().any(|k: &String| k.ends_with("/plant/scene"))
+            && drawn.iter().any(|k| k.ends_with("/regulation/plan"))
+            && statuses > 0)
+        {
+            let Frame::Binary(b) = ws.read().unwrap() else {
+                continue;
+            };
+            let sub = u32::from_le_bytes(b[1..5].try_into().unwrap());
+            let v: serde_json::Value = serde_json::from_slice(&b[13..]).unwrap();
+            let ch = if sub == 1 { scene } else { status };
+            conforms(&schemas[&ch].1, &v).unwrap_or_else(|e| panic!("{e}"));
+            if sub == 1 {
+                drawn.insert(v["entities"][0]["id"].as_str().unwrap().to_string());
+            } else {
+                assert!(v["body"]["feature_error"].is_number());
+                statuses += 1;
+            }
+        }
+        let _ = ws.close(None);
+        (schemas.len(), drawn)
+    });
+    let (channels, drawn) = tokio::time::timeout(Duration::from_secs(120), client)
+        .await
+        .expect("the client saw the run within 120 s")
+        .unwrap();
+    keep.trigger();
+    let out = run.await.unwrap().unwrap();
+    assert!(
+        out.report.service_errors.is_empty(),
+        "{:?}",
+        out.report.service_errors
+    );
+    eprintln!("dom run --foxglove: {channels} channels advertised, scene entities {drawn:?}");
 }
