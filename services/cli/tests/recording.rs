@@ -1,9 +1,9 @@
 //! MCAP recordings: a lockstep run's file holds exactly what was published (per key), every
-//! channel has a schema and every message conforms to it, every channel's schema of a
-//! recording of each task scenario passes Foxglove's `parseJsonSchema` rules, the file of a run cut by SIGTERM
-//! is finished and valid, `dom serve recorder` finishes its file on SIGTERM, and a replay
-//! publishes the recording back (and a dashboard watching it sees the run), and `dom run
-//! --foxglove` serves the run to a Foxglove WebSocket client.
+//! channel has a schema and every message conforms to it; every channel's schema of a
+//! recording of each task scenario passes Foxglove's `parseJsonSchema` rules; the file of a
+//! run cut by SIGTERM is finished and valid; `dom serve recorder` finishes its file on
+//! SIGTERM; a replay publishes the recording back (and a dashboard watching it sees the run);
+//! and `dom run --foxglove` serves the run to a Foxglove WebSocket client.
 
 mod common;
 
