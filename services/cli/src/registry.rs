@@ -3,9 +3,9 @@
 //! `dom bench` and the integration tests all start services through [`serve_loop`], so a
 //! new service or option is one entry here.
 //!
-//! The viewers (recorder, dashboard) are not part of the loop: they take their own options
-//! ([`dom_recorder::RecorderOptions`], [`dom_dashboard::DashboardOptions`]) and are started
-//! by the launchers that offer them.
+//! The viewers (recorder, dashboard, the Foxglove bridge) are not part of the loop: they take
+//! their own options ([`dom_recorder::RecorderOptions`], [`dom_dashboard::DashboardOptions`],
+//! the bridge's listener) and are started by the launchers that offer them.
 
 use dom_proto::keys::Service;
 use dom_proto::scenario::{ClockKind, ControllerKind};

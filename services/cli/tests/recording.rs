@@ -1,7 +1,9 @@
 //! MCAP recordings: a lockstep run's file holds exactly what was published (per key), every
-//! channel has a schema and every message conforms to it, the file of a run cut by SIGTERM
-//! is finished and valid, `dom serve recorder` finishes its file on SIGTERM, and a replay
-//! publishes the recording back (and a dashboard watching it sees the run).
+//! channel has a schema and every message conforms to it; every channel's schema of a
+//! recording of each task scenario passes Foxglove's `parseJsonSchema` rules; the file of a
+//! run cut by SIGTERM is finished and valid; `dom serve recorder` finishes its file on
+//! SIGTERM; a replay publishes the recording back (and a dashboard watching it sees the run);
+//! and `dom run --foxglove` serves the run to a Foxglove WebSocket client.
 
 mod common;
 
@@ -10,7 +12,7 @@ use dom_cli::run::{run_embedded_with, RunAttach};
 use dom_proto::keys::{Keys, Service};
 use dom_proto::msg::ArmCommand;
 use dom_proto::scenario::{ArmName, ClockKind};
-use dom_recorder::schema::conforms;
+use dom_recorder::schema::{conforms, foxglove_refusal};
 use dom_runtime::{embedded_config, wait_alive, Node, Qos, Shutdown};
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
@@ -113,7 +115,15 @@ async fn a_lockstep_recording_holds_every_published_message() {
                 assert!(schema.starts_with("dom."), "{topic}: {schema}");
                 recorded.insert(topic.clone(), *n);
             }
-            "foxglove" => assert_eq!(schema, "foxglove.SceneUpdate"),
+            "foxglove" => assert!(
+                [
+                    "foxglove.SceneUpdate",
+                    "foxglove.FrameTransform",
+                    "foxglove.Log"
+                ]
+                .contains(&schema.as_str()),
+                "{topic}: {schema}"
+            ),
             "liveliness" => assert_eq!(schema, "dom.recorder.Liveliness"),
             other => panic!("{topic}: unknown channel kind {other:?}"),
         }
@@ -469,4 +479,181 @@ async fn replay_at_speed_two_takes_half_the_recorded_plant_time() {
         (span - want).abs() <= 0.1 * want + 0.2,
         "replayed in {span:.2} s, expected {want:.2} s"
     );
+}
+
+/// The task scenarios of sim/scenarios (the figure scenes fig12–fig14 are planning-only).
+const TASK_SCENARIOS: [&str; 7] = [
+    "bending-move",
+    "box-insertion",
+    "cable-insertion",
+    "foam-block",
+    "narrow-passage",
+    "single-point",
+    "squeeze-sheet",
+];
+
+/// Plant seconds of each recorded task run: long enough to plan and start tracking.
+const TASK_RUN_S: f64 = 3.0;
+
+/// Wall-clock ns of 2020-01-01: log times are on the run's wall-clock epoch, not from 0.
+const YEAR_2020_NS: u64 = 1_577_836_800_000_000_000;
+
+/// Every task scenario, recorded in lockstep for [`TASK_RUN_S`]: Foxglove's `parseJsonSchema`
+/// rules refuse none of the file's schemas, every message decodes as JSON and conforms to its
+/// channel's schema, every wire message converts back to a payload its type's wire decode
+/// accepts, the Foxglove channels are there, and log times are on the run's wall-clock
+/// epoch (plant time stays the `stamp_ns` field).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn every_task_scenario_records_schemas_foxglove_accepts() {
+    let _g = SERIAL.lock().await;
+    let dir = tmp_dir("rec-foxglove");
+    for name in TASK_SCENARIOS {
+        let path = dir.join(format!("{name}.mcap"));
+        let mut cfg = config(name, ClockKind::Lockstep);
+        cfg.scenario.run.duration_s = TASK_RUN_S;
+        let attach = RunAttach {
+            record: Some(path.clone()),
+            ..RunAttach::default()
+        };
+        let out = run_embedded_with(&cfg, attach).await.unwrap();
+        let rec = out.recording.expect("a recording summary");
+        assert!(rec.refused.is_empty(), "{name}: {:?}", rec.refused);
+        let buf = std::fs::read(&path).unwrap();
+        let summary = mcap::Summary::read(&buf).unwrap().unwrap();
+        let mut names = BTreeMap::new();
+        for ch in summary.channels.values() {
+            let sc = ch.schema.as_ref().expect("every channel has a schema");
+            assert_eq!(sc.encoding, "jsonschema", "{name} {}", ch.topic);
+            assert_eq!(ch.message_encoding, "json", "{name} {}", ch.topic);
+            let schema: serde_json::Value = serde_json::from_slice(&sc.data).unwrap();
+            foxglove_refusal(&schema)
+                .unwrap_or_else(|e| panic!("{name}: {} ({}) refused: {e}", ch.topic, sc.name));
+            names.insert(sc.name.clone(), ch.topic.clone());
+        }
+        for want in [
+            "foxglove.SceneUpdate",
+            "foxglove.FrameTransform",
+            "foxglove.Log",
+            "dom.Observation",
+            "dom.TaskPlan",
+            "dom.RegulationStatus",
+            "dom.ArmState",
+        ] {
+            assert!(
+                names.contains_key(want),
+                "{name}: no {want} channel: {names:?}"
+            );
+        }
+        let n = check_all_messages(&buf);
+        assert_eq!(n, summary.stats.as_ref().unwrap().message_count, "{name}");
+        let mut first_log = u64::MAX;
+        for m in mcap::MessageStream::new(&buf).unwrap() {
+            first_log = first_log.min(m.unwrap().log_time);
+        }
+        assert!(first_log > YEAR_2020_NS, "{name}: log time {first_log}");
+        let wire = dom_recorder::replay::read_wire_messages(&path).unwrap();
+        assert_eq!(wire.len() as u64, rec.messages, "{name}");
+        let stamp: serde_json::Value = serde_json::from_slice(&wire[0].3).unwrap();
+        assert!(
+            stamp["stamp_ns"].as_u64().unwrap() < YEAR_2020_NS,
+            "{name}: plant time"
+        );
+        eprintln!(
+            "{name}: {} channels, {n} messages, {} bytes, 0 refused",
+            summary.channels.len(),
+            buf.len()
+        );
+    }
+}
+
+/// `dom run --foxglove` (the run's Foxglove bridge, kept up after the run like the
+/// dashboard): a `foxglove.websocket.v1` client sees every channel advertised with a schema
+/// Foxglove accepts, and on subscribing gets the drawn scene of the run (the scene and the
+/// plan, latched) and its regulation status, conforming to their schemas.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn dom_run_foxglove_serves_the_run_to_a_foxglove_client() {
+    use tungstenite::client::IntoClientRequest;
+    use tungstenite::Message as Frame;
+    let _g = SERIAL.lock().await;
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = listener.local_addr().unwrap();
+    let keep = Shutdown::new();
+    let mut cfg = config("single-point", ClockKind::Lockstep);
+    cfg.scenario.run.duration_s = TASK_RUN_S;
+    let attach = RunAttach {
+        foxglove: Some(listener),
+        keep_dashboard: Some(keep.clone()),
+        ..RunAttach::default()
+    };
+    let run = tokio::spawn(async move { run_embedded_with(&cfg, attach).await });
+    let client = tokio::task::spawn_blocking(move || {
+        let mut req = format!("ws://{addr}/").into_client_request().unwrap();
+        req.headers_mut().insert(
+            "Sec-WebSocket-Protocol",
+            dom_recorder::bridge::SUBPROTOCOL.parse().unwrap(),
+        );
+        let (mut ws, _) = tungstenite::connect(req).expect("the handshake succeeds");
+        let mut schemas: HashMap<u64, (String, serde_json::Value)> = HashMap::new();
+        let find = |s: &HashMap<u64, (String, serde_json::Value)>, end: &str| {
+            s.iter()
+                .find(|(_, (t, _))| t.ends_with(end))
+                .map(|(id, _)| *id)
+        };
+        // every channel of the run is advertised as it appears
+        while find(&schemas, "/foxglove/scene").is_none()
+            || find(&schemas, "/regulation/status").is_none()
+            || find(&schemas, "/regulation/plan").is_none()
+        {
+            let Frame::Text(t) = ws.read().unwrap() else {
+                continue;
+            };
+            let m: serde_json::Value = serde_json::from_str(t.as_str()).unwrap();
+            for c in m["channels"].as_array().into_iter().flatten() {
+                let s: serde_json::Value =
+                    serde_json::from_str(c["schema"].as_str().unwrap()).unwrap();
+                foxglove_refusal(&s).unwrap_or_else(|e| panic!("{}: {e}", c["topic"]));
+                let topic = c["topic"].as_str().unwrap().to_string();
+                schemas.insert(c["id"].as_u64().unwrap(), (topic, s));
+            }
+        }
+        let scene = find(&schemas, "/foxglove/scene").unwrap();
+        let status = find(&schemas, "/regulation/status").unwrap();
+        let sub = serde_json::json!({"op": "subscribe", "subscriptions": [
+            {"id": 1, "channelId": scene}, {"id": 2, "channelId": status}]});
+        ws.send(Frame::text(sub.to_string())).unwrap();
+        let mut drawn = std::collections::BTreeSet::new();
+        let mut statuses = 0;
+        while !(drawn.iter().any(|k: &String| k.ends_with("/plant/scene"))
+            && drawn.iter().any(|k| k.ends_with("/regulation/plan"))
+            && statuses > 0)
+        {
+            let Frame::Binary(b) = ws.read().unwrap() else {
+                continue;
+            };
+            let sub = u32::from_le_bytes(b[1..5].try_into().unwrap());
+            let v: serde_json::Value = serde_json::from_slice(&b[13..]).unwrap();
+            let ch = if sub == 1 { scene } else { status };
+            conforms(&schemas[&ch].1, &v).unwrap_or_else(|e| panic!("{e}"));
+            if sub == 1 {
+                drawn.insert(v["entities"][0]["id"].as_str().unwrap().to_string());
+            } else {
+                assert!(v["body"]["feature_error"].is_number());
+                statuses += 1;
+            }
+        }
+        let _ = ws.close(None);
+        (schemas.len(), drawn)
+    });
+    let (channels, drawn) = tokio::time::timeout(Duration::from_secs(120), client)
+        .await
+        .expect("the client saw the run within 120 s")
+        .unwrap();
+    keep.trigger();
+    let out = run.await.unwrap().unwrap();
+    assert!(
+        out.report.service_errors.is_empty(),
+        "{:?}",
+        out.report.service_errors
+    );
+    eprintln!("dom run --foxglove: {channels} channels advertised, scene entities {drawn:?}");
 }

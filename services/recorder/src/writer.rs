@@ -1,36 +1,39 @@
 //! The MCAP file of a recording.
 //!
-//! * one channel per Zenoh key (topic = the key, message encoding `json`, the payload exactly
-//!   as it travelled), with one schema per message type (encoding `jsonschema`, see
-//!   [`crate::schema`]); channel metadata `dom.channel = wire`;
+//! * one channel per Zenoh key (topic = the key, message encoding `json`): each message in
+//!   its Foxglove form (points `{x, y}`, enums strings, empty options left out; see
+//!   [`dom_proto::schema`]), under its type's schema generated from the Rust type (encoding
+//!   `jsonschema`, named by the type: `dom.TaskPlan`, …); channel metadata
+//!   `dom.channel = wire`. [`crate::known::Known::to_wire`] gives back the payload as sent;
 //! * [`crate::foxglove::SCENE_TOPIC`] with `foxglove.SceneUpdate` messages derived from the
-//!   drawn types (`dom.channel = foxglove`);
+//!   drawn types, [`crate::foxglove::TRANSFORM_TOPIC`] with the `foxglove.FrameTransform`
+//!   placing their frame, and [`crate::foxglove::LOG_TOPIC`] with `foxglove.Log` events
+//!   (phase changes, arm faults and e-stops, failed queries) (`dom.channel = foxglove`);
 //! * [`LIVELINESS_TOPIC`]: the rig's liveliness tokens appearing and going away
 //!   (`dom.channel = liveliness`), so a replay can announce the same services;
 //! * zstd-compressed chunks, message and chunk indexes, statistics and a summary;
 //!   a metadata record `dom.recording` with the refusal counts.
 //!
-//! Log time is the envelope's stamp (plant time, ns); publish time is the wall-clock time of
-//! arrival (ns since the Unix epoch). The file is valid once [`Recording::finish`] ran; a
+//! Log time is the run's wall-clock epoch plus the envelope's stamp (plant time, ns), so the
+//! timeline shows the date of the run and its messages in plant-time order; the epoch is the
+//! wall-clock time of arrival of the first recorded sample minus its stamp. Publish time is
+//! the wall-clock time of arrival (ns since the Unix epoch). Plant time stays the envelope's
+//! `stamp_ns` field. The file is valid once [`Recording::finish`] ran; a
 //! chunk is closed at least every [`FLUSH_EVERY`] so that a killed process loses at most that
 //! much of the run.
 
 use crate::foxglove;
-use crate::known::{check, Refusal};
-use crate::schema;
+use crate::known::Refusal;
+use crate::transcode::{Kind, Out, Transcoder};
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions, Writer};
-use serde_json::json;
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
 use std::io::{BufWriter, Seek, Write};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-/// Topic of the liveliness channel.
-pub const LIVELINESS_TOPIC: &str = "/dom/liveliness";
-/// Schema of the liveliness channel's messages: `{"key": <token key>, "alive": bool}`.
-pub const LIVELINESS_SCHEMA: &str = "dom.recorder.Liveliness";
+pub use crate::transcode::{LIVELINESS_SCHEMA, LIVELINESS_TOPIC};
 /// Channel metadata key telling what a channel holds (`wire`, `foxglove`, `liveliness`).
 pub const CHANNEL_KIND: &str = "dom.channel";
 /// Name of the recording's metadata record.
@@ -51,6 +54,8 @@ pub enum RecordError {
     Mcap(#[from] mcap::McapError),
     #[error("the recording has more than 65535 channels")]
     TooManyChannels,
+    #[error("a message type has no Foxglove-form schema: {0}")]
+    Schema(String),
 }
 
 /// What a finished recording holds.
@@ -62,6 +67,8 @@ pub struct RecordSummary {
     pub per_key: BTreeMap<String, u64>,
     /// Derived `foxglove.SceneUpdate` messages.
     pub scene_updates: u64,
+    /// Derived `foxglove.Log` events.
+    pub log_events: u64,
     /// Liveliness events.
     pub liveliness_events: u64,
     /// Samples refused, by kind (`unknown_schema`, `not_json`, …).
@@ -86,8 +93,8 @@ pub struct Recording<W: Write + Seek> {
     schemas: HashMap<&'static str, u16>,
     channels: HashMap<String, Channel>,
     summary: RecordSummary,
-    last_stamp_ns: u64,
     last_flush: Instant,
+    transcoder: Transcoder,
 }
 
 impl Recording<BufWriter<File>> {
@@ -106,7 +113,11 @@ impl Recording<BufWriter<File>> {
 
 impl<W: Write + Seek> Recording<W> {
     /// Starts a recording on `w` (zstd chunks, single-threaded compression).
+    ///
+    /// Fails when `w` cannot be written, or (never in a tested build) a message type has no
+    /// Foxglove-form schema.
     pub fn new(w: W) -> Result<Self, RecordError> {
+        let transcoder = Transcoder::new().map_err(RecordError::Schema)?;
         let w = WriteOptions::new()
             .compression(Some(Compression::Zstd))
             .compression_threads(0)
@@ -117,7 +128,7 @@ impl<W: Write + Seek> Recording<W> {
             schemas: HashMap::new(),
             channels: HashMap::new(),
             summary: RecordSummary::default(),
-            last_stamp_ns: 0,
+            transcoder,
             last_flush: Instant::now(),
         })
     }
@@ -165,8 +176,9 @@ impl<W: Write + Seek> Recording<W> {
     }
 
     /// Records one sample that arrived on `key` with the schema named by its encoding, at
-    /// wall time `publish_time_ns`. A sample that does not pass the wire decode is refused
-    /// and counted (the result says so); errors are I/O errors of the file only.
+    /// wall time `publish_time_ns`, with what it derives ([`crate::transcode`]). A sample that
+    /// does not pass the wire decode is refused and counted (the result says so); errors are
+    /// I/O errors of the file only.
     pub fn record(
         &mut self,
         key: &str,
@@ -174,9 +186,11 @@ impl<W: Write + Seek> Recording<W> {
         bytes: &[u8],
         publish_time_ns: u64,
     ) -> Result<Outcome, RecordError> {
-        let first_of_type = schema_name.is_some_and(|s| !self.schemas.contains_key(s));
-        let c = match check(schema_name, bytes, first_of_type) {
-            Ok(c) => c,
+        let outs = match self
+            .transcoder
+            .sample(key, schema_name, bytes, publish_time_ns)
+        {
+            Ok(o) => o,
             Err(r) => {
                 *self
                     .summary
@@ -186,85 +200,57 @@ impl<W: Write + Seek> Recording<W> {
                 return Ok(Outcome::Refused(r));
             }
         };
-        let schema_id = match self.schemas.get(c.schema) {
-            Some(&id) => id,
-            None => {
-                let s = schema::envelope_schema(c.schema, c.value.as_ref().unwrap_or(&json!({})));
-                let id = self
-                    .w
-                    .add_schema(c.schema, "jsonschema", s.to_string().as_bytes())?;
-                self.schemas.insert(c.schema, id);
-                id
+        for o in outs {
+            match (o.kind, o.topic.as_str()) {
+                (Kind::Wire, _) => {
+                    self.summary.messages += 1;
+                    *self.summary.per_key.entry(o.topic.clone()).or_insert(0) += 1;
+                }
+                (_, foxglove::SCENE_TOPIC) => self.summary.scene_updates += 1,
+                (_, foxglove::LOG_TOPIC) => self.summary.log_events += 1,
+                _ => {}
             }
-        };
-        self.last_stamp_ns = self.last_stamp_ns.max(c.stamp_ns);
-        self.write(key, schema_id, "wire", c.stamp_ns, publish_time_ns, bytes)?;
-        self.summary.messages += 1;
-        *self.summary.per_key.entry(key.to_string()).or_insert(0) += 1;
-        if let Some(update) = foxglove::scene_update(key, c.stamp_ns, &c.drawable) {
-            let id = self.scene_schema()?;
-            let data = update.to_string();
-            self.write(
-                foxglove::SCENE_TOPIC,
-                id,
-                "foxglove",
-                c.stamp_ns,
-                publish_time_ns,
-                data.as_bytes(),
-            )?;
-            self.summary.scene_updates += 1;
+            self.write_out(o, publish_time_ns)?;
         }
         Ok(Outcome::Recorded)
     }
 
-    fn scene_schema(&mut self) -> Result<u16, RecordError> {
-        if let Some(&id) = self.schemas.get(foxglove::SCENE_SCHEMA) {
-            return Ok(id);
-        }
-        let s = foxglove::scene_update_schema().to_string();
-        let id = self
-            .w
-            .add_schema(foxglove::SCENE_SCHEMA, "jsonschema", s.as_bytes())?;
-        self.schemas.insert(foxglove::SCENE_SCHEMA, id);
-        Ok(id)
+    fn write_out(&mut self, o: Out, publish_time_ns: u64) -> Result<(), RecordError> {
+        let schema_id = match self.schemas.get(o.schema) {
+            Some(&id) => id,
+            None => {
+                let s = self.transcoder.schema(o.schema).unwrap_or_default();
+                let id = self
+                    .w
+                    .add_schema(o.schema, "jsonschema", s.to_string().as_bytes())?;
+                self.schemas.insert(o.schema, id);
+                id
+            }
+        };
+        self.write(
+            &o.topic,
+            schema_id,
+            o.kind.as_str(),
+            o.log_time,
+            publish_time_ns,
+            &o.data,
+        )
     }
 
-    /// Records that the liveliness token `key` appeared (`alive`) or went away, at the plant
-    /// time of the last recorded message.
+    /// Records that the liveliness token `key` appeared (`alive`) or went away, at the log
+    /// time of the last recorded plant time.
     pub fn record_liveliness(
         &mut self,
         key: &str,
         alive: bool,
         publish_time_ns: u64,
     ) -> Result<(), RecordError> {
-        let id = match self.schemas.get(LIVELINESS_SCHEMA) {
-            Some(&id) => id,
-            None => {
-                let s = json!({
-                    "title": LIVELINESS_SCHEMA,
-                    "description": "A liveliness token of the rig appeared (alive) or went away",
-                    "type": "object",
-                    "properties": {"key": {"type": "string"}, "alive": {"type": "boolean"}},
-                    "required": ["key", "alive"],
-                });
-                let id =
-                    self.w
-                        .add_schema(LIVELINESS_SCHEMA, "jsonschema", s.to_string().as_bytes())?;
-                self.schemas.insert(LIVELINESS_SCHEMA, id);
-                id
+        for o in self.transcoder.liveliness(key, alive, publish_time_ns) {
+            if o.kind == Kind::Liveliness {
+                self.summary.liveliness_events += 1;
             }
-        };
-        let data = json!({"key": key, "alive": alive}).to_string();
-        let t = self.last_stamp_ns;
-        self.write(
-            LIVELINESS_TOPIC,
-            id,
-            "liveliness",
-            t,
-            publish_time_ns,
-            data.as_bytes(),
-        )?;
-        self.summary.liveliness_events += 1;
+            self.write_out(o, publish_time_ns)?;
+        }
         Ok(())
     }
 
@@ -309,6 +295,7 @@ mod tests {
     use dom_proto::msg::{ArmCommand, SceneSpec};
     use dom_proto::scenario::ArmName;
     use dom_proto::wire::{encode, Message};
+    use serde_json::{json, Value};
     use std::io::Cursor;
 
     #[test]
@@ -361,18 +348,33 @@ mod tests {
             .unwrap()
             .expect("a summary section");
         let stats = summary.stats.expect("statistics");
-        assert_eq!(stats.message_count, 8);
-        assert_eq!(summary.channels.len(), 4);
+        // + the frame transform written with the first message
+        assert_eq!(stats.message_count, 9);
+        assert_eq!(summary.channels.len(), 5);
         for ch in summary.channels.values() {
             let sc = ch.schema.as_ref().expect("every channel has a schema");
             assert_eq!(sc.encoding, "jsonschema");
+            let schema: Value = serde_json::from_slice(&sc.data).unwrap();
+            crate::schema::foxglove_refusal(&schema).unwrap_or_else(|e| panic!("{}: {e}", sc.name));
         }
         let msgs: Vec<_> = mcap::MessageStream::new(&buf)
             .unwrap()
             .collect::<Result<_, _>>()
             .unwrap();
-        assert_eq!(msgs.len(), 8);
-        assert_eq!(msgs[4].log_time, 40);
-        assert_eq!(msgs[4].channel.topic, "dom/@v1/t/a");
+        assert_eq!(msgs.len(), 9);
+        assert_eq!(msgs[0].channel.topic, foxglove::TRANSFORM_TOPIC);
+        for m in &msgs {
+            let schema: Value =
+                serde_json::from_slice(&m.channel.schema.as_ref().unwrap().data).unwrap();
+            let v: Value = serde_json::from_slice(&m.data).unwrap();
+            crate::schema::conforms(&schema, &v)
+                .unwrap_or_else(|e| panic!("{}: {e}", m.channel.topic));
+        }
+        // log time: the epoch (first arrival 1 ns − stamp 0) plus the stamp (40 ns)
+        assert_eq!(msgs[5].log_time, 41);
+        assert_eq!(msgs[5].channel.topic, "dom/@v1/t/a");
+        let v: Value = serde_json::from_slice(&msgs[5].data).unwrap();
+        assert_eq!(v["stamp_ns"], 40);
+        assert_eq!(v["body"]["vel_m_s"], json!([0.0, 0.0]));
     }
 }
