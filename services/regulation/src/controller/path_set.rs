@@ -125,15 +125,17 @@ impl Regulator {
         self.path_set_step(&st, &o, fine, events)
     }
 
-    /// c₂ (Table I) on every grasping arm. It looks one step ahead: it acts from the
-    /// threshold plus the distance an end-effector covers in one nominal control period at
-    /// full speed.
+    /// c₂ (Table I) on every grasping arm, from [`Regulator::c2_activation_px`].
     fn c2_constraint(&self, input: &Input) -> (ConstraintTerm, Vec<bool>) {
-        let c = &self.cfg.control;
         let ee_refs: Vec<&EeClearance> = input.ee.iter().collect();
-        let activate =
-            self.cfg.constraints.ee_obstacle_px + c.max_ee_speed_px_s * self.cfg.nominal_dt();
-        c2_term(&ee_refs, activate, c.k_c2)
+        c2_term(&ee_refs, self.c2_activation_px(), self.cfg.control.k_c2)
+    }
+
+    /// The end-effector clearance below which c₂ acts, px: its threshold plus the distance an
+    /// end-effector covers in one nominal control period at full speed.
+    pub(super) fn c2_activation_px(&self) -> f64 {
+        let c = &self.cfg.control;
+        self.cfg.constraints.ee_obstacle_px + c.max_ee_speed_px_s * self.cfg.nominal_dt()
     }
 
     /// The baseline's step: eq. (34) with c₂ enforced.

@@ -87,8 +87,8 @@ impl EeEpisode {
 impl Regulator {
     /// Plans σ_EE for every arm: the pivot's target q on σ_p (at least [`EE_AHEAD_PX`] ahead,
     /// beyond the current risky segment, out of the collision region; S_d,p in the fine
-    /// phase), the end-effector shift Δr = J_d,p⁺ (q − s_p), then a clearance-keeping path from
-    /// each r_a to r_a + Δr_a.
+    /// phase), the end-effector shift Δr = J_d,p⁺ (q − s_p), then a path from each r_a to
+    /// r_a + Δr_a that keeps out of c₂'s activation band.
     ///
     /// Fails with [`RegulationError::EePath`] when there is no plan or an arm's path cannot
     /// be planned.
@@ -126,11 +126,13 @@ impl Regulator {
                 &others,
                 self.cfg.constraints.do_obstacle_px,
             );
+            // clear of c₂'s whole activation band: a path along its threshold would have c₂
+            // pushing the arm off it all the way
             let path = plan_ee_path_carrying(
                 &self.cfg.scene,
                 r,
                 r + *sh,
-                self.cfg.constraints.ee_obstacle_px,
+                self.c2_activation_px(),
                 carried.as_ref(),
             )?;
             paths.push(EePathTracker::new(path));
