@@ -243,7 +243,7 @@ fn task_plan() -> TaskPlan {
         crossings: vec![crossing()],
         chords_px: vec![50.0],
         exit_run_px: 0.0,
-        method: "general".into(),
+        method: dom_proto::msg::PlanMethod::General,
         feasible: true,
         strong_homotopic_like: true,
     }
@@ -394,7 +394,7 @@ fn corpus() -> Vec<Vec<u8>> {
                 residual: 0.001,
                 max_violation: 0.0,
                 iterations: 12,
-                status: "converged".into(),
+                status: dom_proto::msg::TargetStatus::Converged,
             },
         ),
         encode(
@@ -500,7 +500,7 @@ fn corpus() -> Vec<Vec<u8>> {
         26,
         0,
         &RpcFailure {
-            kind: "infeasible".into(),
+            kind: dom_proto::msg::RpcFailureKind::Infeasible,
             message: "no path".into(),
         },
     ));

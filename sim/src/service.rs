@@ -232,7 +232,7 @@ fn reply(plant: &Plant) -> PlantReply {
 
 fn sim_failure(e: SimError) -> RpcFailure {
     RpcFailure {
-        kind: "refused".into(),
+        kind: dom_proto::msg::RpcFailureKind::BadRequest,
         message: e.to_string(),
     }
 }

@@ -46,7 +46,7 @@ async fn target_service_contract() {
     assert_eq!(rep.schema, TargetReply::SCHEMA);
     assert_eq!(rep.stamp_ns, 5, "the reply carries the request's stamp");
     assert_eq!(rep.body.pivot, "s1");
-    assert_eq!(rep.body.status, "converged");
+    assert_eq!(rep.body.status, dom_proto::msg::TargetStatus::Converged);
     assert!(rep.body.residual < 1e-4);
     assert_eq!(rep.body.s_d.len(), 3);
 
@@ -61,7 +61,7 @@ async fn target_service_contract() {
     unknown.s0.retain(|p| p.id != "s3");
     match query::<TargetRequest, TargetReply>(&session, &keys.target_rpc(), 0, &unknown, T).await {
         Err(QueryError::Remote { kind, message, .. }) => {
-            assert_eq!(kind, "bad_request");
+            assert_eq!(kind, dom_proto::msg::RpcFailureKind::BadRequest);
             assert!(message.contains("s3"), "{message}");
         }
         other => panic!("expected a remote error, got {other:?}"),
@@ -128,7 +128,7 @@ async fn transfer_service_contract() {
         .await
         .unwrap();
     let plan = rep.body;
-    assert_eq!(plan.method, "forward");
+    assert_eq!(plan.method, dom_proto::msg::PlanMethod::Forward);
     assert!(plan.feasible && plan.strong_homotopic_like);
     assert_eq!(plan.ids, vec!["s1".to_string(), "s2".to_string()]);
     let p2 = plan.path_set.get("s2").unwrap();
@@ -225,7 +225,7 @@ async fn planner_service_contract() {
         .await
     {
         Err(QueryError::Remote { kind, message, .. }) => {
-            assert_eq!(kind, "bad_request");
+            assert_eq!(kind, dom_proto::msg::RpcFailureKind::BadRequest);
             assert!(message.contains("E1"), "{message}");
         }
         other => panic!("expected a remote error, got {other:?}"),

@@ -337,7 +337,9 @@ async fn plant_service_contract() {
     )
     .await
     {
-        Err(QueryError::Remote { kind, .. }) => assert_eq!(kind, "refused"),
+        Err(QueryError::Remote { kind, .. }) => {
+            assert_eq!(kind, dom_proto::msg::RpcFailureKind::BadRequest)
+        }
         other => panic!("expected a refusal, got {other:?}"),
     }
     // release: the arms stay Idle until enabled

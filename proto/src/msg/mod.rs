@@ -365,8 +365,8 @@ pub struct TaskPlan {
     /// that run, so c₁ stays relaxed over it (0: none).
     #[serde(default)]
     pub exit_run_px: f64,
-    /// `forward` or `general` (§IV).
-    pub method: String,
+    /// How the path set was built (§IV).
+    pub method: PlanMethod,
     pub feasible: bool,
     pub strong_homotopic_like: bool,
 }
@@ -583,8 +583,51 @@ pub struct TargetReply {
     /// Largest constraint violation at S_d.
     pub max_violation: f64,
     pub iterations: usize,
-    /// The solver's status, e.g. `converged`, `max_iterations`.
-    pub status: String,
+    /// How the solve of eq. (12) ended.
+    pub status: TargetStatus,
+}
+
+/// How the target's solve of eq. (12) ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum TargetStatus {
+    /// A feasible stationary point: residual and violation within the tolerance.
+    Converged,
+    /// The iteration limit was reached; S_d is the last iterate.
+    MaxIterations,
+    /// S_d violates the constraints beyond the tolerance.
+    Infeasible,
+    /// The QP solver failed.
+    SolverFailed,
+}
+
+/// How a path set was built (§IV).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum PlanMethod {
+    /// Forward path transfer (Algorithm 3).
+    Forward,
+    /// Pivot repositioning and deformable transfer (Algorithm 4).
+    General,
+    /// A bare pivot problem: one path, no transfer.
+    PivotOnly,
+}
+
+impl PlanMethod {
+    /// The method's wire name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PlanMethod::Forward => "forward",
+            PlanMethod::General => "general",
+            PlanMethod::PivotOnly => "pivot_only",
+        }
+    }
+}
+
+impl std::fmt::Display for PlanMethod {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
 }
 
 impl Message for TargetReply {
@@ -738,12 +781,51 @@ impl Message for ControlReply {
 /// The error body of a failed query (sent with `reply_err` by every queryable).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct RpcFailure {
-    /// A stable machine-readable kind (`bad_request`, `infeasible`, `internal`, …).
-    pub kind: String,
+    /// What kind of failure, for machines.
+    pub kind: RpcFailureKind,
     /// What a person needs to know.
     pub message: String,
 }
 
 impl Message for RpcFailure {
     const SCHEMA: &'static str = "dom.RpcFailure";
+}
+
+/// The kind of a failed query.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum RpcFailureKind {
+    /// The request did not decode or validate, or the service refused its content.
+    BadRequest,
+    /// The reply to a nested query did not make sense.
+    BadReply,
+    /// The planner found no path (in the free space it was asked to keep to).
+    NoPath,
+    /// The service ran but found no answer (an infeasible task).
+    Infeasible,
+    /// The service failed on its own side.
+    Internal,
+    /// A kind this build does not know (a newer peer).
+    #[serde(other)]
+    Unknown,
+}
+
+impl RpcFailureKind {
+    /// The kind's wire name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            RpcFailureKind::BadRequest => "bad_request",
+            RpcFailureKind::BadReply => "bad_reply",
+            RpcFailureKind::NoPath => "no_path",
+            RpcFailureKind::Infeasible => "infeasible",
+            RpcFailureKind::Internal => "internal",
+            RpcFailureKind::Unknown => "unknown",
+        }
+    }
+}
+
+impl std::fmt::Display for RpcFailureKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
 }

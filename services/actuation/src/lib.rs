@@ -145,24 +145,25 @@ impl RejectCounts {
     }
 }
 
-/// An arm's mode as actuation needs it.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+/// Whether an arm can be commanded, as actuation needs it: the arm's mode
+/// ([`dom_proto::msg::ArmMode`]) with its e-stop folded in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub enum ArmMode {
+pub enum ArmReadiness {
     /// Accepting velocity commands.
     Operational,
     /// Powered but not accepting motion (not started, or finished): commanded zero.
     Idle,
     /// Faulted, with the arm's fault code: every arm holds and a pause is requested.
-    Fault(String),
+    Fault(dom_proto::msg::plant::FaultCode),
     /// Emergency stop: never commanded; every other arm holds and a pause is requested.
     Estop,
 }
 
 /// What actuation needs to know about an arm: its mode and its end-effector image position.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct ArmState {
-    pub mode: ArmMode,
+pub struct ArmView {
+    pub mode: ArmReadiness,
     /// End-effector position in the image, px.
     pub ee_px: Point,
 }
@@ -181,7 +182,7 @@ pub enum ArmStateError {
 pub struct ArmStatus {
     pub arm: ArmName,
     /// The last reported mode (`None`: no state yet).
-    pub mode: Option<ArmMode>,
+    pub mode: Option<ArmReadiness>,
     /// Whether the arm state is missing or older than [`ARM_STATE_MAX_AGE_PERIODS`].
     pub state_stale: bool,
     /// The command sent, m/s in the base frame (`None`: nothing sent, e-stop).
@@ -259,7 +260,7 @@ struct Active {
 #[derive(Clone, Debug)]
 struct ArmSlot {
     spec: ArmSpec,
-    state: Option<(ArmState, u64)>,
+    state: Option<(ArmView, u64)>,
     /// Last velocity sent, m/s (zero after a stop or when nothing was sent).
     prev_m_s: [f64; 2],
 }
@@ -477,7 +478,7 @@ impl Actuator {
         &mut self,
         now_ns: u64,
         arm: ArmName,
-        state: &ArmState,
+        state: &ArmView,
     ) -> Result<(), ArmStateError> {
         let Some(i) = self.index(arm) else {
             self.bad_arm_states += 1;
@@ -491,7 +492,7 @@ impl Actuator {
         let paused = self.arms.iter().any(|s| {
             matches!(
                 s.state.as_ref().map(|(st, _)| &st.mode),
-                Some(ArmMode::Fault(_) | ArmMode::Estop)
+                Some(ArmReadiness::Fault(_) | ArmReadiness::Estop)
             )
         });
         if paused != self.paused {
@@ -604,7 +605,7 @@ impl Actuator {
             let name = slot.spec.name;
             let (mode, ee, stale) = match &slot.state {
                 Some((st, at)) => (
-                    Some(st.mode.clone()),
+                    Some(st.mode),
                     Some(st.ee_px),
                     now_ns.saturating_sub(*at) > state_max_ns,
                 ),
@@ -612,7 +613,7 @@ impl Actuator {
             };
             let mut status = ArmStatus {
                 arm: name,
-                mode: mode.clone(),
+                mode,
                 state_stale: stale,
                 vel_m_s: None,
                 limited: false,
@@ -620,7 +621,7 @@ impl Actuator {
                 watchdog_tripped,
                 ee_clearance_px: ee.map(|p| self.scene.clearance(p).0),
             };
-            if mode == Some(ArmMode::Estop) {
+            if mode == Some(ArmReadiness::Estop) {
                 // never command an arm in e-stop
                 sent.push([0.0; 2]);
                 statuses.push(status);
@@ -628,7 +629,10 @@ impl Actuator {
             }
             let run = match (active, ee) {
                 (Some(a), Some(p))
-                    if !self.paused && !a.hold && !stale && mode == Some(ArmMode::Operational) =>
+                    if !self.paused
+                        && !a.hold
+                        && !stale
+                        && mode == Some(ArmReadiness::Operational) =>
                 {
                     Some((a.vel_px_s[i], p))
                 }

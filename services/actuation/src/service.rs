@@ -66,7 +66,7 @@
 //! lost frames is the same run for a seed and a fault spec. Realtime keeps the wall-clock
 //! watchdog above.
 
-use crate::{ActuationStatus, Actuator, ArmMode, ArmState as ActArmState, TickEffects};
+use crate::{ActuationStatus, Actuator, ArmReadiness, ArmView, TickEffects};
 use dom_proto::keys::Service;
 use dom_proto::msg::{ActuationReport, ArmActuation, ArmCommand, ArmState, VelocityCommand};
 use dom_proto::scenario::{ArmName, ClockKind};
@@ -76,17 +76,17 @@ use std::time::Duration;
 use zenoh::sample::SampleKind;
 
 /// The actuator's view of a reported arm state.
-pub fn arm_state_of(s: &ArmState) -> ActArmState {
+pub fn arm_state_of(s: &ArmState) -> ArmView {
     let mode = if s.estop {
-        ArmMode::Estop
+        ArmReadiness::Estop
     } else {
         match s.mode {
-            dom_proto::msg::ArmMode::Operational => ArmMode::Operational,
-            dom_proto::msg::ArmMode::Idle => ArmMode::Idle,
-            dom_proto::msg::ArmMode::Fault(code) => ArmMode::Fault(format!("{code:?}")),
+            dom_proto::msg::ArmMode::Operational => ArmReadiness::Operational,
+            dom_proto::msg::ArmMode::Idle => ArmReadiness::Idle,
+            dom_proto::msg::ArmMode::Fault(code) => ArmReadiness::Fault(code),
         }
     };
-    ActArmState {
+    ArmView {
         mode,
         ee_px: s.ee_px,
     }

@@ -1,4 +1,5 @@
 use super::*;
+use dom_proto::msg::plant::FaultCode;
 use dom_proto::msg::ArmVelocity;
 use proptest::prelude::*;
 
@@ -50,9 +51,9 @@ fn cmd(arms: &[(ArmName, Point)], hold: bool) -> VelocityCommand {
     }
 }
 
-fn operational(ee: Point) -> ArmState {
-    ArmState {
-        mode: ArmMode::Operational,
+fn operational(ee: Point) -> ArmView {
+    ArmView {
+        mode: ArmReadiness::Operational,
         ee_px: ee,
     }
 }
@@ -574,8 +575,8 @@ fn fault_or_estop_hold_every_arm_and_request_a_pause() {
     assert!(out.commands.iter().all(|c| norm2(c.vel_m_s) > 0.0));
     assert!(!out.status.pause_requested);
     // the left arm faults: both arms get zero, pause requested
-    let fault = ArmState {
-        mode: ArmMode::Fault("joint_torque".into()),
+    let fault = ArmView {
+        mode: ArmReadiness::Fault(FaultCode::ObstacleCollision),
         ee_px: FREE,
     };
     a.on_arm_state(PERIOD, ArmName::Left, &fault).unwrap();
@@ -585,8 +586,8 @@ fn fault_or_estop_hold_every_arm_and_request_a_pause() {
     assert!(out.commands.iter().all(|c| c.vel_m_s == [0.0, 0.0]));
     assert!(out.status.pause_requested && a.pause_requested());
     // the right arm is e-stopped too: it gets no command at all
-    let estop = ArmState {
-        mode: ArmMode::Estop,
+    let estop = ArmView {
+        mode: ArmReadiness::Estop,
         ee_px: right_ee,
     };
     a.on_arm_state(2 * PERIOD, ArmName::Right, &estop).unwrap();
@@ -628,8 +629,8 @@ fn hold_idle_and_unknown_state_give_zero() {
     assert_eq!(vel(&out, ArmName::Left), Some([0.0, 0.0]));
     assert!(out.status.hold);
     // idle
-    let idle = ArmState {
-        mode: ArmMode::Idle,
+    let idle = ArmView {
+        mode: ArmReadiness::Idle,
         ee_px: FREE,
     };
     a.on_arm_state(0, ArmName::Left, &idle).unwrap();
@@ -728,13 +729,13 @@ proptest! {
                 Event::State { x, y, mode } => {
                     which = 1 - which;
                     let m = match mode {
-                        0 => ArmMode::Fault("x".into()),
-                        1 => ArmMode::Estop,
-                        2 => ArmMode::Idle,
-                        _ => ArmMode::Operational,
+                        0 => ArmReadiness::Fault(FaultCode::WorkspaceLimit),
+                        1 => ArmReadiness::Estop,
+                        2 => ArmReadiness::Idle,
+                        _ => ArmReadiness::Operational,
                     };
                     ee[which] = Point::new(x, y);
-                    a.on_arm_state(now, arms[which], &ArmState { mode: m, ee_px: ee[which] }).unwrap();
+                    a.on_arm_state(now, arms[which], &ArmView { mode: m, ee_px: ee[which] }).unwrap();
                 }
                 Event::Tick { dt_ms } => {
                     now += dt_ms * MS;

@@ -94,8 +94,8 @@ pub struct PlanDoc {
     pub feasible: bool,
     /// Definition 1 for the set (true for a bare pivot problem: a singleton set).
     pub strong_homotopic_like: bool,
-    /// `forward`, `general`, or `pivot_only` for a bare pivot problem.
-    pub method: String,
+    /// How the set was built; `pivot_only` for a bare pivot problem.
+    pub method: dom_proto::msg::PlanMethod,
     pub pivot: Option<String>,
     /// σ_p as planned, from start to goal, px.
     pub pivot_path: Vec<Point>,
@@ -169,7 +169,7 @@ pub fn plan_scenario(s: &Scenario, cost: CostKind) -> Result<PlanDoc, PlanFailur
                 seed: params.seed,
                 feasible: true,
                 strong_homotopic_like: true,
-                method: "pivot_only".into(),
+                method: dom_proto::msg::PlanMethod::PivotOnly,
                 pivot: None,
                 pivot_path: pts.clone(),
                 pivot_path_repositioned: pts,
@@ -292,8 +292,8 @@ fn plan_object(
         feasible: out.feasible,
         strong_homotopic_like: out.strong_homotopic_like,
         method: match out.method {
-            dom_transfer::Method::Forward => "forward".into(),
-            dom_transfer::Method::General => "general".into(),
+            dom_transfer::Method::Forward => dom_proto::msg::PlanMethod::Forward,
+            dom_transfer::Method::General => dom_proto::msg::PlanMethod::General,
         },
         pivot: Some(target.pivot.clone()),
         pivot_path: plan.path.points().to_vec(),

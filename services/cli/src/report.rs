@@ -69,7 +69,7 @@ pub struct RunReport {
     pub message: String,
     /// Why the run failed (`None` on success).
     pub failure: Option<Failure>,
-    pub plan_method: Option<String>,
+    pub plan_method: Option<dom_proto::msg::PlanMethod>,
     pub frames: u64,
     pub wall_s: f64,
     pub service_errors: Vec<String>,
@@ -438,7 +438,7 @@ impl Recorder {
             final_phase: status.map(|s| s.phase),
             message: status.map_or(String::new(), |s| s.message.clone()),
             failure,
-            plan_method: self.plan.as_ref().map(|p| p.method.clone()),
+            plan_method: self.plan.as_ref().map(|p| p.method),
             frames: self.frames,
             wall_s: 0.0,
             service_errors: service_errors.to_vec(),

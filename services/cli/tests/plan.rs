@@ -93,7 +93,7 @@ fn fig12_equal_widths_take_the_shorter_path() {
 #[test]
 fn fig13a_assumptions_fail_and_the_general_procedure_is_feasible() {
     let d = plan("fig13a", None);
-    assert_eq!(d.method, "general");
+    assert_eq!(d.method, dom_proto::msg::PlanMethod::General);
     assert!((d.delta_p.unwrap() - 70.0).abs() < 1e-9);
     let t = d.transfer.as_ref().unwrap();
     assert!(!t.assumptions.holds);
@@ -104,7 +104,7 @@ fn fig13a_assumptions_fail_and_the_general_procedure_is_feasible() {
 fn narrow_passage_direct_transfer_collides_and_general_fixes_it() {
     let d = plan("narrow-passage", None);
     let t = d.transfer.as_ref().unwrap();
-    assert_eq!(d.method, "general");
+    assert_eq!(d.method, dom_proto::msg::PlanMethod::General);
     assert_eq!(t.direct_transfer_colliding, vec!["s2".to_string()]);
     assert!(d.feasible, "{:?}", t.paths);
     // the pivot takes the wider (E2,E3) passage although the path is longer
@@ -188,7 +188,7 @@ fn plan_json_has_the_documented_keys() {
 #[test]
 fn bare_pivot_problem_plans_only_the_pivot() {
     let d = plan("fig12b", None);
-    assert_eq!(d.method, "pivot_only");
+    assert_eq!(d.method, dom_proto::msg::PlanMethod::PivotOnly);
     assert!(d.path_set.is_empty());
     assert_eq!(d.pivot_path.first().copied(), Some(Point::new(60.0, 240.0)));
     assert_eq!(d.pivot_path.last().copied(), Some(Point::new(580.0, 240.0)));

@@ -32,8 +32,8 @@ pub fn handle(req: &PivotPlanRequest) -> Result<PivotPlanReply, RpcFailure> {
     )
     .map_err(|e| RpcFailure {
         kind: match e {
-            PlanError::NoPath { .. } => "no_path".into(),
-            _ => "bad_request".into(),
+            PlanError::NoPath { .. } => dom_proto::msg::RpcFailureKind::NoPath,
+            _ => dom_proto::msg::RpcFailureKind::BadRequest,
         },
         message: e.to_string(),
     })?;

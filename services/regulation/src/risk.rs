@@ -236,7 +236,7 @@ mod tests {
             crossings: vec![],
             chords_px: vec![],
             exit_run_px: 0.0,
-            method: "forward".into(),
+            method: dom_proto::msg::PlanMethod::Forward,
             feasible: true,
             strong_homotopic_like: true,
         }

@@ -20,8 +20,9 @@ use crate::{Event, Regulator, RegulatorConfig};
 use dom_proto::keys::{Keys, Service};
 use dom_proto::msg::{
     ActuationReport, ArmEePath, ArmState, ControlAction, ControlReply, ControlRequest, EePathPlan,
-    NamedPoint, PathSetRequest, PerceptionState, PivotPlanReply, PivotPlanRequest,
-    RegulationStatus, SceneSpec, TargetReply, TargetRequest, TaskPlan, VelocityCommand,
+    NamedPoint, PathSetRequest, PerceptionState, PivotPlanReply, PivotPlanRequest, PlanMethod,
+    RegulationStatus, RpcFailureKind, SceneSpec, TargetReply, TargetRequest, TaskPlan,
+    VelocityCommand,
 };
 use dom_proto::scenario::derive::{clearance_fallbacks, derive_planner_params, TaskGeometry};
 use dom_proto::scenario::{ClockKind, ControllerKind, CostKind, BARE_PIVOT_CLEARANCE_PX};
@@ -66,7 +67,9 @@ pub enum PlanningError {
     #[error("the scenario has no object and task")]
     NoTask,
     #[error("the path set is not feasible (method {method})")]
-    Infeasible { method: String },
+    Infeasible { method: PlanMethod },
+    #[error("no pivot path was planned")]
+    NoPlan,
     #[error("no pivot path from the object to its target, even in the {clearance_px} px-interior of the free space")]
     NoPivotPath { clearance_px: f64 },
 }
@@ -114,9 +117,7 @@ pub async fn plan_task(
     match (fallback, last_err) {
         (Some(plan), _) => Ok(plan),
         (None, Some(e)) => Err(e),
-        (None, None) => Err(PlanningError::Infeasible {
-            method: "none".into(),
-        }),
+        (None, None) => Err(PlanningError::NoPlan),
     }
 }
 
@@ -163,7 +164,7 @@ async fn plan_once(
             stage: "target",
             source: QueryError::Remote {
                 key: keys.target_rpc(),
-                kind: "bad_reply".into(),
+                kind: RpcFailureKind::BadReply,
                 message: format!("pivot {} is not a feedback point", target.pivot),
             },
         });
@@ -223,7 +224,10 @@ async fn plan_once(
             }
             // no path in this δ-interior: a compressible object may still be squeezed
             // through with a smaller δ
-            Err(QueryError::Remote { kind, .. }) if kind == "no_path" => {
+            Err(QueryError::Remote {
+                kind: RpcFailureKind::NoPath,
+                ..
+            }) => {
                 tracing::info!(delta, "no pivot path in the δ-interior; trying a smaller δ");
             }
             Err(e) => return Err(q("planner")(e)),

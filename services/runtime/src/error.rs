@@ -50,7 +50,7 @@ pub enum QueryError {
     #[error("{key} answered with an error ({kind}): {message}")]
     Remote {
         key: String,
-        kind: String,
+        kind: dom_proto::msg::RpcFailureKind,
         message: String,
     },
 }

@@ -917,7 +917,7 @@ mod tests {
             .await
             .unwrap();
         let body = RpcFailure {
-            kind: "k".into(),
+            kind: dom_proto::msg::RpcFailureKind::Internal,
             message: "m".into(),
         };
         let mut fates = Vec::new();

@@ -3,6 +3,7 @@
 use crate::error::{QueryError, RuntimeError};
 use crate::faults::{Fate, Injector};
 use crate::node::Stats;
+use dom_proto::msg::RpcFailureKind;
 use dom_proto::wire::{decode, encode, Envelope, Message, SeqGuard, MIME_JSON};
 use std::collections::HashMap;
 use std::marker::PhantomData;
@@ -328,7 +329,7 @@ pub async fn query<Req: Message, Rep: Message>(
                     }),
                     Err(_) => Err(QueryError::Remote {
                         key: key.to_string(),
-                        kind: "unknown".into(),
+                        kind: RpcFailureKind::Unknown,
                         message: String::from_utf8_lossy(&bytes).into_owned(),
                     }),
                 }
@@ -358,7 +359,7 @@ pub fn request_of<Req: Message>(query: &Query, stats: &Stats) -> Result<Envelope
     let Some(payload) = query.payload() else {
         stats.reject(&key, "empty");
         return Err(RpcFailure {
-            kind: "bad_request".into(),
+            kind: RpcFailureKind::BadRequest,
             message: format!("a {} payload is required", Req::SCHEMA),
         });
     };
@@ -366,7 +367,7 @@ pub fn request_of<Req: Message>(query: &Query, stats: &Stats) -> Result<Envelope
         stats.reject(&key, e.kind());
         tracing::warn!(%key, error = %e, "request refused");
         RpcFailure {
-            kind: "bad_request".into(),
+            kind: RpcFailureKind::BadRequest,
             message: e.to_string(),
         }
     })
@@ -429,7 +430,7 @@ where
                     .unwrap_or_else(|e| {
                         tracing::error!(%key, "handler panicked: {e}");
                         Err(RpcFailure {
-                            kind: "internal".into(),
+                            kind: RpcFailureKind::Internal,
                             message: "the service failed on this request".into(),
                         })
                     });

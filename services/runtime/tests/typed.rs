@@ -93,7 +93,7 @@ async fn queries_round_trip_and_report_remote_errors() {
             let result = request_of::<ArmCommand>(&query, &stats).and_then(|req| {
                 if req.body.vel_m_s[0] < 0.0 {
                     Err(RpcFailure {
-                        kind: "infeasible".into(),
+                        kind: dom_proto::msg::RpcFailureKind::Infeasible,
                         message: "negative".into(),
                     })
                 } else {
@@ -109,7 +109,9 @@ async fn queries_round_trip_and_report_remote_errors() {
         .unwrap();
     assert_eq!(rep.body.vel_m_s[0], 0.2);
     match query::<ArmCommand, ArmCommand>(&session, &key, 0, &cmd(-0.1), t).await {
-        Err(QueryError::Remote { kind, .. }) => assert_eq!(kind, "infeasible"),
+        Err(QueryError::Remote { kind, .. }) => {
+            assert_eq!(kind, dom_proto::msg::RpcFailureKind::Infeasible)
+        }
         other => panic!("expected a remote error, got {other:?}"),
     }
     // a raw garbage request is refused with bad_request and counted

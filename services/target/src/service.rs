@@ -2,7 +2,7 @@
 //! [`TargetRequest`] with [`TargetReply`] (Algorithm 5, eq. 12).
 
 use crate::{determine_target, SolveStatus, TargetError, TargetParams};
-use dom_proto::msg::{NamedPoint, TargetReply, TargetRequest};
+use dom_proto::msg::{NamedPoint, TargetReply, TargetRequest, TargetStatus};
 use dom_proto::wire::Envelope;
 use dom_runtime::typed::serve_rpc;
 use dom_runtime::{Node, RpcFailure, RuntimeError, Shutdown};
@@ -31,10 +31,10 @@ pub fn handle(req: &TargetRequest) -> Result<TargetReply, RpcFailure> {
     )
     .map_err(failure)?;
     let status = match r.status {
-        SolveStatus::Converged => "converged",
-        SolveStatus::MaxIterations => "max_iterations",
-        SolveStatus::Infeasible => "infeasible",
-        SolveStatus::SolverFailed { .. } => "solver_failed",
+        SolveStatus::Converged => TargetStatus::Converged,
+        SolveStatus::MaxIterations => TargetStatus::MaxIterations,
+        SolveStatus::Infeasible => TargetStatus::Infeasible,
+        SolveStatus::SolverFailed { .. } => TargetStatus::SolverFailed,
     };
     Ok(TargetReply {
         pivot: r.pivot,
@@ -46,13 +46,13 @@ pub fn handle(req: &TargetRequest) -> Result<TargetReply, RpcFailure> {
         residual: r.residual,
         max_violation: r.max_violation,
         iterations: r.iterations,
-        status: status.into(),
+        status,
     })
 }
 
 fn failure(e: TargetError) -> RpcFailure {
     RpcFailure {
-        kind: "bad_request".into(),
+        kind: dom_proto::msg::RpcFailureKind::BadRequest,
         message: e.to_string(),
     }
 }

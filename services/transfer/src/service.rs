@@ -28,7 +28,7 @@ pub fn handle(req: &PathSetRequest) -> Result<TaskPlan, RpcFailure> {
     let sd_ids: Vec<&str> = req.sd.iter().map(|p| p.id.as_str()).collect();
     if ids.iter().map(String::as_str).ne(sd_ids.iter().copied()) {
         return Err(RpcFailure {
-            kind: "bad_request".into(),
+            kind: dom_proto::msg::RpcFailureKind::BadRequest,
             message: "s0 and sd must list the same ids in the same order".into(),
         });
     }
@@ -78,8 +78,8 @@ pub fn task_plan(input: &TransferInput, out: &crate::TransferOutput) -> TaskPlan
         chords_px,
         exit_run_px: input.params.exit_run(),
         method: match out.method {
-            Method::Forward => "forward".into(),
-            Method::General => "general".into(),
+            Method::Forward => dom_proto::msg::PlanMethod::Forward,
+            Method::General => dom_proto::msg::PlanMethod::General,
         },
         feasible: out.feasible,
         strong_homotopic_like: out.strong_homotopic_like,
@@ -110,7 +110,7 @@ pub fn formation_chord(
 
 fn failure(e: TransferError) -> RpcFailure {
     RpcFailure {
-        kind: "bad_request".into(),
+        kind: dom_proto::msg::RpcFailureKind::BadRequest,
         message: e.to_string(),
     }
 }

@@ -207,7 +207,7 @@ pub fn straight_plan(ids: &[String], s0: &[Point], sd: &[Point], pivot: &str) ->
         crossings: vec![],
         chords_px: vec![],
         exit_run_px: 0.0,
-        method: "forward".into(),
+        method: dom_proto::msg::PlanMethod::Forward,
         feasible: true,
         strong_homotopic_like: true,
     }
