@@ -83,3 +83,102 @@ fn an_end_effector_moving_away_from_obstacles_is_not_counted() {
         report.min_ee_obstacle_px
     );
 }
+
+/// single-point with a low block T under the sheet next to its grasp, 5 px below its bottom
+/// edge (y = 280): dragged down the image, the sheet runs onto T while the end-effector, at
+/// the sheet's right edge (x = 200), passes 15 px clear of it.
+fn sheet_above_a_block() -> Scenario {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../sim/scenarios/single-point.toml"
+    );
+    let text = std::fs::read_to_string(path).expect("single-point.toml reads");
+    let block = "[[obstacles]]\nname = \"T\"\npolygon = [[150, 285], [185, 285], [185, 300], [150, 300]]\n\n[object]";
+    let edited = text.replacen("[object]", block, 1);
+    assert_ne!(edited, text, "the [object] table was found");
+    Scenario::from_toml_str(&edited).expect("the edited scenario loads")
+}
+
+/// The sheet dragged onto T: the object touches it (d(O,E) within the plant's contact
+/// tolerance, counted in do_obstacle_contact_s) while the end-effector stays clear; dragged
+/// the other way, away from T, no contact time is counted.
+#[test]
+fn an_object_dragged_onto_an_obstacle_is_counted_as_contact_time() {
+    let s = sheet_above_a_block();
+    let (p, report) = drive(&s, ArmName::Right, DOWN, 2.0);
+    assert_eq!(p.arm_state(ArmName::Right).mode, ArmMode::Operational);
+    assert_eq!(report.ee_obstacle_contacts, 0);
+    assert!(
+        report.min_ee_obstacle_px > 10.0,
+        "{}",
+        report.min_ee_obstacle_px
+    );
+    assert!(
+        report.min_do_obstacle_px < 1.0,
+        "{}",
+        report.min_do_obstacle_px
+    );
+    // the sheet runs onto T and then slides round it: in contact for at least one frame,
+    // never for longer than the drive
+    assert!(
+        (1.0 / RATE_HZ - 1e-9..=2.0).contains(&report.do_obstacle_contact_s),
+        "contact time {} s",
+        report.do_obstacle_contact_s
+    );
+    let (_, away) = drive(&s, ArmName::Right, [-DOWN[0], -DOWN[1]], 2.0);
+    assert_eq!(away.do_obstacle_contact_s, 0.0);
+    assert!(
+        away.min_do_obstacle_px >= 4.0,
+        "{}",
+        away.min_do_obstacle_px
+    );
+}
+
+/// The right arm's base-frame velocity that moves its end-effector down the image, m/s.
+const DOWN: [f64; 2] = [0.0, -0.03];
+
+/// Two arms pulling the narrow-passage sheet apart stretch it up to the plant's pull limit
+/// (where the arms give), and max_strain reports it; held still, the sheet is not strained.
+#[test]
+fn a_sheet_pulled_apart_is_reported_strained() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../sim/scenarios/narrow-passage.toml"
+    );
+    let s = Scenario::load(std::path::Path::new(path)).expect("narrow-passage.toml loads");
+    let obj = s.object.as_ref().expect("an object");
+    let limit = obj.material.pull_limit(obj.kind);
+    let pulled = drive_both(&s, [[0.0, -0.03], [0.0, 0.03]], 2.0);
+    let still = drive_both(&s, [[0.0, 0.0], [0.0, 0.0]], 2.0);
+    assert!(
+        pulled.max_strain >= 0.5 * limit,
+        "pulled apart: max strain {} against the pull limit {limit}",
+        pulled.max_strain
+    );
+    assert!(
+        still.max_strain < 0.25 * limit,
+        "held still: max strain {}",
+        still.max_strain
+    );
+}
+
+/// Drives both arms (left, right) at `v` (base frames, m/s) for `seconds`; the report.
+fn drive_both(s: &Scenario, v: [[f64; 2]; 2], seconds: f64) -> RunReport {
+    let mut p = Plant::new(s, 1).expect("plant");
+    let mut rec = Recorder::new(s, ControllerKind::Pathset, 1).expect("recorder");
+    rec.on_truth(&p.truth());
+    let n = (seconds * RATE_HZ).round() as u64;
+    for k in 1..=n {
+        for (arm, v) in [(ArmName::Left, v[0]), (ArmName::Right, v[1])] {
+            let c = ArmCommand {
+                seq: k,
+                stamp_ns: p.time_ns(),
+                velocity_m_s: v,
+            };
+            let _ = p.command(arm, c);
+        }
+        p.step(1.0 / RATE_HZ).expect("step");
+        rec.on_truth(&p.truth());
+    }
+    rec.finish(None, &[])
+}
