@@ -464,13 +464,25 @@ async fn replay_at_speed_two_takes_half_the_recorded_plant_time() {
     .unwrap();
     assert!(!summary.stopped_early);
     let t = arrivals.lock().unwrap().clone();
-    // every frame of the report replayed; the recorder may also hold the truth sample the
-    // plant published as the run ended (after the report's last frame)
-    let n = t.len() as u64;
+    // every frame of the report replayed (the replay's own count: truth is telemetry, which
+    // Zenoh may drop for a subscriber on a loaded machine); the recorder may also hold the
+    // truth sample the plant published as the run ended (after the report's last frame)
+    let published = summary
+        .per_key
+        .iter()
+        .filter(|(k, _)| k.ends_with("/plant/truth"))
+        .map(|(_, n)| *n)
+        .sum::<u64>();
     assert!(
-        (out.report.frames..=out.report.frames + 1).contains(&n),
-        "{n} truth samples replayed for {} frames",
+        (out.report.frames..=out.report.frames + 1).contains(&published),
+        "{published} truth samples replayed for {} frames",
         out.report.frames
+    );
+    // and they arrived, all but a few
+    assert!(
+        t.len() as u64 * 10 >= published * 9,
+        "{} of {published} truth samples arrived",
+        t.len()
     );
     let span = t.last().unwrap().duration_since(t[0]).as_secs_f64();
     let want = plant_s / speed;
