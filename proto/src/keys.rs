@@ -1,6 +1,6 @@
 //! Every Zenoh key expression of dom, built in one place.
 //!
-//! Layout (DESIGN.md "Key space"):
+//! Layout (docs/design.md, "Key space"):
 //!
 //! * data:        `dom/@v1/<rig>/<service>/<topic>`
 //! * queryables:  `dom/@v1/<rig>/<service>/rpc/<name>`

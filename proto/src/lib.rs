@@ -10,8 +10,8 @@
 //! * [`passage`] — [`Passage`] (an obstacle pair, its segment and width, §III-B) and the
 //!   crossings of a path through passages.
 //! * [`pathset`] — [`PathSet`], one path per feedback point.
-//! * [`scenario`] — the TOML scenario file of DESIGN.md, with validation that names the key,
-//!   the value and what was expected.
+//! * [`scenario`] — the TOML scenario file of docs/design.md, with validation that names the
+//!   key, the value and what was expected.
 //! * [`schema`] — the JSON Schemas of the wire messages, generated from their types, their
 //!   Foxglove form, and [`for_each_message!`], the one list of message types.
 //! * [`rng`] — the one seeded random generator of the project, so that a seed means the same

@@ -1,5 +1,5 @@
-//! Wire messages of the pipeline (DESIGN.md): each is a [`Message`] with a schema name and a
-//! `validate` that refuses non-finite numbers and inconsistent sizes.
+//! Wire messages of the pipeline (docs/design.md, "Key space"): each is a [`Message`] with a
+//! schema name and a `validate` that refuses non-finite numbers and inconsistent sizes.
 //!
 //! Units: image space in px (and px/s), arm base frames in m (and m/s).
 

@@ -1,8 +1,8 @@
 //! Scenario files (TOML): the scene, the object, the task and the parameters of one run.
 //!
-//! The field names are a contract that other tools and people write to (DESIGN.md): new
-//! sections may be added, existing names are never renamed. Unknown keys are errors, and
-//! every error names the key, the value and what was expected:
+//! The field names are a contract that other tools and people write to (docs/design.md,
+//! "Scenario files"): new sections may be added, existing names are never renamed. Unknown
+//! keys are errors, and every error names the key, the value and what was expected:
 //!
 //! ```
 //! use dom_proto::Scenario;
@@ -602,7 +602,7 @@ impl Default for ControlParams {
     }
 }
 
-/// Which clock drives the run (DESIGN.md "Time").
+/// Which clock drives the run (docs/design.md, "Time").
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum ClockKind {

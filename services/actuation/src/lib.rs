@@ -1,6 +1,6 @@
 //! # dom-actuation — image-space velocity commands to arm commands
 //!
-//! [`Actuator`] is a pure state machine between regulation and the arms (DESIGN.md, step 6).
+//! [`Actuator`] is a pure state machine between regulation and the arms (docs/design.md, step 6).
 //! It takes the image-space end-effector velocities of a [`VelocityCommand`] (px/s), and on
 //! every [`Actuator::tick`] produces one [`ArmCommand`] per arm in the arm's base frame (m/s,
 //! via the [`ArmSpec`] calibration and `workspace.px_per_m`), enforcing, in this order:

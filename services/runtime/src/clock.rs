@@ -1,6 +1,6 @@
 //! Time as the services see it: the plant's sim time.
 //!
-//! Every stamp on the wire is plant time in ns (DESIGN.md "Time"). In lockstep, time moves
+//! Every stamp on the wire is plant time in ns (docs/design.md, "Time"). In lockstep, time moves
 //! only with the plant's messages; in realtime the plant's time follows the wall clock, so a
 //! service's "now" is the last plant stamp plus the wall time since it arrived.
 

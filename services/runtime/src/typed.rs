@@ -16,7 +16,7 @@ use zenoh::query::{Query, Queryable};
 use zenoh::sample::Sample;
 use zenoh::Session;
 
-/// Delivery class of a publisher (DESIGN.md: commands are reliable and block under
+/// Delivery class of a publisher (docs/design.md: commands are reliable and block under
 /// congestion; telemetry may be dropped).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Qos {
