@@ -18,7 +18,8 @@
 //! to the same message, and is safe to use: the geometry it carries (paths, polygons, scenes,
 //! matrices) can be queried by the dom-proto API the services call, with finite results.
 //!
-//! `regression_corpus` replays the inputs that once crashed or were wrongly accepted.
+//! `regression_corpus` replays inputs the fuzzers found, each with what its own decoder must
+//! say about it (docs/testing.md, "Fuzzing").
 
 #[path = "fuzzkit/mod.rs"]
 mod fuzzkit;
@@ -1087,10 +1088,10 @@ fn bytes(rng: &mut Rng, pool: &fuzzkit::Pool) -> Vec<u8> {
     }
 }
 
-/// Least cases a second of `decoders_structured` (measured about 1 100 on 2 cores, beside
-/// the other target): a run below it fails.
+/// Least cases a second of `decoders_structured`, about a tenth of its rate on 2 cores
+/// beside the other target (docs/benchmarks.md, "Fuzzing"): a run below it fails.
 const MIN_STRUCTURED_PER_S: f64 = 100.0;
-/// Least cases a second of `decoders_bytes` (measured 760–1 300).
+/// Least cases a second of `decoders_bytes`, chosen as for `decoders_structured`.
 const MIN_BYTES_PER_S: f64 = 100.0;
 
 #[test]

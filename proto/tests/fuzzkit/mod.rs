@@ -20,7 +20,8 @@
 //!
 //! A timed run that did fewer than its target's minimum (`min_cases_per_s` × the budget)
 //! fails: a fuzzer that hardly ran proves nothing. Each target's minimum is about a tenth of
-//! the rate measured on 2 cores with the other targets running beside it (README, Fuzzing).
+//! the rate measured on 2 cores with the other targets running beside it (docs/benchmarks.md,
+//! "Fuzzing").
 
 #![allow(dead_code)]
 

@@ -12,6 +12,10 @@
 //!
 //! A pure library: no I/O, no async. Bad input is a typed [`PerceptionError`]; a refused frame
 //! leaves the estimator's state unchanged, so the caller can count it and drop it.
+//!
+//! The Zenoh service wrapper is the module `service`, compiled only with the cargo feature
+//! `service` (enabled by dom-cli and dom-tests): without it this crate depends on neither
+//! zenoh, tokio nor clap.
 
 pub mod geometry;
 #[cfg(feature = "service")]

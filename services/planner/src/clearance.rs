@@ -30,8 +30,8 @@ use crate::grid::{Grid, CELL_MARGIN_PX};
 use dom_proto::{Aabb, Point, Polygon, Scene, Segment};
 
 /// Side of the classified cells, px. Smaller cells leave fewer "mixed" cells near obstacles
-/// (fewer exact tests per query) but take longer to build; 4 px measured best on the
-/// 500×300, 60-obstacle benchmark scenes.
+/// (fewer exact tests per query) but take longer to build; 4 px is the best of that trade on
+/// the 500×300, 60-obstacle benchmark scenes (`dom bench plan`).
 pub const FINE_CELL_PX: f64 = 4.0;
 
 /// Side of the coarse cells that select candidate obstacles for the fine cells, px.

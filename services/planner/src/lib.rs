@@ -26,6 +26,10 @@
 //!   in int_δp(X_free). It minimises length like [`CostKind::Length`]; only the δ differs.
 //!
 //! [`default_clearance`] implements the first two rules.
+//!
+//! The Zenoh service wrapper is the module `service`, compiled only with the cargo feature
+//! `service` (enabled by dom-cli and dom-tests): without it this crate depends on neither
+//! zenoh, tokio nor clap.
 
 #![warn(missing_docs)]
 

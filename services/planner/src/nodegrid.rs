@@ -27,9 +27,10 @@
 use dom_proto::Point;
 
 /// Target mean number of nodes per cell when the tree holds its expected node count: the
-/// cell side is `(image area · NODES_PER_CELL / expected nodes)^{1/2}`. Measured on the
-/// benchmark scenes (Near replay and instruction counts of whole plans): 8 beats 4 (fewer rows
-/// per disc scan) and 12–16 (longer row shifts per insertion, more nodes per Nearest cell).
+/// cell side is `(image area · NODES_PER_CELL / expected nodes)^{1/2}`. Chosen on the
+/// benchmark scenes (`dom bench plan`, instruction counts of whole plans): fewer nodes per
+/// cell mean more rows per disc scan, more mean longer row shifts per insertion and more
+/// nodes per Nearest cell.
 pub const NODES_PER_CELL: f64 = 8.0;
 
 /// Smallest cell side, px.
@@ -557,9 +558,8 @@ const KNN_BINS: usize = 32;
 
 /// Margin on the guessed k-th neighbour distance of [`NodeGrid::k_nearest`] (and on the
 /// regrown radius of a retry). The guess already tracks the mean k-th distance found, so
-/// about half the first scans hold k nodes; measured on the benchmark scenes, a second scan
-/// now and then costs less than scanning wider every time (1.15: +1 %, 1.3: +4 %
-/// instructions).
+/// about half the first scans hold k nodes; on the benchmark scenes (`dom bench plan`) a
+/// second scan now and then costs fewer instructions than a wider margin on every scan.
 pub const KNN_GUESS_MARGIN: f64 = 1.0;
 
 /// Rate of the running mean of (k-th neighbour distance / uniform estimate) that scales the

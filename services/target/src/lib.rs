@@ -9,6 +9,10 @@
 //! 4. solves (12) for the incomplete points ([`solve`], line 8).
 //!
 //! Pure library: no I/O, no async. Entry point: [`determine_target`].
+//!
+//! The Zenoh service wrapper is the module `service`, compiled only with the cargo feature
+//! `service` (enabled by dom-cli and dom-tests): without it this crate depends on neither
+//! zenoh, tokio nor clap.
 
 pub mod error;
 pub mod pivot;

@@ -1,21 +1,20 @@
 //! Passage spans and the exit run after a narrow passage.
 //!
-//! The paper's deformable transfer (eq. 22–23) compresses the transferred crossing points at the
-//! passage *line* only, and σ_p* turns towards the goal right after it. Two things follow for a
-//! real object, both seen in the narrow-passage scenario (a 200 × 160 px sheet through a 110 px
-//! gap between two 60 px thick blocks):
+//! The paper's deformable transfer (eq. 22–23) compresses the transferred crossing points at
+//! the passage *line* only, and σ_p* turns towards the goal right after it. A real object
+//! needs two more things (docs/choices.md, "Departures from the paper"):
 //!
-//! * the passage is not a line but has a length (the blocks' thickness). [`passage_span`] finds
-//!   the τ-interval over which the pivot is between the passage's two obstacles; the
-//!   compression is held from the line to the span's exit. (Not from its entry: the
-//!   compression still ramps up to the line as in the paper, because holding it from the entry
-//!   face squeezed feedback points that trail their grasps before the grasps were in the gap.)
-//! * the object trails its feedback points (150 px of sheet behind s1). When the pivot turned up
-//!   right after the gap, the arms pulled the trailing cloth diagonally across the exit corner:
-//!   the sheet wrapped round it and friction held it (the arms stalled at their pull limit).
-//!   [`exit_run`] inserts a straight run of `passage_exit_run_px` along the passage normal
-//!   before σ_p* turns, with the compression held over it, so the trailing part is drawn
-//!   straight through, the way a person pulls a towel through a gap.
+//! * a passage is not a line but has a length (its obstacles' thickness). [`passage_span`]
+//!   finds the τ-interval over which the pivot is between the passage's two obstacles, and
+//!   the compression is held from the line to the span's exit. It still ramps up to the line
+//!   as in the paper, not from the span's entry: feedback points that trail their grasps
+//!   must not be squeezed before the grasps are in the gap.
+//! * the object trails its feedback points. If the pivot turned right after the gap, the arms
+//!   would pull the trailing part diagonally across the exit corner, where it wraps round and
+//!   friction holds it (the arms stall at their pull limit). [`exit_run`] inserts a straight
+//!   run of `passage_exit_run_px` along the passage normal before σ_p* turns, with the
+//!   compression held over it, so the trailing part is drawn straight through, the way a
+//!   person pulls a towel through a gap.
 
 use dom_proto::{Passage, Path, Point, Scene, Segment};
 

@@ -125,8 +125,8 @@ pub enum CrossingUse {
     /// Only a path that really meets the passage line (see [`line_crossing`]); the default.
     #[default]
     Exact,
-    /// Also the tangent-line estimate of a path that does not meet it (the first version's
-    /// rule): tried when the exact rule leaves a path that collision resolution cannot free.
+    /// Also the tangent-line estimate of a path that does not meet it: tried when the exact
+    /// rule leaves a path that collision resolution cannot free.
     Linearised,
 }
 
@@ -135,9 +135,9 @@ pub enum CrossingUse {
 /// Repositioning and deformable transfer use only exact crossings of the transferred paths: a
 /// transferred path that never meets a passage line within the window goes beside that
 /// passage, not through it, so it takes no part in the passage's chord (eq. 19) or compression
-/// (eq. 22–23). Its tangent-line point can be arbitrarily far away — in the narrow-passage
-/// scenario s2's line through the (E2, wall) passage met it 500 px outside the workspace, and
-/// compressing that point folded s2's path back across the scene.
+/// (eq. 22–23). Its tangent-line point can be arbitrarily far away (far outside the image for
+/// a path that runs nearly parallel to the passage line), and compressing towards it would
+/// fold the path back across the scene.
 pub fn line_crossing(path: &Path, offset: Point, line: &Segment, tau_hint: f64) -> LineCrossing {
     let len = path.length();
     let window_px =

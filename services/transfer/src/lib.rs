@@ -17,6 +17,10 @@
 //!
 //! [`generate_path_set`] runs the whole pipeline. Everything is pure: no I/O, no async, f64 px
 //! in image space (origin top-left, y down).
+//!
+//! The Zenoh service wrapper is the module `service`, compiled only with the cargo feature
+//! `service` (enabled by dom-cli and dom-tests): without it this crate depends on neither
+//! zenoh, tokio nor clap.
 
 pub mod assumptions;
 pub mod bench;
