@@ -83,6 +83,11 @@ timeout 120 "$CHROMIUM" --headless --no-sandbox --disable-gpu --hide-scrollbars 
     --window-size=1300,720 --timeout=5000 \
     --screenshot="$OUT/dashboard-narrow-passage.png" "http://$ADDR/" \
     >"$OUT/chromium.log" 2>&1
+# a page that had not drawn yet is one flat colour and compresses to a few KB
+if [ "$(stat -c %s "$OUT/dashboard-narrow-passage.png")" -lt 20000 ]; then
+    echo "the dashboard screenshot looks empty ($OUT/dashboard-narrow-passage.png)" >&2
+    exit 1
+fi
 cp "$OUT/dashboard-narrow-passage.png" docs/dashboard-narrow-passage.png
 kill -INT "$dom_pid" 2>/dev/null || true
 wait "$dom_pid" 2>/dev/null || true
