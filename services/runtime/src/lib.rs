@@ -14,8 +14,9 @@
 //!   configures it.
 //! * [`shutdown`] — a shutdown token and the SIGINT/SIGTERM listener.
 //!
-//! Every service is `async fn serve(node, config) -> Result<()>`; the same code runs embedded
-//! (all services on one in-process session) and distributed (`dom serve <service>`).
+//! Every service is an `async fn serve(node, [scenario, options,] shutdown)` on a [`Node`]; the
+//! same code runs embedded (all services on one in-process session) and distributed
+//! (`dom serve <service>`), started through dom-cli's one registry of the closed loop.
 
 pub mod args;
 pub mod clock;
