@@ -1,6 +1,6 @@
 //! # dom-dashboard — a live, read-only web view of a dom rig
 //!
-//! `dom serve dashboard --listen-http 127.0.0.1:8090` (or `dom run --dashboard`) serves one
+//! `dom serve dashboard --http 127.0.0.1:8090` (or `dom run --dashboard`) serves one
 //! page that shows a run as it happens — obstacles, valid passages, the pivot path and the
 //! path set, the object's contour, the feedback points and their targets, the end-effectors,
 //! d(O, E) and d(r, E); the phase and the constraint activation vector; time plots of the

@@ -1,9 +1,9 @@
 //! Reading a recording back: `dom replay FILE [--speed X]` publishes every wire message of an
 //! MCAP file written by [`crate::writer`] on its key, with its original payload (converted
 //! back from the recorded Foxglove form, [`crate::known::Known::to_wire`]) and encoding, in
-//! file order, paced by the log times (the run's epoch plus plant time) divided by the speed; liveliness
-//! tokens recorded for the rig are declared and undeclared at the same points, so a dashboard
-//! watching the replay sees the services of the original run.
+//! file order, paced by the log times (the run's epoch plus plant time) divided by the speed;
+//! liveliness tokens recorded for the rig are declared and undeclared at the same points, so a
+//! dashboard watching the replay sees the services of the original run.
 
 use crate::known::Known;
 use crate::writer::{CHANNEL_KIND, LIVELINESS_TOPIC};
