@@ -589,7 +589,7 @@ pub struct Decoded {
     pub stamp_ns: u64,
     /// The envelope in its Foxglove form (conforms to the type's [`foxglove_schema`]).
     pub foxglove: Value,
-    /// The decoded body (a `T`, for [`Any::downcast_ref`]).
+    /// The decoded body (a `T`, for `Any::downcast_ref`).
     pub body: Box<dyn Any + Send>,
 }
 

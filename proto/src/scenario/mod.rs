@@ -430,7 +430,8 @@ pub struct PlannerParams {
     /// diagonal (a path through no passage is as good as one through the widest possible gap).
     pub eps_open_px: Option<f64>,
     /// δ̲ of eq. (20): clearance kept by the repositioned pivot inside a passage, px. When
-    /// absent, derived for a task ([`derive`]); [`PlannerParams::reposition_clearance`] reads it.
+    /// absent, derived for a task ([`derive`](mod@derive));
+    /// [`PlannerParams::reposition_clearance`] reads it.
     pub reposition_clearance_px: Option<f64>,
     /// Straight run after a narrow passage, px (0: none, the paper's path set). Beyond the
     /// crossing of a passage narrower than the object's chord, σ_p* goes on straight along the
@@ -438,7 +439,7 @@ pub struct PlannerParams {
     /// towards the goal, and the other points keep their compressed offsets over that run, so
     /// the part of the object trailing the feedback points is drawn straight through the
     /// passage rather than wrapped round its exit corner (see dom-transfer's `exit`). When
-    /// absent, derived for a task from the object's trailing length ([`derive`]);
+    /// absent, derived for a task from the object's trailing length ([`derive`](mod@derive));
     /// [`PlannerParams::exit_run`] reads it.
     pub passage_exit_run_px: Option<f64>,
     /// Spacing of the smoothed, densified paths handed to tracking, px.

@@ -213,7 +213,8 @@ impl Ord for Item {
 }
 
 /// The target nearest to `from` by inner distance (the length of the shortest path inside
-/// the silhouette, §V-B and [65]), with that distance, px; `None` when `targets` is empty.
+/// the silhouette, §V-B and the paper's ref. \[65\]), with that distance, px; `None` when
+/// `targets` is empty.
 ///
 /// What is computed:
 /// * Points outside the silhouette (a feedback point displaced by tracking noise, a p_o that

@@ -11,7 +11,7 @@
 //! 3. lists the passages the path crosses, in order ([`crossings`]: P_σ(1)).
 //!
 //! [`plan_pivot`] does all three. [`scenes`] generates random benchmark scenes and
-//! [`bench`] times the planner.
+//! [`bench`](mod@bench) times the planner.
 //!
 //! ## Choosing δ
 //!

@@ -6,8 +6,9 @@
 //!
 //! * the width is larger than [`MIN_PASSAGE_WIDTH_PX`] (touching or overlapping obstacles leave
 //!   no gap), and
-//! * the segment is free of every *other* obstacle (the visibility condition of [52]): it may
-//!   touch its own two obstacles at its ends, but touching a third one invalidates it.
+//! * the segment is free of every *other* obstacle (the visibility condition of the paper's
+//!   ref. \[52\]): it may touch its own two obstacles at its ends, but touching a third one
+//!   invalidates it.
 //!
 //! Walls: adjacent walls overlap at the image corners (width 0), so they never form a passage.
 //! Opposite walls (top–bottom, left–right) are kept only if valid like any pair; their closest

@@ -8,7 +8,7 @@
 //! * [`writer`] — the MCAP file: zstd chunks, one channel per key, indexes and summary;
 //! * [`service`] — `dom serve recorder` (and the recorder of `dom run`): Zenoh → file,
 //!   finished cleanly on shutdown;
-//! * [`replay`] — `dom replay`: a file back onto Zenoh;
+//! * [`replay`](mod@replay) — `dom replay`: a file back onto Zenoh;
 //! * [`bridge`] — `dom serve foxglove`: a live, read-only Foxglove WebSocket view of a rig.
 
 pub mod bridge;

@@ -14,8 +14,8 @@ use std::time::Instant;
 /// grasping arm's command for it has come. A frame can bring no command (its observation
 /// was lost, or its answer refused): then actuation answers it itself with the watchdog's
 /// zero, and the plant waits for that answer, but only from the second frame after the last
-/// one answered by a command: the rule [`own_answer_due`], which each side evaluates on
-/// its own copy of the same stamps.
+/// one answered by a command: the rule [`own_answer_due`](lockstep::own_answer_due), which
+/// each side evaluates on its own copy of the same stamps.
 pub mod lockstep {
     /// A control period in whole ns, as both sides round it.
     pub fn period_ns(period_s: f64) -> u64 {
