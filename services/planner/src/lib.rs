@@ -11,7 +11,7 @@
 //! 3. lists the passages the path crosses, in order ([`crossings`]: P_σ(1)).
 //!
 //! [`plan_pivot`] does all three. [`scenes`] generates random benchmark scenes and
-//! [`bench`] times the planner.
+//! [`bench`](mod@bench) times the planner.
 //!
 //! ## Choosing δ
 //!
@@ -26,6 +26,10 @@
 //!   in int_δp(X_free). It minimises length like [`CostKind::Length`]; only the δ differs.
 //!
 //! [`default_clearance`] implements the first two rules.
+//!
+//! The Zenoh service wrapper is the module `service`, compiled only with the cargo feature
+//! `service` (enabled by dom-cli and dom-tests): without it this crate depends on neither
+//! zenoh, tokio nor clap.
 
 #![warn(missing_docs)]
 
