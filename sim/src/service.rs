@@ -5,7 +5,7 @@
 //! `plant/truth` (ground truth, for evaluation only). In: `actuation/arm/<arm>/command`, and
 //! the queryables `plant/rpc/estop` and `plant/rpc/clear_fault`.
 //!
-//! Two clocks (DESIGN.md "Time"):
+//! Two clocks (docs/design.md, "Time"):
 //! * **lockstep**: the camera runs at the control rate, so each frame gets one command per
 //!   arm. After publishing frame k the plant waits until every grasping arm actuation
 //!   commands — every grasping arm unless the e-stop is engaged (actuation never commands an

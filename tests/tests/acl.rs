@@ -1,7 +1,7 @@
 //! The distributed deployment's access control (deploy/zenoh/router.json5 with the clients'
 //! deploy/zenoh/client-<user>.json5 and users.txt), in process: a router session opened from
 //! the shipped config on a loopback port, and one client session per user with its shipped
-//! credentials. Each claim of the README is tested with a positive control (the owner's put
+//! credentials. Each claim of docs/deployment.md ("Access control") is tested with a positive control (the owner's put
 //! or reply arrives), so a test that waits too little fails instead of passing:
 //!
 //! * only `plant` puts on `plant/**`, only `actuation` on `actuation/**`, perception and

@@ -35,9 +35,8 @@ fn assert_clean_success(r: &RunReport) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn single_point_gets_stuck_plans_an_ee_path_and_succeeds() {
-    // The scenario's own seed: the README's first example. (Until σ_EE counted the sheet
-    // it drags, this seed failed: σ_EE grazed E1's top with the end-effector, the sheet
-    // hanging below it jammed against E1's left face and the arm stalled at its pull limit.)
+    // The scenario's own seed, the README's first example: the sheet hanging below the
+    // grasp must be carried clear of E1 by σ_EE (regulation's ee_path module docs).
     let r = run("single-point", ControllerKind::Pathset).await;
     assert_clean_success(&r);
     assert!(

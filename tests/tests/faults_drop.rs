@@ -167,7 +167,7 @@ fn assert_clear_end(o: &Outcome, drop: f64) {
     );
 }
 
-/// The README's claim for 10 % and 30 % loss: box-insertion succeeds (by the plant's truth,
+/// The claim of docs/reliability.md for 10 % and 30 % loss: box-insertion succeeds (by the plant's truth,
 /// and regulation says so).
 fn assert_succeeds(o: &Outcome) {
     let r = &o.report;

@@ -6,7 +6,7 @@
 //!
 //! Checked, from the plant's arm states and actuation's status:
 //! * both arms at rest within [`STOP_LIMIT_MS`] of plant time after regulation's last
-//!   command (the README's 100 ms, `deploy/test.sh`'s limit for the same claim across
+//!   command (docs/deployment.md's 100 ms, `deploy/test.sh`'s limit for the same claim across
 //!   containers);
 //! * killed right after one of regulation's commands, both arms are at rest within
 //!   [`TOKEN_LIMIT_MS`] of it, before actuation's 80 ms watchdog could have tripped: the

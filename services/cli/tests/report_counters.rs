@@ -22,18 +22,26 @@ fn single_point() -> Scenario {
 /// Drives `arm` at `v` (base frame, m/s) for `seconds`, feeding every frame's truth to a
 /// recorder; returns the plant and the report.
 fn drive(s: &Scenario, arm: ArmName, v: [f64; 2], seconds: f64) -> (Plant, RunReport) {
+    drive_arms(s, &[(arm, v)], seconds)
+}
+
+/// Drives each `(arm, v)` (base frames, m/s) for `seconds`, feeding every frame's truth to a
+/// recorder; returns the plant and the report.
+fn drive_arms(s: &Scenario, arms: &[(ArmName, [f64; 2])], seconds: f64) -> (Plant, RunReport) {
     let mut p = Plant::new(s, 1).expect("plant");
     let mut rec = Recorder::new(s, ControllerKind::Pathset, 1).expect("recorder");
     rec.on_truth(&p.truth());
     let n = (seconds * RATE_HZ).round() as u64;
     for k in 1..=n {
-        let c = ArmCommand {
-            seq: k,
-            stamp_ns: p.time_ns(),
-            velocity_m_s: v,
-        };
-        // a faulted arm refuses commands: that is part of what is tested
-        let _ = p.command(arm, c);
+        for &(arm, v) in arms {
+            let c = ArmCommand {
+                seq: k,
+                stamp_ns: p.time_ns(),
+                velocity_m_s: v,
+            };
+            // a faulted arm refuses commands: that is part of what is tested
+            let _ = p.command(arm, c);
+        }
         p.step(1.0 / RATE_HZ).expect("step");
         rec.on_truth(&p.truth());
     }
@@ -148,8 +156,11 @@ fn a_sheet_pulled_apart_is_reported_strained() {
     let s = Scenario::load(std::path::Path::new(path)).expect("narrow-passage.toml loads");
     let obj = s.object.as_ref().expect("an object");
     let limit = obj.material.pull_limit(obj.kind);
-    let pulled = drive_both(&s, [[0.0, -0.03], [0.0, 0.03]], 2.0);
-    let still = drive_both(&s, [[0.0, 0.0], [0.0, 0.0]], 2.0);
+    let both = |l: [f64; 2], r: [f64; 2]| {
+        drive_arms(&s, &[(ArmName::Left, l), (ArmName::Right, r)], 2.0).1
+    };
+    let pulled = both([0.0, -0.03], [0.0, 0.03]);
+    let still = both([0.0, 0.0], [0.0, 0.0]);
     assert!(
         pulled.max_strain >= 0.5 * limit,
         "pulled apart: max strain {} against the pull limit {limit}",
@@ -160,25 +171,4 @@ fn a_sheet_pulled_apart_is_reported_strained() {
         "held still: max strain {}",
         still.max_strain
     );
-}
-
-/// Drives both arms (left, right) at `v` (base frames, m/s) for `seconds`; the report.
-fn drive_both(s: &Scenario, v: [[f64; 2]; 2], seconds: f64) -> RunReport {
-    let mut p = Plant::new(s, 1).expect("plant");
-    let mut rec = Recorder::new(s, ControllerKind::Pathset, 1).expect("recorder");
-    rec.on_truth(&p.truth());
-    let n = (seconds * RATE_HZ).round() as u64;
-    for k in 1..=n {
-        for (arm, v) in [(ArmName::Left, v[0]), (ArmName::Right, v[1])] {
-            let c = ArmCommand {
-                seq: k,
-                stamp_ns: p.time_ns(),
-                velocity_m_s: v,
-            };
-            let _ = p.command(arm, c);
-        }
-        p.step(1.0 / RATE_HZ).expect("step");
-        rec.on_truth(&p.truth());
-    }
-    rec.finish(None, &[])
 }

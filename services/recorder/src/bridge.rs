@@ -37,6 +37,11 @@ const MESSAGE_DATA: u8 = 0x01;
 const POLL: Duration = Duration::from_millis(20);
 /// Longest a client may take for the WebSocket handshake.
 const HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(5);
+/// Messages queued for one client at most. A client that falls this far behind (a stalled
+/// viewer, a slow link) misses new messages until it catches up, so its queue never grows
+/// without bound; a channel advertisement that does not fit ends the connection (the client
+/// reconnects and is advertised every channel afresh).
+pub const CLIENT_QUEUE: usize = 4096;
 
 /// What a client thread sends.
 enum ToClient {
@@ -64,7 +69,7 @@ struct Hub {
     by_topic: HashMap<String, u32>,
     /// Last message per (channel, source key), sent to a new subscriber.
     latched: BTreeMap<(u32, String), Sent>,
-    clients: Vec<mpsc::Sender<ToClient>>,
+    clients: Vec<mpsc::SyncSender<ToClient>>,
 }
 
 fn advertise_json<'a>(chans: impl Iterator<Item = (&'a u32, &'a Channel)>) -> String {
@@ -78,8 +83,18 @@ fn advertise_json<'a>(chans: impl Iterator<Item = (&'a u32, &'a Channel)>) -> St
 }
 
 impl Hub {
+    /// Queues a message for every client: dropped for a client whose queue is full, except
+    /// an advertisement, which drops the client instead ([`CLIENT_QUEUE`]).
     fn broadcast(&mut self, make: impl Fn() -> ToClient) {
-        self.clients.retain(|c| c.send(make()).is_ok());
+        self.clients.retain(|c| {
+            let m = make();
+            let essential = matches!(m, ToClient::Advertise(_));
+            match c.try_send(m) {
+                Ok(()) => true,
+                Err(mpsc::TrySendError::Full(_)) => !essential,
+                Err(mpsc::TrySendError::Disconnected(_)) => false,
+            }
+        });
     }
 
     /// Publishes the outputs of one sample received on `key`.
@@ -254,7 +269,7 @@ fn client(stream: TcpStream, hub: &Mutex<Hub>, stop: &AtomicBool) -> Result<(), 
         "supportedEncodings": [], "metadata": {}, "sessionId": wall_ns().to_string()});
     ws.send(Frame::text(info.to_string()))
         .map_err(|e| e.to_string())?;
-    let (tx, rx) = mpsc::channel();
+    let (tx, rx) = mpsc::sync_channel(CLIENT_QUEUE);
     let adv = {
         let mut h = hub.lock().map_err(|e| e.to_string())?;
         h.clients.push(tx);
@@ -293,7 +308,16 @@ fn client(stream: TcpStream, hub: &Mutex<Hub>, stop: &AtomicBool) -> Result<(), 
                 ) => {}
             Err(e) => return Err(e.to_string()),
         }
-        while let Ok(m) = rx.try_recv() {
+        loop {
+            let m = match rx.try_recv() {
+                Ok(m) => m,
+                Err(mpsc::TryRecvError::Empty) => break,
+                // the hub dropped this client: it fell more than CLIENT_QUEUE behind
+                Err(mpsc::TryRecvError::Disconnected) => {
+                    let _ = ws.close(None);
+                    return Err("the client fell too far behind".into());
+                }
+            };
             match m {
                 ToClient::Advertise(a) => ws.write(Frame::text(a)).map_err(|e| e.to_string())?,
                 ToClient::Data {
@@ -377,5 +401,31 @@ mod tests {
             panic!("a binary frame")
         };
         assert_eq!(&b[..], &[1, 7, 0, 0, 0, 2, 1, 0, 0, 0, 0, 0, 0, b'{', b'}']);
+    }
+
+    #[test]
+    fn a_client_that_does_not_read_has_a_bounded_queue_then_is_dropped_on_an_advertisement() {
+        let mut hub = Hub::default();
+        let (tx, rx) = mpsc::sync_channel(CLIENT_QUEUE);
+        hub.clients.push(tx);
+        let data = Arc::new(b"{}".to_vec());
+        let msg = || ToClient::Data {
+            channel: 1,
+            log_time: 0,
+            data: data.clone(),
+        };
+        for _ in 0..CLIENT_QUEUE + 100 {
+            hub.broadcast(msg);
+        }
+        // full: the newest messages were dropped, the client kept
+        assert_eq!(hub.clients.len(), 1);
+        assert_eq!(rx.try_iter().count(), CLIENT_QUEUE);
+        for _ in 0..CLIENT_QUEUE {
+            hub.broadcast(msg);
+        }
+        // a channel advertisement that does not fit ends the connection
+        hub.broadcast(|| ToClient::Advertise("{}".into()));
+        assert!(hub.clients.is_empty());
+        assert!(matches!(rx.try_recv(), Ok(ToClient::Data { .. })));
     }
 }

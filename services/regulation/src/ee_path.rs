@@ -5,9 +5,8 @@
 //!
 //! The paper plans σ_EE for the end-effector alone and relaxes the object's constraints while
 //! it is tracked. But the end-effector drags the object: a σ_EE that grazes an obstacle with
-//! the end-effector drags a sheet hanging 50 px below it straight into that obstacle's face,
-//! where the sheet jams (the single-point scene: the sheet's lower half pinned to E1's left
-//! face, the arm at its pull limit beside the top corner, every σ_EE timing out). So σ_EE's
+//! the end-effector drags a sheet hanging below it straight into that obstacle's face, where
+//! the sheet jams and the arm stalls at its pull limit. So σ_EE's
 //! cost also counts the object: its observed silhouette, carried rigidly with the
 //! end-effector (a first-order guess of where it goes), and the mean shortfall of its points
 //! from c₁'s clearance ([`Carried::deficit`]). A step costs its length × (1 +

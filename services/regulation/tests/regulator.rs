@@ -261,27 +261,32 @@ fn a1_is_off_inside_a_risky_segment_and_on_outside() {
         .all(|(_, o)| o.status.local_path_width_px > 0.0 || o.status.phase == Phase::Exploring));
 }
 
-#[test]
-fn c2_keeps_the_end_effector_clear_and_never_approaches() {
-    // The grasp (EE) is 40 px above the tracked point; the point's path passes under a block
-    // that the EE would run into.
+/// One arm at `r0` carrying a point 40 px below it (J_d = I), and a block spanning
+/// x 200–240, y 60–170.
+fn below_a_block(r0: Point, features: &[FeatureSpec]) -> Plant {
     let scene = Scene::new(
         640.0,
         480.0,
         vec![rect("block", (200.0, 60.0), (40.0, 110.0))],
     );
-    let r0 = Point::new(80.0, 160.0);
-    let sd = [Point::new(400.0, 200.0)];
-    let features = point_feature("p", sd[0]);
-    let mut plant = Plant::new(
+    Plant::new(
         &["p"],
         &[ArmName::Left],
         vec![r0 + Point::new(0.0, 40.0)],
         vec![r0],
         DMatrix::identity(2, 2),
         scene,
-        &features,
-    );
+        features,
+    )
+}
+
+#[test]
+fn c2_keeps_the_end_effector_clear_and_never_approaches() {
+    // The grasp (EE) is 40 px above the tracked point; the point's path passes under a block
+    // that the EE would run into.
+    let sd = [Point::new(400.0, 200.0)];
+    let features = point_feature("p", sd[0]);
+    let mut plant = below_a_block(Point::new(80.0, 160.0), &features);
     let cfg = config(&plant, &features, ControllerKind::Pathset);
     let thr = cfg.constraints.ee_obstacle_px;
     let mut reg = Regulator::new(cfg).unwrap();
@@ -310,22 +315,8 @@ fn c2_keeps_the_end_effector_clear_and_never_approaches() {
 fn c2_backs_the_arm_out_even_when_the_task_asks_far_beyond_the_top_speed() {
     // The EE starts 7 px below a block, inside c₂'s threshold; the target is 380 px to the
     // right, so the baseline law asks for several times the top speed along the block.
-    let scene = Scene::new(
-        640.0,
-        480.0,
-        vec![rect("block", (200.0, 60.0), (40.0, 110.0))],
-    );
-    let r0 = Point::new(220.0, 177.0);
     let features = point_feature("p", Point::new(600.0, 217.0));
-    let mut plant = Plant::new(
-        &["p"],
-        &[ArmName::Left],
-        vec![r0 + Point::new(0.0, 40.0)],
-        vec![r0],
-        DMatrix::identity(2, 2),
-        scene,
-        &features,
-    );
+    let mut plant = below_a_block(Point::new(220.0, 177.0), &features);
     let cfg = config(&plant, &features, ControllerKind::Baseline);
     let (k_c2, top) = (cfg.control.k_c2, cfg.control.max_ee_speed_px_s);
     let activate = cfg.constraints.ee_obstacle_px + top * DT;

@@ -12,8 +12,7 @@
 //! [`PAD_COMPRESSION_COMPLIANCE`], that of the default strip, instead of the cloth default.
 //! A rigid pose of three points presumes an object that keeps its shape while it is dragged:
 //! a cloth held at two points crumples wherever table friction pushes a free flap towards a
-//! grasp, and a point on the crumpled flap cannot be brought to its target by the two grasps
-//! (measured on seeds 2–6: 1 of 5 tasks with cloth, 4 of 5 with a pad).
+//! grasp, and a point on the crumpled flap cannot be brought to its target by the two grasps.
 
 use super::dual_gap::exit_distance;
 use super::feasible::{required_gap_for, Target};

@@ -7,9 +7,8 @@
 //!   far), and its thread and open-descriptor counts. Reported at run [`RSS_BASELINE_RUN`] and
 //!   at the last run. Memory is *stable* when the resident set grows by less than
 //!   [`RSS_STABLE_FRACTION`] over the second half of the runs: the first runs fill allocator
-//!   pools, lazy statics and caches (measured here: +1.5 MB from run 10 to run 100, then
-//!   +40 KiB to run 200), while a leak of even 10 KiB a run shows as 1 MB, several percent,
-//!   over a hundred runs.
+//!   pools, lazy statics and caches, while a leak of even 10 KiB a run shows as 1 MB, several
+//!   percent, over a hundred runs.
 //! * **soak_realtime**: realtime runs of one scenario back to back for `--minutes` of wall
 //!   time (the last one is stopped when the time is up), with a probe on the run's session
 //!   counting missed control deadlines: a camera frame whose regulation command
