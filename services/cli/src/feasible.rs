@@ -258,15 +258,19 @@ pub fn check_plan(s: &Scenario, doc: &PlanDoc) -> Result<(), Infeasible> {
 }
 
 /// Every check of a task before it runs: [`check_task`], then its plan (`dom plan`'s
-/// pipeline) and [`check_plan`]. A scenario that is not a closed-loop task passes.
+/// pipeline, bounded by the planner's iterations and not by its wall-clock budget, so that
+/// the verdict on a task is the same on any machine under any load) and [`check_plan`]. A
+/// scenario that is not a closed-loop task passes.
 pub fn preflight(s: &Scenario) -> Result<(), Infeasible> {
     if s.closed_loop().is_err() {
         return Ok(());
     }
     check_task(s)?;
-    let doc = crate::plan::plan_scenario(s, s.planner.cost).map_err(|e| Infeasible::Planning {
-        reason: e.to_string(),
-    })?;
+    let bounded = crate::plan::iteration_bounded(s.clone());
+    let doc =
+        crate::plan::plan_scenario(&bounded, s.planner.cost).map_err(|e| Infeasible::Planning {
+            reason: e.to_string(),
+        })?;
     check_plan(s, &doc)
 }
 

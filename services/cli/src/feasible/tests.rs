@@ -214,3 +214,13 @@ fn every_shipped_task_scenario_passes_the_checks() {
     }
     assert!(n >= 7, "{n}");
 }
+
+#[test]
+fn the_preflight_verdict_does_not_depend_on_the_wall_clock_budget() {
+    // a budget no planner can plan in: the preflight plans on iterations all the same
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../sim/scenarios/narrow-passage.toml");
+    let mut s = Scenario::load(&path).unwrap();
+    s.planner.time_budget_ms = 1e-6;
+    preflight(&s).unwrap_or_else(|e| panic!("refused on a wall-clock budget: {e}"));
+}
