@@ -285,10 +285,13 @@ async fn planner_killed_during_a_replan(clock: ClockKind) {
         .expect("regulation did not ask the planner");
     stack.kill(Service::Planner).await;
     let t0 = std::time::Instant::now();
-    // regulation gives up on the replan and keeps tracking the old plan (it published
-    // nothing while it planned: what is queued is from before)
-    status.drain();
-    let next = status.next(Duration::from_secs(45)).await;
+    // regulation gives up on the replan, says so in the status of the step that follows, and
+    // keeps tracking the old plan (read up to that status: it may be out before this line)
+    let next = wait_for(&status, Duration::from_secs(45), |s| {
+        s.body.message.starts_with("replanning failed")
+    })
+    .await
+    .expect("no status said the replan failed");
     eprintln!(
         "{clock:?}: planner killed; regulation back after {:.0} ms in {:?}: {}",
         t0.elapsed().as_secs_f64() * 1e3,

@@ -441,6 +441,8 @@ pub async fn serve(
                 }
                 let state = r.msg.body;
                 let stamp = state.frame_stamp_ns;
+                // a failed replan is said in the status of the step that follows it
+                let mut replan_note = None;
                 if replan && !reg.phase().is_final() {
                     replan = false;
                     match plan_task(node.session(), &keys, scenario, current_s(&state), stamp).await {
@@ -450,7 +452,10 @@ pub async fn serve(
                                 reg.fail(&format!("the replanned path set was refused: {e}"));
                             }
                         }
-                        Err(e) => tracing::warn!(error = %e, "replanning failed; tracking the old plan"),
+                        Err(e) => {
+                            tracing::warn!(error = %e, "replanning failed; tracking the old plan");
+                            replan_note = Some(format!("replanning failed ({e}); tracking the old plan"));
+                        }
                     }
                 }
                 let out = reg.step(stamp as f64 * 1e-9, &state);
@@ -470,6 +475,9 @@ pub async fn serve(
                         Err(e) => reg.fail(&format!("planning failed: {e}")),
                     }
                     status = reg.status().clone();
+                }
+                if let Some(note) = replan_note {
+                    status.message = note;
                 }
                 for e in &out.events {
                     tracing::info!(event = ?e, "regulation");
