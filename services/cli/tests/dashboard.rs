@@ -411,3 +411,97 @@ async fn serve_plant_sends_the_scene_for_viewers() {
     });
     assert!(status.success(), "{status}");
 }
+
+/// While a run's data flows, the dashboard (its page state fetched all along) puts nothing:
+/// a lockstep run with the dashboard attached records, key by key, exactly the messages the
+/// same run records without it (a lockstep run repeats exactly).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_dashboard_puts_nothing_while_a_run_flows() {
+    let dir = tmp_dir("dash-readonly-flowing");
+    let cfg = config("box-insertion", ClockKind::Lockstep);
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = listener.local_addr().unwrap();
+    let done = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let poller = std::thread::spawn({
+        let done = done.clone();
+        move || {
+            let mut fetched = 0;
+            while !done.load(std::sync::atomic::Ordering::Relaxed) {
+                if matches!(http("GET", addr, "/state"), Ok((200, _))) {
+                    fetched += 1;
+                }
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            fetched
+        }
+    });
+    let with = run_embedded_with(
+        &cfg,
+        RunAttach {
+            record: Some(dir.join("with.mcap")),
+            dashboard: Some(listener),
+            ..RunAttach::default()
+        },
+    )
+    .await
+    .unwrap();
+    done.store(true, std::sync::atomic::Ordering::Relaxed);
+    let fetched = poller.join().unwrap();
+    let without = run_embedded_with(
+        &cfg,
+        RunAttach {
+            record: Some(dir.join("without.mcap")),
+            ..RunAttach::default()
+        },
+    )
+    .await
+    .unwrap();
+    assert!(
+        fetched > 0,
+        "the page state was never fetched during the run"
+    );
+    assert!(
+        with.report.success && without.report.success,
+        "{}",
+        with.report.summary()
+    );
+    let w = stamped_per_key(&dir.join("with.mcap"));
+    let wo = stamped_per_key(&dir.join("without.mcap"));
+    // the two recordings end a frame apart or so: compare up to a plant time both hold
+    let end = |m: &[(String, u64)]| m.iter().map(|(_, t)| *t).max().unwrap_or(0);
+    let cutoff = end(&w).min(end(&wo)).saturating_sub(500_000_000);
+    let count = |m: &[(String, u64)]| {
+        let mut c = std::collections::BTreeMap::<String, u64>::new();
+        for (k, _) in m.iter().filter(|(_, t)| *t <= cutoff) {
+            *c.entry(k.clone()).or_default() += 1;
+        }
+        c
+    };
+    let (cw, cwo) = (count(&w), count(&wo));
+    assert!(
+        cw.len() > 5 && cutoff > 2_000_000_000,
+        "{cw:?} up to {cutoff} ns"
+    );
+    assert_eq!(
+        cw, cwo,
+        "messages per key with the dashboard attached, and without"
+    );
+}
+
+/// Every dom-key message of a recording: its key without the rig (each run has its own) and
+/// its plant stamp, ns.
+fn stamped_per_key(path: &Path) -> Vec<(String, u64)> {
+    let buf = std::fs::read(path).unwrap();
+    let mut out = Vec::new();
+    for m in mcap::MessageStream::new(&buf).unwrap() {
+        let m = m.unwrap();
+        let parts: Vec<&str> = m.channel.topic.split('/').collect();
+        if parts.len() < 4 || parts[0] != "dom" {
+            continue;
+        }
+        let v: Value = serde_json::from_slice(&m.data).unwrap();
+        let stamp = v["stamp_ns"].as_u64().expect("a stamp");
+        out.push((format!("{}/{}", parts[1], parts[3..].join("/")), stamp));
+    }
+    out
+}
