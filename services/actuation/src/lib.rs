@@ -576,7 +576,7 @@ impl Actuator {
     /// velocities sent — the start of the next acceleration limit — and a watchdog trip),
     /// to be applied with [`Actuator::commit`] once the commands are known to have been
     /// used. A lockstep service sends such a *provisional* tick for a frame that may bring
-    /// no command (module docs of [`service`]) and commits it only when none came.
+    /// no command (module docs of the `service` module) and commits it only when none came.
     pub fn preview(&self, now_ns: u64, horizon_ns: u64) -> (TickOutput, TickEffects) {
         let dt_s = match self.last_tick_ns {
             Some(t) => now_ns.saturating_sub(t) as f64 * 1e-9,

@@ -111,19 +111,7 @@ pub fn read_wire_messages(path: &Path) -> Result<Vec<WireMessage>, ReplayError> 
             source,
         })?;
         if m.channel.metadata.get(CHANNEL_KIND).map(String::as_str) == Some("wire") {
-            let schema = m
-                .channel
-                .schema
-                .as_ref()
-                .map(|s| s.name.clone())
-                .unwrap_or_default();
-            let data = known
-                .to_wire(&schema, &m.data)
-                .map_err(|reason| ReplayError::NotWire {
-                    path: path.to_path_buf(),
-                    topic: m.channel.topic.clone(),
-                    reason,
-                })?;
+            let (schema, data) = wire_payload(&known, path, &m)?;
             out.push((m.channel.topic.clone(), schema, m.log_time, data));
         }
     }
@@ -174,20 +162,7 @@ pub async fn replay(
         }
         match kind {
             Some("wire") => {
-                let schema = m
-                    .channel
-                    .schema
-                    .as_ref()
-                    .map(|s| s.name.clone())
-                    .unwrap_or_default();
-                let data =
-                    known
-                        .to_wire(&schema, &m.data)
-                        .map_err(|reason| ReplayError::NotWire {
-                            path: path.to_path_buf(),
-                            topic: m.channel.topic.clone(),
-                            reason,
-                        })?;
+                let (schema, data) = wire_payload(&known, path, &m)?;
                 let enc = Encoding::from(MIME_JSON).with_schema(schema);
                 session
                     .put(m.channel.topic.as_str(), data)
@@ -225,4 +200,28 @@ pub async fn replay(
         let _ = t.undeclare().await;
     }
     Ok(summary)
+}
+
+/// The schema name of a wire channel's message and its wire payload (the Foxglove form the
+/// recording holds, converted back). Fails with [`ReplayError::NotWire`] naming the file and
+/// the topic when the message does not convert.
+fn wire_payload(
+    known: &Known,
+    path: &std::path::Path,
+    m: &mcap::Message,
+) -> Result<(String, Vec<u8>), ReplayError> {
+    let schema = m
+        .channel
+        .schema
+        .as_ref()
+        .map(|s| s.name.clone())
+        .unwrap_or_default();
+    let data = known
+        .to_wire(&schema, &m.data)
+        .map_err(|reason| ReplayError::NotWire {
+            path: path.to_path_buf(),
+            topic: m.channel.topic.clone(),
+            reason,
+        })?;
+    Ok((schema, data))
 }

@@ -19,8 +19,10 @@
 //!    also split into [`HOMOTOPY_FOLD_TAU_SPLITS`] sub-cells in τ whose x-segments are tested,
 //!    so that thin obstacles between samples are not skipped.
 //!
-//! Both symmetric definitions are equivalent (Appendix B), so each unordered pair is checked
-//! once, as σ'_{i,j} against σ_j with i < j.
+//! Appendix B shows the two orientations of a pair equivalent for homotopies in general, but
+//! its homotopies are not straight lines, and for the straight-line ψ of eq. (15) they are
+//! not: σ'_{i,j} → σ_j can be free while σ'_{j,i} → σ_i crosses an obstacle (the test
+//! `one_orientation_is_not_enough`). So every pair is checked both ways.
 
 use dom_proto::{Aabb, Path, Point, Polygon, Scene, Segment};
 use serde::Serialize;
@@ -215,16 +217,23 @@ fn invert(c: &[Point; 4], p: Point) -> (f64, f64) {
     (x, s)
 }
 
-/// Checks every unordered pair of `paths` (parallel to `ids`): one report per pair (i < j), and
-/// whether the whole set is strong homotopic-like (vacuously true for zero or one path).
+/// Checks every unordered pair of `paths` (parallel to `ids`) in both orientations (σ'_{i,j}
+/// against σ_j, then σ'_{j,i} against σ_i): one report per pair (i < j; `a` is the path made
+/// into σ' of the orientation that failed), and whether the whole set is strong
+/// homotopic-like (vacuously true for zero or one path).
 pub fn check_set(scene: &Scene, ids: &[String], paths: &[Path]) -> (Vec<PairReport>, bool) {
+    let id = |k: usize| ids.get(k).cloned().unwrap_or_default();
     let mut out = Vec::new();
     for i in 0..paths.len() {
         for j in i + 1..paths.len() {
-            let hit = strong_pair(scene, &paths[i], &paths[j]);
+            let (a, b, hit) = match strong_pair(scene, &paths[i], &paths[j]) {
+                Some(hit) => (i, j, Some(hit)),
+                None => (j, i, strong_pair(scene, &paths[j], &paths[i])),
+            };
+            let (a, b) = if hit.is_some() { (a, b) } else { (i, j) };
             out.push(PairReport {
-                a: ids.get(i).cloned().unwrap_or_default(),
-                b: ids.get(j).cloned().unwrap_or_default(),
+                a: id(a),
+                b: id(b),
                 ok: hit.is_none(),
                 first_collision: hit,
             });
@@ -304,5 +313,26 @@ mod tests {
         assert!(check_set(&scene, &[], &[]).1);
         let p = Path::straight(Point::new(10.0, 10.0), Point::new(50.0, 10.0)).unwrap();
         assert!(check_set(&scene, &["s1".into()], &[p]).1);
+    }
+
+    #[test]
+    fn one_orientation_is_not_enough() {
+        // two straight paths and a square between them: σ'_{i,j} → σ_j passes beside it,
+        // σ'_{j,i} → σ_i sweeps across it
+        let scene = scene_with(Polygon::rect(
+            Point::new(219.0, 209.0),
+            Point::new(17.0, 17.0),
+        ));
+        let i = Path::straight(Point::new(588.0, 325.0), Point::new(130.0, 403.0)).unwrap();
+        let j = Path::straight(Point::new(104.0, 155.0), Point::new(434.0, 243.0)).unwrap();
+        assert!(strong_pair(&scene, &i, &j).is_none());
+        assert!(strong_pair(&scene, &j, &i).is_some());
+        let ids = vec!["i".to_string(), "j".to_string()];
+        let (rep, all) = check_set(&scene, &ids, &[i, j]);
+        assert!(!all, "the set is not strong homotopic-like");
+        assert_eq!(
+            (rep[0].a.as_str(), rep[0].b.as_str(), rep[0].ok),
+            ("j", "i", false)
+        );
     }
 }
