@@ -639,7 +639,10 @@ impl Regulator {
             (Some(r), Some(rest)) => crate::constraints::stretch_guard(v, r, rest),
             _ => v.clone(),
         };
-        let v = c2.map_or(v.clone(), |t| t.project(&v));
+        let v = match c2 {
+            Some(t) => t.project(&v),
+            None => v,
+        };
         let v = crate::constraints::saturate(&v, self.cfg.control.max_ee_speed_px_s);
         let command = VelocityCommand {
             arms: self

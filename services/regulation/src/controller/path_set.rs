@@ -27,6 +27,8 @@ pub(super) struct Step<'a> {
     pub jd: DMatrix<f64>,
     /// c₂'s term and which arms it is active for.
     pub c2: (ConstraintTerm, Vec<bool>),
+    /// The arms' top speed, px/s (`control.max_ee_speed_px_s`).
+    pub max_speed: f64,
 }
 
 impl Step<'_> {
@@ -37,7 +39,7 @@ impl Step<'_> {
         ConstraintTerm::inactive(self.input.r.len())
     }
     /// The constraints over the task velocity (eq. 31: c₂ over c₁ over c₃), with the task
-    /// first limited to `max_speed` px/s: the command is scaled back to that speed in the end,
+    /// first limited to the top speed: the command is scaled back to that speed in the end,
     /// and a task asking for several times more would otherwise scale the constraints' own
     /// velocities down with it (c₂ backing an arm out of an obstacle's way at a fraction of
     /// what it asks).
@@ -46,9 +48,8 @@ impl Step<'_> {
         c1: &ConstraintTerm,
         c3: &ConstraintTerm,
         task: &DVector<f64>,
-        max_speed: f64,
     ) -> DVector<f64> {
-        combine(&self.c2.0, c1, c3, &saturate(task, max_speed))
+        combine(&self.c2.0, c1, c3, &saturate(task, self.max_speed))
     }
 }
 
@@ -74,6 +75,7 @@ impl Regulator {
             input,
             jd,
             c2,
+            max_speed: self.cfg.control.max_ee_speed_px_s,
         };
         // Path-set bookkeeping (also for the baseline's status when a plan exists).
         let lead = self.lead_tau(
@@ -147,7 +149,7 @@ impl Regulator {
             return self.hold(st.frame(), events, None);
         };
         let off = st.off();
-        let v = st.combine(&off, &off, &v_b, self.cfg.control.max_ee_speed_px_s);
+        let v = st.combine(&off, &off, &v_b);
         tracing::debug!(
             frame = st.frame(),
             v_b = ?v_b.as_slice(),
@@ -179,7 +181,7 @@ impl Regulator {
             let off = st.off();
             self.relaxed_s += st.dt;
             self.status.message = "tracking the end-effector path σ_EE".into();
-            return Some(st.combine(&off, &off, &task, self.cfg.control.max_ee_speed_px_s));
+            return Some(st.combine(&off, &off, &task));
         };
         events.push(Event::EePathEnded { how });
         let hi = ep.tau_target + TAU_WINDOW_AHEAD_PX / self.pivot_len();
@@ -234,7 +236,7 @@ impl Regulator {
         } else {
             st.off()
         };
-        let v = st.combine(&c1, &c3, &v_s, c.max_ee_speed_px_s);
+        let v = st.combine(&c1, &c3, &v_s);
         tracing::debug!(
             frame = st.frame(),
             error = ?o.error.as_slice(),
@@ -245,15 +247,15 @@ impl Regulator {
             c2_active = ?st.c2.1,
             "path-set control"
         );
+        let remaining = self.remaining(o, fine);
         // evaluated on every step: it moves the progress mark
-        let stalled = self.stalled(st, a1, fine, o);
+        let stalled = self.stalled(st, a1, fine, remaining);
         let violation = c1_active || st.c2.1.iter().any(|&a| a) || stalled;
         self.status.message = match (fine, violation) {
             (true, _) => "fine phase: targets fixed at S_d".into(),
             (false, true) => "path-set tracking with constraint adjustment".into(),
             (false, false) => "path-set tracking".into(),
         };
-        let remaining = self.remaining(o, fine);
         if !self
             .stuck
             .update(st.t_s, violation, remaining, c.stuck_repeats)
@@ -292,7 +294,7 @@ impl Regulator {
         let task = ep.carrot(st.input);
         self.mode = Mode::EePath(ep);
         let off = st.off();
-        let v = st.combine(&off, &off, &task, self.cfg.control.max_ee_speed_px_s);
+        let v = st.combine(&off, &off, &task);
         self.moving(st.frame(), &v, Some(&st.c2.0), events)
     }
 
@@ -324,15 +326,14 @@ impl Regulator {
     /// relaxed, `a1` unset) an object pressed against an obstacle (caught on a passage's
     /// edge: the arms may be stalled at its pull limit with τ frozen), and, before the fine
     /// phase, tracking without progress for [`TRACKING_STALL_S`].
-    fn stalled(&mut self, st: &Step, a1: bool, fine: bool, o: &TrackingOutput) -> bool {
+    fn stalled(&mut self, st: &Step, a1: bool, fine: bool, remaining_px: f64) -> bool {
         let caught = !a1
             && st
                 .state
                 .object_clearance
                 .as_ref()
                 .is_some_and(|oc| oc.distance_px <= STUCK_CONTACT_PX);
-        let remaining = self.remaining(o, fine);
-        let stalled = !fine && self.tracking_stalled(st.t_s, remaining);
+        let stalled = !fine && self.tracking_stalled(st.t_s, remaining_px);
         caught || stalled
     }
 
