@@ -408,6 +408,11 @@ fn corpus() -> Vec<Vec<u8>> {
                 params: PlannerParams::default(),
                 cost: CostKind::Composite,
                 clearance_px: 6.0,
+                carried: Some(dom_proto::msg::CarriedPoints {
+                    offsets: vec![p(40.0, -20.0)],
+                    clearance_px: 14.0,
+                    free_near_goal_px: 50.0,
+                }),
             },
         ),
         encode(

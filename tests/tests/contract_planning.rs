@@ -168,6 +168,7 @@ fn pivot_request(name: &str) -> PivotPlanRequest {
         clearance_px: s.planner.pivot_clearance(None),
         cost: s.planner.cost,
         params: s.planner.clone(),
+        carried: None,
     }
 }
 

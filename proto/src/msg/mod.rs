@@ -648,6 +648,55 @@ pub struct PivotPlanRequest {
     pub cost: crate::scenario::CostKind,
     /// Sampling clearance δ, px.
     pub clearance_px: f64,
+    /// Points carried rigidly with the pivot (the grasping end-effectors), which the path
+    /// must keep clear too; absent: the pivot alone.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub carried: Option<CarriedPoints>,
+}
+
+/// Most points a pivot plan carries along (one per grasping arm, and then some).
+pub const MAX_CARRIED_POINTS: usize = 8;
+
+/// Points carried rigidly with the pivot: wherever the pivot path puts the pivot p, farther
+/// than `free_near_goal_px` from the goal, every `p + offset` must keep `clearance_px` from
+/// every obstacle and image wall.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+pub struct CarriedPoints {
+    /// Offsets from the pivot, image px.
+    pub offsets: Vec<Point>,
+    /// px, ≥ 0.
+    pub clearance_px: f64,
+    /// Within this distance of the goal the carried points are not checked, px, ≥ 0 (the
+    /// object takes its target shape there, not its start shape).
+    #[serde(default)]
+    pub free_near_goal_px: f64,
+}
+
+impl CarriedPoints {
+    fn check(&self) -> Result<(), Invalid> {
+        if self.offsets.len() > MAX_CARRIED_POINTS {
+            return Err(Invalid::new(
+                "carried.offsets",
+                format!(
+                    "{} offsets, more than {MAX_CARRIED_POINTS}",
+                    self.offsets.len()
+                ),
+            ));
+        }
+        for (i, o) in self.offsets.iter().enumerate() {
+            check_point(&format!("carried.offsets[{i}]"), *o)?;
+        }
+        for (field, v) in [
+            ("carried.clearance_px", self.clearance_px),
+            ("carried.free_near_goal_px", self.free_near_goal_px),
+        ] {
+            crate::wire::check_finite(field, v)?;
+            if v < 0.0 {
+                return Err(Invalid::new(field, "a distance ≥ 0 px"));
+            }
+        }
+        Ok(())
+    }
 }
 
 impl Message for PivotPlanRequest {
@@ -656,7 +705,8 @@ impl Message for PivotPlanRequest {
         self.scene.check()?;
         check_point("start", self.start)?;
         check_point("goal", self.goal)?;
-        crate::wire::check_finite("clearance_px", self.clearance_px)
+        crate::wire::check_finite("clearance_px", self.clearance_px)?;
+        self.carried.as_ref().map_or(Ok(()), CarriedPoints::check)
     }
 }
 

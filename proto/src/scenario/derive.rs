@@ -12,12 +12,15 @@
 //! | `passage_exit_run_px` | the length of object that trails the pivot in the direction of travel, plus [`EXIT_RUN_MARGIN_PX`] ([`trailing_length_px`]) |
 //! | `min_passage_px` (f̲_P of eq. 11) | the narrowest gap the object can be brought through ([`min_passable_width_px`]): a path through a narrower passage costs Len/ε̲_P |
 //! | `reposition_clearance_px` (δ̲ of eq. 20) | at least c₂'s threshold plus [`REPOSITION_EE_MARGIN_PX`]: the feedback points next to the grasps pass a passage together with their end-effectors, which must keep c₂'s distance |
+//! | the carried end-effectors' clearance ([`carried_clearance_px`]) | c₂'s activation distance ([`c2_activation_px`]) plus [`CARRY_MARGIN_PX`]: the pivot path keeps every grasp, carried rigidly with the pivot, where c₂ does not act, so that c₂ never stands against the path it is asked to track |
 //!
 //! When no pivot path exists in the derived δ-interior, [`clearance_fallbacks`] gives the
 //! smaller δ to try next: a sheet is squeezed through a gap narrower than twice the δ its
 //! pivot was given (squeeze-sheet: 1.2 · 40 px = 48 px against an 80 px gap, planned at 24).
 
-use super::{Constraints, ObjectKind, ObjectSpec, PlannerParams, BARE_PIVOT_CLEARANCE_PX};
+use super::{
+    Constraints, ControlParams, ObjectKind, ObjectSpec, PlannerParams, BARE_PIVOT_CLEARANCE_PX,
+};
 use crate::geom::Point;
 use crate::scene::Scene;
 
@@ -40,6 +43,62 @@ pub const SHEET_MIN_WIDTH_FRACTION: f64 = 0.3;
 
 /// δ̲ when neither the scenario nor c₂ asks for more, px.
 pub const DEFAULT_REPOSITION_CLEARANCE_PX: f64 = 5.0;
+
+/// A carried end-effector keeps this much beyond c₂'s activation distance, px.
+pub const CARRY_MARGIN_PX: f64 = 2.0;
+
+/// The distance from an obstacle at which c₂ starts acting on an end-effector, px: its
+/// threshold `ee_obstacle_px` plus one control period at the top end-effector speed (the
+/// arm must be stopped before it crosses the threshold within a step).
+pub fn c2_activation_px(constraints: &Constraints, control: &ControlParams) -> f64 {
+    constraints.ee_obstacle_px + control.max_ee_speed_px_s / control.rate_hz
+}
+
+/// The clearance a pivot path keeps for the end-effectors it carries, px:
+/// [`c2_activation_px`] plus [`CARRY_MARGIN_PX`].
+pub fn carried_clearance_px(constraints: &Constraints, control: &ControlParams) -> f64 {
+    c2_activation_px(constraints, control) + CARRY_MARGIN_PX
+}
+
+/// The end-effector at `ee` (image px) carried with a pivot now at `pivot`, keeping
+/// [`carried_clearance_px`], when exactly one arm grasps.
+///
+/// One grasp cannot turn the object, so its end-effector goes where the pivot goes, at a
+/// fixed offset (to first order). Two grasps turn the object with them and close in on each
+/// other through a gap, which no fixed offset describes: their end-effectors are left to the
+/// path set (repositioning keeps δ̲ for the points next to them) and to c₂. `None` for
+/// those, and without end-effectors.
+pub fn carried_grasps(
+    pivot: Point,
+    ee: &[Point],
+    constraints: &Constraints,
+    control: &ControlParams,
+) -> Option<crate::msg::CarriedPoints> {
+    (ee.len() == 1).then(|| crate::msg::CarriedPoints {
+        offsets: ee.iter().map(|&e| e - pivot).collect(),
+        clearance_px: carried_clearance_px(constraints, control),
+        free_near_goal_px: 0.0,
+    })
+}
+
+/// What to carry in the pivot plans a planning pipeline tries, in order, until one gives a
+/// path: `carried` all the way; then `carried` up to the grasp's distance from the target
+/// (`free_near_goal_px`: near its target the object takes the target's shape, not the
+/// start's — a cable turns into its port — so a grasp that cannot reach the target at its
+/// start offset may still be carried up to there); then nothing.
+pub fn carry_ladder(
+    carried: Option<crate::msg::CarriedPoints>,
+) -> Vec<Option<crate::msg::CarriedPoints>> {
+    let Some(full) = carried else {
+        return vec![None];
+    };
+    let reach = full.offsets.iter().map(|o| o.norm()).fold(0.0, f64::max);
+    let near_goal = crate::msg::CarriedPoints {
+        free_near_goal_px: reach,
+        ..full.clone()
+    };
+    vec![Some(full), Some(near_goal), None]
+}
 
 /// What a task's derived parameters depend on: the scene, the object, the constraints and
 /// where the pivot starts and must end, in image space (px).

@@ -16,8 +16,10 @@
 
 use anyhow::Context;
 use clap::Args;
-use dom_planner::{plan_pivot, PivotPlan, PlanError};
-use dom_proto::scenario::derive::{clearance_fallbacks, derive_planner_params, TaskGeometry};
+use dom_planner::{plan_pivot, plan_pivot_carrying, CarriedPoints, PivotPlan, PlanError};
+use dom_proto::scenario::derive::{
+    carried_grasps, carry_ladder, clearance_fallbacks, derive_planner_params, TaskGeometry,
+};
 use dom_proto::scenario::{CostKind, ObjectSpec, PlannerParams, Problem};
 use dom_proto::svg::{Style, Svg};
 use dom_proto::{Passage, PassageCrossing, Path, PathSet, Point, Scenario, Scene};
@@ -252,17 +254,32 @@ fn plan_object(
         },
     );
 
-    // transfer assumption 1: a pivot path in the δ_p-interior (eq. 16)
-    let delta_p = dom_transfer::delta_p(&s0_pts, s0p, &sd_pts, sdp);
-    let t = Instant::now();
-    let delta_plan: Option<PivotPlan> =
-        plan_pivot(scene, s0p, sdp, params, CostKind::Clearance, delta_p).ok();
-    let planner_delta_p_ms = ms(t);
-
     // the passage-aware pivot plan in the δ-interior, with a smaller δ when none exists
     let t = Instant::now();
-    let (plan, clearance) = plan_pivot_falling_back(scene, s0p, sdp, params, cost)?;
+    let ee: Vec<Point> = object
+        .grasps
+        .iter()
+        .map(|g| object.rest_to_image(g.at))
+        .collect();
+    let carried = carried_grasps(s0p, &ee, &s.constraints, &s.control);
+    let (plan, clearance, carry) = plan_pivot_falling_back(scene, s0p, sdp, params, cost, carried)?;
     let planner_ms = ms(t);
+
+    // transfer assumption 1: a pivot path in the δ_p-interior (eq. 16), carrying what the
+    // pivot path carries (the forward transfer follows it)
+    let delta_p = dom_transfer::delta_p(&s0_pts, s0p, &sd_pts, sdp);
+    let t = Instant::now();
+    let delta_plan: Option<PivotPlan> = plan_pivot_carrying(
+        scene,
+        s0p,
+        sdp,
+        params,
+        CostKind::Clearance,
+        delta_p,
+        carry.as_ref(),
+    )
+    .ok();
+    let planner_delta_p_ms = ms(t);
 
     let t = Instant::now();
     let out = generate_path_set(&TransferInput {
@@ -321,21 +338,30 @@ fn plan_object(
 }
 
 /// Plans the pivot path in the δ-interior of `params` (derived), trying the smaller δ of
-/// [`clearance_fallbacks`] while no path exists; returns the plan and the δ it used.
+/// [`clearance_fallbacks`] while no path exists, carrying the end-effectors as
+/// [`carry_ladder`] says (`carried`, see dom-planner's `carry`); returns the plan, the δ it
+/// used and what it carried.
 fn plan_pivot_falling_back(
     scene: &Scene,
     start: Point,
     goal: Point,
     params: &PlannerParams,
     cost: CostKind,
-) -> Result<(PivotPlan, f64), PlanError> {
+    carried: Option<CarriedPoints>,
+) -> Result<(PivotPlan, f64, Option<CarriedPoints>), PlanError> {
     let delta = params.pivot_clearance(None);
     let mut last = None;
-    for d in clearance_fallbacks(delta) {
-        match plan_pivot(scene, start, goal, params, cost, d) {
-            Ok(p) => return Ok((p, d)),
-            Err(e @ PlanError::NoPath { .. }) => last = Some(e),
-            Err(e) => return Err(e),
+    for carry in carry_ladder(carried) {
+        for d in clearance_fallbacks(delta) {
+            match plan_pivot_carrying(scene, start, goal, params, cost, d, carry.as_ref()) {
+                Ok(p) => return Ok((p, d, carry)),
+                Err(e @ PlanError::NoPath { .. }) => last = Some(e),
+                Err(e @ PlanError::CarriedNotFree { .. }) => {
+                    last = Some(e);
+                    break;
+                }
+                Err(e) => return Err(e),
+            }
         }
     }
     Err(last.expect("clearance_fallbacks is never empty"))

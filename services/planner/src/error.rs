@@ -77,6 +77,19 @@ pub enum PlanError {
         /// Image height, px.
         height: f64,
     },
+    /// A point carried with the pivot ([`crate::carry`]) touches an obstacle or wall where
+    /// the pivot starts or ends: no path can carry it.
+    #[error("the point carried at offset ({dx:.1}, {dy:.1}) px from the pivot is not free at the {which}: it touches obstacle `{obstacle}`")]
+    CarriedNotFree {
+        /// Start or goal.
+        which: Endpoint,
+        /// The carried point's offset from the pivot, x, px.
+        dx: f64,
+        /// Its offset, y, px.
+        dy: f64,
+        /// Name of the obstacle (or wall) it touches.
+        obstacle: String,
+    },
     /// The tree never reached the goal region within the iteration and time budgets.
     #[error(
         "no path from start to goal found in {iterations} iterations ({nodes} tree nodes, {elapsed_ms:.1} ms)"

@@ -34,6 +34,7 @@
 #![warn(missing_docs)]
 
 pub mod bench;
+pub mod carry;
 pub mod clearance;
 pub mod cost;
 pub mod crossings;
@@ -47,6 +48,7 @@ pub mod scenes;
 pub mod service;
 
 pub use bench::{bench_plan, BenchFigure};
+pub use carry::CarriedPoints;
 pub use clearance::ClearanceMap;
 pub use cost::{CostModel, NO_PASSAGE};
 pub use crossings::path_crossings;
@@ -121,10 +123,29 @@ pub fn plan_pivot(
     cost: CostKind,
     clearance: f64,
 ) -> Result<PivotPlan, PlanError> {
+    plan_pivot_carrying(scene, start, goal, params, cost, clearance, None)
+}
+
+/// [`plan_pivot`], the path also keeping the points of `carried` (offsets from the pivot)
+/// clear ([`carry`]). Fails as [`plan_pivot`] does, and with
+/// [`PlanError::CarriedNotFree`] when a carried point touches an obstacle at the start or
+/// the goal.
+pub fn plan_pivot_carrying(
+    scene: &Scene,
+    start: Point,
+    goal: Point,
+    params: &PlannerParams,
+    cost: CostKind,
+    clearance: f64,
+    carried: Option<&CarriedPoints>,
+) -> Result<PivotPlan, PlanError> {
     let t0 = Instant::now();
     rrt::validate(scene, params, clearance)?;
     let passages = find_passages(scene);
-    let planner = RrtStar::with_passages(scene, params, cost, clearance, passages);
+    let mut planner = RrtStar::with_passages(scene, params, cost, clearance, passages);
+    if let Some(c) = carried {
+        planner = planner.carrying(c);
+    }
     let run = planner.run(start, goal)?;
     let nodes = run.tree.nodes().len();
     let best = run.best.ok_or(PlanError::NoPath {

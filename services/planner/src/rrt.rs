@@ -31,6 +31,7 @@
 //! goal (the goal node itself, once a goal-biased step reaches it, included) the one whose
 //! path, completed by a free edge to the goal, has the lowest cost.
 
+use crate::carry::{CarriedPoints, Carry, CarryEnds};
 use crate::clearance::ClearanceMap;
 use crate::cost::{CostModel, NO_PASSAGE};
 use crate::error::{Endpoint, PlanError};
@@ -327,6 +328,8 @@ pub struct RrtStar<'s> {
     gamma: f64,
     /// Estimated area of the δ-interior, px².
     free_area: f64,
+    /// Points carried with the pivot ([`crate::carry`]), if any.
+    carry: Option<Carry<'s>>,
 }
 
 fn check_param(
@@ -502,6 +505,22 @@ impl<'s> RrtStar<'s> {
             index,
             gamma,
             free_area,
+            carry: None,
+        }
+    }
+
+    /// The same planner, its paths also keeping every point of `carried` clear
+    /// ([`crate::carry`]).
+    pub fn carrying(mut self, carried: &CarriedPoints) -> RrtStar<'s> {
+        self.carry = Some(Carry::new(self.scene, carried));
+        self
+    }
+
+    /// Whether the carried points (none: true) stay clear while the pivot goes `a` → `b`.
+    fn carried_free(&self, ends: Option<&CarryEnds>, a: Point, b: Point) -> bool {
+        match (&self.carry, ends) {
+            (Some(c), Some(e)) => c.edge_free(e, a, b),
+            _ => true,
         }
     }
 
@@ -581,6 +600,11 @@ impl<'s> RrtStar<'s> {
         let goal_req = (endpoint_clearance(self.scene, Endpoint::Goal, goal)?
             - ENDPOINT_CLEARANCE_SLACK_PX)
             .min(delta);
+        let carry = match &self.carry {
+            Some(c) => Some(c.ends(self.scene, start, goal)?),
+            None => None,
+        };
+        let ce = carry.as_ref();
         let p = &self.params;
         let model = self.model;
         let mut rng = Rng::derive(p.seed, PLANNER_RNG_STREAM);
@@ -641,7 +665,9 @@ impl<'s> RrtStar<'s> {
             }
             // ObstacleFree(nearest, new)
             let req = new_req.min(g.req[nearest]);
-            if !self.map.segment_free_with(&Segment::new(from, new_p), req) {
+            if !self.map.segment_free_with(&Segment::new(from, new_p), req)
+                || !self.carried_free(ce, from, new_p)
+            {
                 continue;
             }
             // Near
@@ -683,7 +709,8 @@ impl<'s> RrtStar<'s> {
                 let req = new_req.min(g.req[i]);
                 let free = self
                     .map
-                    .segment_free_with(&Segment::new(g.pts[i], new_p), req);
+                    .segment_free_with(&Segment::new(g.pts[i], new_p), req)
+                    && self.carried_free(ce, g.pts[i], new_p);
                 near_free[j] = if free { 1 } else { 2 };
                 if !free {
                     continue;
@@ -710,12 +737,12 @@ impl<'s> RrtStar<'s> {
                 goal_node = Some(new_i);
             }
             self.rewire(
-                &mut g, &near, &near_d, &near_free, new_i, parent, new_req, &mut stack,
+                &mut g, &near, &near_d, &near_free, new_i, parent, new_req, ce, &mut stack,
             );
         }
         let tree = g.into_tree(model);
         debug_assert_eq!(tree.check_invariants(Some(&self.index)), Ok(()));
-        let best = self.best_goal_path(&tree, &kd, goal, goal_req, goal_node);
+        let best = self.best_goal_path(&tree, &kd, goal, goal_req, ce, goal_node);
         Ok(RrtRun {
             best,
             iterations,
@@ -741,6 +768,7 @@ impl<'s> RrtStar<'s> {
         new_i: usize,
         parent: usize,
         new_req: f64,
+        ce: Option<&CarryEnds>,
         stack: &mut Vec<u32>,
     ) {
         let model = self.model;
@@ -773,7 +801,10 @@ impl<'s> RrtStar<'s> {
             }
             let req = new_req.min(g.req[x]);
             let px = g.pts[x];
-            if free == 0 && !self.map.segment_free_with(&Segment::new(new_p, px), req) {
+            if free == 0
+                && !(self.map.segment_free_with(&Segment::new(new_p, px), req)
+                    && self.carried_free(ce, new_p, px))
+            {
                 continue;
             }
             // in full: most edges that get here are rewired, and store it
@@ -792,6 +823,7 @@ impl<'s> RrtStar<'s> {
         kd: &NodeGrid,
         goal: Point,
         goal_req: f64,
+        ce: Option<&CarryEnds>,
         goal_node: Option<usize>,
     ) -> Option<GoalPath> {
         let nodes = tree.nodes();
@@ -812,6 +844,7 @@ impl<'s> RrtStar<'s> {
                 if !self
                     .map
                     .segment_free_with(&Segment::new(n.point, goal), req)
+                    || !self.carried_free(ce, n.point, goal)
                 {
                     continue;
                 }

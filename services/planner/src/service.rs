@@ -1,7 +1,7 @@
 //! The planner service: the queryable `dom/@v1/<rig>/planner/rpc/plan` answering
 //! [`PivotPlanRequest`] with [`PivotPlanReply`] (Algorithms 1–2).
 
-use crate::{plan_pivot, PlanError};
+use crate::{plan_pivot_carrying, PlanError};
 use dom_proto::msg::{PivotPlanReply, PivotPlanRequest};
 use dom_proto::wire::Envelope;
 use dom_runtime::typed::serve_rpc;
@@ -18,21 +18,25 @@ pub async fn serve(node: &Node, shutdown: Shutdown) -> Result<(), RuntimeError> 
     .await
 }
 
-/// Answers one request (the pure part of the service). No path within the budgets is the
-/// failure kind `no_path`; every other refusal is `bad_request`.
+/// Answers one request (the pure part of the service). No path within the budgets, or a
+/// carried point that cannot be carried, is the failure kind `no_path`; every other refusal
+/// is `bad_request`.
 pub fn handle(req: &PivotPlanRequest) -> Result<PivotPlanReply, RpcFailure> {
     let scene = req.scene.scene();
-    let plan = plan_pivot(
+    let plan = plan_pivot_carrying(
         &scene,
         req.start,
         req.goal,
         &req.params,
         req.cost,
         req.clearance_px,
+        req.carried.as_ref(),
     )
     .map_err(|e| RpcFailure {
         kind: match e {
-            PlanError::NoPath { .. } => dom_proto::msg::RpcFailureKind::NoPath,
+            PlanError::NoPath { .. } | PlanError::CarriedNotFree { .. } => {
+                dom_proto::msg::RpcFailureKind::NoPath
+            }
             _ => dom_proto::msg::RpcFailureKind::BadRequest,
         },
         message: e.to_string(),

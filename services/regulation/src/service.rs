@@ -19,14 +19,16 @@
 use crate::{Event, Regulator, RegulatorConfig};
 use dom_proto::keys::{Keys, Service};
 use dom_proto::msg::{
-    ActuationReport, ArmEePath, ArmState, ControlAction, ControlReply, ControlRequest, EePathPlan,
-    NamedPoint, PathSetRequest, PerceptionState, PivotPlanReply, PivotPlanRequest, PlanMethod,
-    RegulationStatus, RpcFailureKind, SceneSpec, TargetReply, TargetRequest, TaskPlan,
-    VelocityCommand,
+    ActuationReport, ArmEePath, ArmState, CarriedPoints, ControlAction, ControlReply,
+    ControlRequest, EePathPlan, NamedPoint, PathSetRequest, PerceptionState, PivotPlanReply,
+    PivotPlanRequest, PlanMethod, RegulationStatus, RpcFailureKind, SceneSpec, TargetReply,
+    TargetRequest, TaskPlan, VelocityCommand,
 };
-use dom_proto::scenario::derive::{clearance_fallbacks, derive_planner_params, TaskGeometry};
+use dom_proto::scenario::derive::{
+    carried_grasps, carry_ladder, clearance_fallbacks, derive_planner_params, TaskGeometry,
+};
 use dom_proto::scenario::{ClockKind, ControllerKind, CostKind, BARE_PIVOT_CLEARANCE_PX};
-use dom_proto::Scenario;
+use dom_proto::{Point, Scenario};
 use dom_runtime::typed::{query, queryable, request_of, respond};
 use dom_runtime::{Node, Qos, QueryError, ServeError, Shutdown};
 use std::time::Duration;
@@ -86,11 +88,14 @@ pub const PLAN_ATTEMPTS: u64 = 4;
 /// to [`PLAN_ATTEMPTS`] pivot plans are tried, the k-th with planner seed `seed + k`; the
 /// first set that is feasible and strong homotopic-like is taken, else the first feasible
 /// one, else [`PlanningError::Infeasible`]. Deterministic for a scenario seed.
+///
+/// The pivot path carries the end-effectors (`now.ee`, dom-planner's `carry`) where a
+/// carried path exists, and leaves them out otherwise.
 pub async fn plan_task(
     session: &zenoh::Session,
     keys: &Keys,
     scenario: &Scenario,
-    s0: Vec<NamedPoint>,
+    now: &Current,
     stamp_ns: u64,
 ) -> Result<TaskPlan, PlanningError> {
     let mut fallback: Option<TaskPlan> = None;
@@ -98,7 +103,7 @@ pub async fn plan_task(
     for k in 0..PLAN_ATTEMPTS {
         let mut attempt = scenario.clone();
         attempt.planner.seed = scenario.planner.seed.wrapping_add(k);
-        match plan_once(session, keys, &attempt, s0.clone(), stamp_ns).await {
+        match plan_once(session, keys, &attempt, now, stamp_ns).await {
             Ok(plan) if plan.strong_homotopic_like => return Ok(plan),
             Ok(plan) => {
                 tracing::info!(
@@ -125,9 +130,10 @@ async fn plan_once(
     session: &zenoh::Session,
     keys: &Keys,
     scenario: &Scenario,
-    s0: Vec<NamedPoint>,
+    now: &Current,
     stamp_ns: u64,
 ) -> Result<TaskPlan, PlanningError> {
+    let s0 = now.s.clone();
     let (object, task) = scenario.closed_loop().map_err(|_| PlanningError::NoTask)?;
     let t = Duration::from_secs_f64(PLANNING_QUERY_TIMEOUT_S);
     let scene = SceneSpec::of(scenario);
@@ -187,57 +193,69 @@ async fn plan_once(
             goal: sdp,
         },
     );
-    let plan_req = |cost: CostKind, clearance_px: f64| PivotPlanRequest {
-        scene: scene.clone(),
-        start: s0p,
-        goal: sdp,
-        params: params.clone(),
-        cost,
-        clearance_px,
+    let carried = carried_grasps(s0p, &now.ee, &scenario.constraints, &scenario.control);
+    let plan_req =
+        |cost: CostKind, clearance_px: f64, carried: Option<CarriedPoints>| PivotPlanRequest {
+            scene: scene.clone(),
+            start: s0p,
+            goal: sdp,
+            params: params.clone(),
+            cost,
+            clearance_px,
+            carried,
+        };
+    let clearance = params.clearance_px.unwrap_or(BARE_PIVOT_CLEARANCE_PX);
+    let mut pivot = None;
+    // carried first, then the pivot alone (a sheet squeezed through a gap brings its grasps
+    // together, which no rigid offset describes)
+    'carry: for carry in carry_ladder(carried) {
+        for delta in clearance_fallbacks(clearance) {
+            let reply = query::<PivotPlanRequest, PivotPlanReply>(
+                session,
+                &keys.planner_rpc(),
+                stamp_ns,
+                &plan_req(params.cost, delta, carry.clone()),
+                t,
+            )
+            .await;
+            match reply {
+                Ok(r) => {
+                    pivot = Some((r.body, carry));
+                    break 'carry;
+                }
+                // no path in this δ-interior: a compressible object may still be squeezed
+                // through with a smaller δ
+                Err(QueryError::Remote {
+                    kind: RpcFailureKind::NoPath,
+                    ..
+                }) => {
+                    tracing::info!(
+                        delta,
+                        carried = carry.is_some(),
+                        "no pivot path; trying a smaller δ"
+                    );
+                }
+                Err(e) => return Err(q("planner")(e)),
+            }
+        }
+    }
+    let Some((pivot, carry)) = pivot else {
+        return Err(PlanningError::NoPivotPath {
+            clearance_px: BARE_PIVOT_CLEARANCE_PX.min(clearance),
+        });
     };
-    // transfer assumption 1: a pivot path in the δ_p-interior; "no path" is an answer
+    // transfer assumption 1: a pivot path in the δ_p-interior, carrying what the pivot path
+    // carries (the forward transfer follows it); "no path" is an answer
     let delta_plan = query::<PivotPlanRequest, PivotPlanReply>(
         session,
         &keys.planner_rpc(),
         stamp_ns,
-        &plan_req(CostKind::Clearance, delta_p),
+        &plan_req(CostKind::Clearance, delta_p, carry),
         t,
     )
     .await
     .ok()
     .map(|r| r.body.path);
-    let clearance = params.clearance_px.unwrap_or(BARE_PIVOT_CLEARANCE_PX);
-    let mut pivot = None;
-    for delta in clearance_fallbacks(clearance) {
-        let reply = query::<PivotPlanRequest, PivotPlanReply>(
-            session,
-            &keys.planner_rpc(),
-            stamp_ns,
-            &plan_req(params.cost, delta),
-            t,
-        )
-        .await;
-        match reply {
-            Ok(r) => {
-                pivot = Some(r.body);
-                break;
-            }
-            // no path in this δ-interior: a compressible object may still be squeezed
-            // through with a smaller δ
-            Err(QueryError::Remote {
-                kind: RpcFailureKind::NoPath,
-                ..
-            }) => {
-                tracing::info!(delta, "no pivot path in the δ-interior; trying a smaller δ");
-            }
-            Err(e) => return Err(q("planner")(e)),
-        }
-    }
-    let Some(pivot) = pivot else {
-        return Err(PlanningError::NoPivotPath {
-            clearance_px: BARE_PIVOT_CLEARANCE_PX.min(clearance),
-        });
-    };
     let plan = query::<PathSetRequest, TaskPlan>(
         session,
         &keys.transfer_rpc(),
@@ -266,15 +284,36 @@ async fn plan_once(
     Ok(plan)
 }
 
-fn current_s(state: &PerceptionState) -> Vec<NamedPoint> {
-    state
-        .points
-        .iter()
-        .map(|p| NamedPoint {
-            id: p.id.clone(),
-            at: p.at,
-        })
-        .collect()
+/// Where the object and the arms are when a plan is asked for.
+#[derive(Clone, Debug, Default)]
+pub struct Current {
+    /// The feedback points, image px.
+    pub s: Vec<NamedPoint>,
+    /// The grasping end-effectors, in arm order, image px.
+    pub ee: Vec<Point>,
+}
+
+/// The feedback points and the grasping arms' end-effectors of `state`.
+fn current(scenario: &Scenario, state: &PerceptionState) -> Current {
+    let arms = scenario
+        .object
+        .as_ref()
+        .map(|o| o.arms())
+        .unwrap_or_default();
+    Current {
+        s: state
+            .points
+            .iter()
+            .map(|p| NamedPoint {
+                id: p.id.clone(),
+                at: p.at,
+            })
+            .collect(),
+        ee: arms
+            .iter()
+            .filter_map(|a| state.ee.iter().find(|e| e.arm == *a).map(|e| e.at))
+            .collect(),
+    }
 }
 
 /// The regulator configuration of a scenario.
@@ -445,7 +484,7 @@ pub async fn serve(
                 let mut replan_note = None;
                 if replan && !reg.phase().is_final() {
                     replan = false;
-                    match plan_task(node.session(), &keys, scenario, current_s(&state), stamp).await {
+                    match plan_task(node.session(), &keys, scenario, &current(scenario, &state), stamp).await {
                         Ok(plan) => {
                             plan_out.put(stamp, &plan).await?;
                             if let Err(e) = reg.set_plan(plan) {
@@ -465,7 +504,7 @@ pub async fn serve(
                 }
                 let mut status = out.status.clone();
                 if out.events.iter().any(|e| matches!(e, Event::PlanNeeded)) {
-                    match plan_task(node.session(), &keys, scenario, current_s(&state), stamp).await {
+                    match plan_task(node.session(), &keys, scenario, &current(scenario, &state), stamp).await {
                         Ok(plan) => {
                             plan_out.put(stamp, &plan).await?;
                             if let Err(e) = reg.set_plan(plan) {

@@ -136,8 +136,7 @@ impl Regulator {
     /// The end-effector clearance below which c₂ acts, px: its threshold plus the distance an
     /// end-effector covers in one nominal control period at full speed.
     pub(super) fn c2_activation_px(&self) -> f64 {
-        let c = &self.cfg.control;
-        self.cfg.constraints.ee_obstacle_px + c.max_ee_speed_px_s * self.cfg.nominal_dt()
+        dom_proto::scenario::derive::c2_activation_px(&self.cfg.constraints, &self.cfg.control)
     }
 
     /// The baseline's step: eq. (34) with c₂ enforced.
