@@ -68,13 +68,17 @@ pub fn carried_clearance_px(constraints: &Constraints, control: &ControlParams) 
 /// other through a gap, which no fixed offset describes: their end-effectors are left to the
 /// path set (repositioning keeps δ̲ for the points next to them) and to c₂. `None` for
 /// those, and without end-effectors.
+///
+/// `None` too when `planner` has [`Departure::CarriedGrasp`] off.
 pub fn carried_grasps(
     pivot: Point,
     ee: &[Point],
+    planner: &PlannerParams,
     constraints: &Constraints,
     control: &ControlParams,
 ) -> Option<crate::msg::CarriedPoints> {
-    (ee.len() == 1).then(|| crate::msg::CarriedPoints {
+    let on = planner.on(super::Departure::CarriedGrasp);
+    (on && ee.len() == 1).then(|| crate::msg::CarriedPoints {
         offsets: ee.iter().map(|&e| e - pivot).collect(),
         clearance_px: carried_clearance_px(constraints, control),
         free_near_goal_px: 0.0,

@@ -19,9 +19,11 @@
 //! bare pivot problem with top-level `start` and `goal` and no object
 //! ([`Scenario::problem`]).
 
+pub mod departure;
 pub mod derive;
 mod sim;
 
+pub use departure::{Departure, Stage};
 pub use sim::{ArmSpec, CameraSpec, MaterialSpec};
 
 use crate::geom::{Point, Polygon};
@@ -444,12 +446,35 @@ pub struct PlannerParams {
     pub passage_exit_run_px: Option<f64>,
     /// Spacing of the smoothed, densified paths handed to tracking, px.
     pub densify_px: f64,
+    /// Planning departures from the paper switched off (the ablation; none by default).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub off: Vec<Departure>,
+}
+
+/// Whether a stage's `off` list is empty of departures of other stages.
+fn check_stage(key: &str, off: &[Departure], stage: Stage) -> Result<(), ScenarioError> {
+    match off.iter().find(|d| d.stage() != stage) {
+        Some(d) => Err(ScenarioError::invalid(
+            key,
+            d,
+            match stage {
+                Stage::Planning => "a planning departure (the control ones go in control.off)",
+                Stage::Control => "a control departure (the planning ones go in planner.off)",
+            },
+        )),
+        None => Ok(()),
+    }
 }
 
 /// δ of a bare pivot problem when `planner.clearance_px` is not set, px.
 pub const BARE_PIVOT_CLEARANCE_PX: f64 = 2.0;
 
 impl PlannerParams {
+    /// Whether departure `d` is on (not in `off`).
+    pub fn on(&self, d: Departure) -> bool {
+        !self.off.contains(&d)
+    }
+
     /// The sampling clearance δ of a pivot plan (§III-A): `clearance_px` when set; else
     /// k_δ · d(s_p, C) for a feedback point at distance `point_clearance` px from the
     /// object's boundary (Algorithm 1, line 1); else [`BARE_PIVOT_CLEARANCE_PX`].
@@ -477,6 +502,9 @@ impl PlannerParams {
     /// The straight run after a narrow passage, px: `passage_exit_run_px`, else 0 (the
     /// paper's path set).
     pub fn exit_run(&self) -> f64 {
+        if !self.on(Departure::ExitRuns) {
+            return 0.0;
+        }
         self.passage_exit_run_px.unwrap_or(0.0)
     }
 }
@@ -501,6 +529,7 @@ impl Default for PlannerParams {
             reposition_clearance_px: None,
             passage_exit_run_px: None,
             densify_px: 2.0,
+            off: Vec::new(),
         }
     }
 }
@@ -581,6 +610,16 @@ pub struct ControlParams {
     pub explore_px: f64,
     /// Largest end-effector speed regulation asks for, px/s.
     pub max_ee_speed_px_s: f64,
+    /// Control departures from the paper switched off (the ablation; none by default).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub off: Vec<Departure>,
+}
+
+impl ControlParams {
+    /// Whether departure `d` is on (not in `off`).
+    pub fn on(&self, d: Departure) -> bool {
+        !self.off.contains(&d)
+    }
 }
 
 impl Default for ControlParams {
@@ -599,6 +638,7 @@ impl Default for ControlParams {
             broyden_rate: 0.3,
             explore_px: 4.0,
             max_ee_speed_px_s: 60.0,
+            off: Vec::new(),
         }
     }
 }
@@ -663,6 +703,17 @@ pub enum Problem<'a> {
 }
 
 impl Scenario {
+    /// Switches departure `d` off, in the parameters of its stage.
+    pub fn switch_off(&mut self, d: Departure) {
+        let off = match d.stage() {
+            Stage::Planning => &mut self.planner.off,
+            Stage::Control => &mut self.control.off,
+        };
+        if !off.contains(&d) {
+            off.push(d);
+        }
+    }
+
     /// Reads and validates a scenario file.
     pub fn load(path: impl AsRef<FsPath>) -> Result<Scenario, ScenarioError> {
         let path = path.as_ref();
@@ -1014,7 +1065,7 @@ impl Scenario {
             non_negative("planner.passage_exit_run_px", v)?;
         }
         positive("planner.densify_px", p.densify_px)?;
-        Ok(())
+        check_stage("planner.off", &p.off, Stage::Planning)
     }
 
     fn validate_control(&self) -> Result<(), ScenarioError> {
@@ -1049,7 +1100,7 @@ impl Scenario {
         }
         positive("control.explore_px", c.explore_px)?;
         positive("control.max_ee_speed_px_s", c.max_ee_speed_px_s)?;
-        Ok(())
+        check_stage("control.off", &c.off, Stage::Control)
     }
 
     fn in_image(&self, key: &str, p: Point) -> Result<(), ScenarioError> {

@@ -279,3 +279,34 @@ fn missing_file_is_an_io_error() {
     assert!(matches!(e, ScenarioError::Io { .. }));
     assert!(e.to_string().contains("/nonexistent/dom/scenario.toml"));
 }
+
+#[test]
+fn a_departure_is_switched_off_in_its_stage_and_refused_in_the_other() {
+    use crate::scenario::{Departure, Stage};
+    let base = Scenario::from_toml_str(include_str!("../../../sim/scenarios/single-point.toml"))
+        .unwrap();
+    for d in Departure::ALL {
+        let mut s = base.clone();
+        assert!(s.planner.on(d) && s.control.on(d), "{d} is on by default");
+        s.switch_off(d);
+        s.switch_off(d);
+        let (mine, other) = match d.stage() {
+            Stage::Planning => (&s.planner.off, &s.control.off),
+            Stage::Control => (&s.control.off, &s.planner.off),
+        };
+        assert_eq!(mine, &vec![d]);
+        assert!(other.is_empty());
+        s.validate().unwrap();
+        // the file says it, and reads back the same
+        let again = Scenario::from_toml_str(&s.to_toml_string()).unwrap();
+        assert_eq!(again, s);
+        // in the other stage's list it is refused, naming the key and the value
+        let mut wrong = base.clone();
+        match d.stage() {
+            Stage::Planning => wrong.control.off.push(d),
+            Stage::Control => wrong.planner.off.push(d),
+        }
+        let e = wrong.validate().unwrap_err().to_string();
+        assert!(e.contains(".off") && e.contains(d.as_str()), "{e}");
+    }
+}

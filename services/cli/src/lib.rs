@@ -1,6 +1,7 @@
 //! The commands of `dom`. `main` only parses and calls [`run`]; each command is a module
 //! whose entry point is a plain function, so tests call them without a process.
 
+pub mod ablation;
 pub mod bench;
 pub mod feasible;
 pub mod gen;

@@ -261,7 +261,7 @@ fn plan_object(
         .iter()
         .map(|g| object.rest_to_image(g.at))
         .collect();
-    let carried = carried_grasps(s0p, &ee, &s.constraints, &s.control);
+    let carried = carried_grasps(s0p, &ee, params, &s.constraints, &s.control);
     let (plan, clearance, carry) = plan_pivot_falling_back(scene, s0p, sdp, params, cost, carried)?;
     let planner_ms = ms(t);
 

@@ -61,6 +61,10 @@ pub struct SuiteArgs {
     /// generated task DIR/<family>-s<N>-<controller>/), to look into the runs that failed.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// With `--generated`: the ablation instead, one row per departure from the paper
+    /// switched off (and one with all on), path-set controller only (docs/choices.md).
+    #[arg(long, requires = "generated")]
+    pub ablation: bool,
 }
 
 /// One line of the table: the runs of one scenario (or task family) with one controller.
@@ -107,7 +111,7 @@ pub struct SuiteTask {
     /// The scenario file written with `--out` (`dom run` on it repeats the run).
     pub file: String,
     /// Directory name of its outputs with `--out`, before `-<controller>` … .
-    dir: String,
+    pub(crate) dir: String,
 }
 
 impl SuiteTask {
@@ -396,6 +400,9 @@ pub fn run(a: &SuiteArgs) -> anyhow::Result<ExitCode> {
             scenario_tasks(&scenarios, a.seeds)
         }
     };
+    if a.ablation {
+        return crate::ablation::run(&tasks, a.json, a.out.as_deref());
+    }
     let controllers: Vec<ControllerKind> = match a.controller {
         Some(c) => vec![c],
         None => vec![ControllerKind::Pathset, ControllerKind::Baseline],

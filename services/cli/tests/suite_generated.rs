@@ -71,3 +71,44 @@ fn suite_refuses_family_without_generated() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("--generated"));
 }
+
+#[test]
+fn suite_ablation_runs_every_departure_switched_off_in_its_own_row() {
+    let out = std::env::temp_dir().join(format!("dom-suite-abl-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let o = Command::new(env!("CARGO_BIN_EXE_dom"))
+        .args([
+            "suite",
+            "--ablation",
+            "--generated",
+            "1",
+            "--family",
+            "strip-bend",
+            "--json",
+            "--out",
+        ])
+        .arg(&out)
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let rows = doc["rows"].as_array().unwrap();
+    let all = dom_proto::scenario::Departure::ALL;
+    assert_eq!(rows.len(), all.len() + 1, "{doc}");
+    assert!(rows[0]["off"].is_null());
+    assert_eq!(rows[0]["scenario"], "all on");
+    assert_eq!(rows[0]["success_change"], 0.0);
+    for (row, d) in rows[1..].iter().zip(all) {
+        assert_eq!(row["off"], d.as_str(), "{row}");
+        assert_eq!(row["runs"], 1);
+        assert_eq!(row["controller"], "pathset");
+    }
+    // the run's scenario has the switch in its stage's section, and says nothing else
+    let f = out.join("no_weighted_fine-strip-bend-s1-pathset/scenario.toml");
+    let s = Scenario::load(&f).unwrap();
+    assert_eq!(s.control.off, vec![dom_proto::scenario::Departure::WeightedFine]);
+    assert!(s.planner.off.is_empty());
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -141,7 +141,7 @@ pub fn plan_pivot_carrying(
 ) -> Result<PivotPlan, PlanError> {
     let t0 = Instant::now();
     rrt::validate(scene, params, clearance)?;
-    let passages = find_passages(scene);
+    let passages = passages::passages_for(scene, params);
     let mut planner = RrtStar::with_passages(scene, params, cost, clearance, passages);
     if let Some(c) = carried {
         planner = planner.carrying(c);

@@ -19,6 +19,7 @@
 //! image border).
 
 use crate::grid::Grid;
+use dom_proto::scenario::{Departure, PlannerParams};
 use dom_proto::{Aabb, Passage, Point, Polygon, Scene, Segment};
 
 /// Narrowest gap counted as a passage, px: obstacles closer than this touch.
@@ -28,6 +29,16 @@ pub const MIN_PASSAGE_WIDTH_PX: f64 = 1e-9;
 /// cell they touch; an edge of ≤ one steer step then tests only the few passages registered
 /// along its way.
 pub const PASSAGE_CELL_PX: f64 = 16.0;
+
+/// The valid passages a plan with `params` uses: [`find_passages`], less the obstacle–wall
+/// ones when [`Departure::WallPassages`] is off (§III-B pairs obstacles only).
+pub fn passages_for(scene: &Scene, params: &PlannerParams) -> Vec<Passage> {
+    let mut ps = find_passages(scene);
+    if !params.on(Departure::WallPassages) {
+        ps.retain(|p| !scene.is_wall(p.a_index) && !scene.is_wall(p.b_index));
+    }
+    ps
+}
 
 /// All valid passages of `scene`, walls included, ordered by obstacle pair (a < b by scene
 /// index). See the module docs for what counts as valid. Never fails: a scene without a

@@ -36,7 +36,7 @@ use crate::clearance::ClearanceMap;
 use crate::cost::{CostModel, NO_PASSAGE};
 use crate::error::{Endpoint, PlanError};
 use crate::nodegrid::{Neighbour, NodeGrid};
-use crate::passages::{find_passages, PassageIndex};
+use crate::passages::PassageIndex;
 use dom_proto::scenario::{CostKind, NearKind, PlannerParams};
 use dom_proto::{Passage, Path, Point, Rng, Scene, Segment};
 use std::time::Instant;
@@ -465,7 +465,7 @@ impl<'s> RrtStar<'s> {
     ) -> Result<RrtStar<'s>, PlanError> {
         validate(scene, params, clearance)?;
         let passages = if cost == CostKind::Composite {
-            find_passages(scene)
+            crate::passages::passages_for(scene, params)
         } else {
             Vec::new()
         };

@@ -40,7 +40,7 @@ use dom_proto::features::FeatureMap;
 use dom_proto::msg::{
     ArmVelocity, PerceptionState, Phase, RegulationStatus, TaskPlan, VelocityCommand,
 };
-use dom_proto::scenario::ControllerKind;
+use dom_proto::scenario::{ControllerKind, Departure};
 use dom_proto::wire::Message;
 use dom_proto::{Path, Point};
 use input::{stack, Input};
@@ -238,10 +238,16 @@ impl Regulator {
     /// ([`RegulatorConfig::validate`]).
     pub fn new(cfg: RegulatorConfig) -> Result<Regulator, RegulationError> {
         let fmap = cfg.validate()?;
-        let weights = match cfg.control.controller {
+        let unweighted = match cfg.control.controller {
             // eq. (34) as written: every row of e_y as it comes
-            ControllerKind::BaselinePaper => DVector::from_element(fmap.dim(), 1.0),
-            _ => feature_weights(fmap.terms(), cfg.run.tolerance_px, cfg.run.tolerance_deg),
+            ControllerKind::BaselinePaper => true,
+            ControllerKind::Pathset => !cfg.control.on(Departure::WeightedFine),
+            ControllerKind::Baseline => false,
+        };
+        let weights = if unweighted {
+            DVector::from_element(fmap.dim(), 1.0)
+        } else {
+            feature_weights(fmap.terms(), cfg.run.tolerance_px, cfg.run.tolerance_deg)
         };
         let status = RegulationStatus {
             phase: Phase::Idle,
@@ -348,11 +354,13 @@ impl Regulator {
         let tracker = PathSetTracker::new(&plan)
             .ok_or_else(|| RegulationError::Plan("a feedback point has no path".into()))?;
         self.risky = risky_segments(&plan, plan.exit_run_px);
-        self.risky.extend(c1_infeasible_segments(
-            &plan,
-            &self.cfg.scene,
-            self.cfg.constraints.do_obstacle_px,
-        ));
+        if self.cfg.control.on(Departure::C1InfeasibleRisk) {
+            self.risky.extend(c1_infeasible_segments(
+                &plan,
+                &self.cfg.scene,
+                self.cfg.constraints.do_obstacle_px,
+            ));
+        }
         self.pending.push(Event::PlanAccepted {
             risky_segments: self.risky.len(),
         });
@@ -635,8 +643,9 @@ impl Regulator {
         c2: Option<&crate::constraints::ConstraintTerm>,
         events: Vec<Event>,
     ) -> StepOutput {
+        let guard = self.cfg.control.on(Departure::StretchGuard);
         let v = match (&self.r_now, self.cfg.grasp_rest_px) {
-            (Some(r), Some(rest)) => crate::constraints::stretch_guard(v, r, rest),
+            (Some(r), Some(rest)) if guard => crate::constraints::stretch_guard(v, r, rest),
             _ => v.clone(),
         };
         let v = match c2 {

@@ -27,7 +27,9 @@ use dom_proto::msg::{
 use dom_proto::scenario::derive::{
     carried_grasps, carry_ladder, clearance_fallbacks, derive_planner_params, TaskGeometry,
 };
-use dom_proto::scenario::{ClockKind, ControllerKind, CostKind, BARE_PIVOT_CLEARANCE_PX};
+use dom_proto::scenario::{
+    ClockKind, ControllerKind, CostKind, Departure, BARE_PIVOT_CLEARANCE_PX,
+};
 use dom_proto::{Point, Scenario};
 use dom_runtime::typed::{query, queryable, request_of, respond};
 use dom_runtime::{Node, Qos, QueryError, ServeError, Shutdown};
@@ -193,7 +195,13 @@ async fn plan_once(
             goal: sdp,
         },
     );
-    let carried = carried_grasps(s0p, &now.ee, &scenario.constraints, &scenario.control);
+    let carried = carried_grasps(
+        s0p,
+        &now.ee,
+        &params,
+        &scenario.constraints,
+        &scenario.control,
+    );
     let plan_req =
         |cost: CostKind, clearance_px: f64, carried: Option<CarriedPoints>| PivotPlanRequest {
             scene: scene.clone(),
@@ -328,19 +336,25 @@ pub fn regulator_config(
     if let Some(c) = controller {
         control.controller = c;
     }
+    let margin = if control.on(Departure::SuccessMargin) {
+        SUCCESS_MARGIN
+    } else {
+        1.0
+    };
+    let prior = control.on(Departure::RigidCarryPrior);
     Ok(RegulatorConfig {
         control,
         constraints: s.constraints.clone(),
         run: dom_proto::scenario::RunParams {
-            tolerance_px: s.run.tolerance_px * SUCCESS_MARGIN,
-            tolerance_deg: s.run.tolerance_deg * SUCCESS_MARGIN,
+            tolerance_px: s.run.tolerance_px * margin,
+            tolerance_deg: s.run.tolerance_deg * margin,
             ..s.run.clone()
         },
         arms: object.arms(),
         scene: s.scene(),
         ids: object.feedback.iter().map(|f| f.id.clone()).collect(),
         features: task.features.clone(),
-        jd_prior: jd_prior(object),
+        jd_prior: jd_prior(object).filter(|_| prior),
         grasp_rest_px: grasp_rest_px(object),
     })
 }

@@ -44,7 +44,7 @@ pub use homotopy::PairReport;
 pub use resolve::ResolveReport;
 
 use collide::{colliding_segments, path_is_free};
-use dom_proto::scenario::PlannerParams;
+use dom_proto::scenario::{Departure, PlannerParams};
 use dom_proto::{Passage, PassageCrossing, Path, PathSet, Point, PointPath, Scene};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeSet;
@@ -388,6 +388,30 @@ fn run_general(
     })
 }
 
+/// The general procedure's set: exact crossings first; if that leaves a path collision
+/// resolution cannot free, the tangent-line rule, and whichever frees every path is kept
+/// (exact on a tie). With [`Departure::ExactCrossings`] off, the tangent-line rule only (the
+/// paper's).
+fn general_set(
+    input: &TransferInput,
+    pivot: usize,
+    pivot_path: &Path,
+) -> Result<General, TransferError> {
+    if !input.params.on(Departure::ExactCrossings) {
+        return run_general(input, pivot, pivot_path, CrossingUse::Linearised);
+    }
+    let exact = run_general(input, pivot, pivot_path, CrossingUse::Exact)?;
+    if exact.resolve.iter().all(|r| r.free) {
+        return Ok(exact);
+    }
+    let lin = run_general(input, pivot, pivot_path, CrossingUse::Linearised)?;
+    Ok(if lin.resolve.iter().all(|r| r.free) {
+        lin
+    } else {
+        exact
+    })
+}
+
 /// The crossings of σ_p* for deformable transfer, each with the τ-interval its compression is
 /// held over: from the crossing to the passage's exit ([`exit::passage_span`]) and, after a passage narrower than
 /// the chord (eq. 20's centred case) when `passage_exit_run_px` > 0, an exit run inserted into
@@ -439,6 +463,9 @@ fn hold_spans(
                 });
                 maps.push((old, pivot_star.clone(), run));
             }
+        }
+        if !input.params.on(Departure::HeldCompression) {
+            hold = (tau, tau);
         }
         star.push(general::StarCrossing {
             crossing: a.crossing,
@@ -524,22 +551,7 @@ pub fn generate_path_set(input: &TransferInput) -> Result<TransferOutput, Transf
                 resolve_ms: 0.0,
             },
         ),
-        None => {
-            // exact crossings first; if that leaves a path collision resolution cannot free,
-            // the tangent-line rule, and whichever frees every path is kept (exact on a tie)
-            let exact = run_general(input, pivot, &pivot_path, CrossingUse::Exact)?;
-            let g = if exact.resolve.iter().all(|r| r.free) {
-                exact
-            } else {
-                let lin = run_general(input, pivot, &pivot_path, CrossingUse::Linearised)?;
-                if lin.resolve.iter().all(|r| r.free) {
-                    lin
-                } else {
-                    exact
-                }
-            };
-            (Method::General, g)
-        }
+        None => (Method::General, general_set(input, pivot, &pivot_path)?),
     };
     let General {
         pivot_star,

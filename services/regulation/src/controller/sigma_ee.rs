@@ -12,6 +12,7 @@ use crate::jacobian::{damped_pinv, PINV_DAMPING};
 use crate::risk::risky_at;
 use crate::tracking::PathSetTracker;
 use dom_proto::msg::EePathEnd;
+use dom_proto::scenario::Departure;
 use dom_proto::Point;
 use nalgebra::{DMatrix, DVector};
 
@@ -27,6 +28,8 @@ pub(super) struct EeEpisode {
     pub headway: (f64, f64),
     /// τ on σ_p of the pivot's target q.
     pub tau_target: f64,
+    /// Whether the episode ends when it stalls ([`Departure::EePathStallGiveUp`]).
+    pub give_up_on_stall: bool,
 }
 
 impl EeEpisode {
@@ -80,7 +83,7 @@ impl EeEpisode {
         if t_s >= self.deadline_s {
             return Some(EePathEnd::TimedOut);
         }
-        (t_s - self.headway.0 >= EE_STALL_S).then_some(EePathEnd::Stalled)
+        (self.give_up_on_stall && t_s - self.headway.0 >= EE_STALL_S).then_some(EePathEnd::Stalled)
     }
 }
 
@@ -125,7 +128,8 @@ impl Regulator {
                 r,
                 &others,
                 self.cfg.constraints.do_obstacle_px,
-            );
+            )
+            .filter(|_| self.cfg.control.on(Departure::EePathCarriedCost));
             // clear of c₂'s whole activation band: a path along its threshold would have c₂
             // pushing the arm off it all the way
             let path = plan_ee_path_carrying(
@@ -146,6 +150,7 @@ impl Regulator {
             deadline_s: t_s + budget,
             headway: (t_s, 0.0),
             tau_target,
+            give_up_on_stall: self.cfg.control.on(Departure::EePathStallGiveUp),
         })
     }
 
