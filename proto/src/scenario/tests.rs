@@ -283,8 +283,8 @@ fn missing_file_is_an_io_error() {
 #[test]
 fn a_departure_is_switched_off_in_its_stage_and_refused_in_the_other() {
     use crate::scenario::{Departure, Stage};
-    let base = Scenario::from_toml_str(include_str!("../../../sim/scenarios/single-point.toml"))
-        .unwrap();
+    let base =
+        Scenario::from_toml_str(include_str!("../../../sim/scenarios/single-point.toml")).unwrap();
     for d in Departure::ALL {
         let mut s = base.clone();
         assert!(s.planner.on(d) && s.control.on(d), "{d} is on by default");

@@ -3,28 +3,36 @@
 
 use dom_proto::Scenario;
 use dom_sim::tasks::{generate, Family};
-use std::process::Command;
+use std::path::Path;
+use std::process::{Command, Output};
+
+/// `dom suite ARGS --json --out OUT` from the repository root.
+fn suite_json(args: &[&str], out: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_dom"))
+        .arg("suite")
+        .args(args)
+        .args(["--json", "--out"])
+        .arg(out)
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."))
+        .output()
+        .unwrap()
+}
 
 #[test]
 fn suite_generated_runs_a_familys_tasks_and_writes_their_files() {
     let out = std::env::temp_dir().join(format!("dom-suite-gen-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
-    let o = Command::new(env!("CARGO_BIN_EXE_dom"))
-        .args([
-            "suite",
+    let o = suite_json(
+        &[
             "--generated",
             "1",
             "--family",
             "pose",
             "--controller",
             "pathset",
-            "--json",
-            "--out",
-        ])
-        .arg(&out)
-        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."))
-        .output()
-        .unwrap();
+        ],
+        &out,
+    );
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
     // progress: done/total, successes, time left
@@ -76,21 +84,10 @@ fn suite_refuses_family_without_generated() {
 fn suite_ablation_runs_every_departure_switched_off_in_its_own_row() {
     let out = std::env::temp_dir().join(format!("dom-suite-abl-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
-    let o = Command::new(env!("CARGO_BIN_EXE_dom"))
-        .args([
-            "suite",
-            "--ablation",
-            "--generated",
-            "1",
-            "--family",
-            "strip-bend",
-            "--json",
-            "--out",
-        ])
-        .arg(&out)
-        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."))
-        .output()
-        .unwrap();
+    let o = suite_json(
+        &["--ablation", "--generated", "1", "--family", "strip-bend"],
+        &out,
+    );
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
     let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
@@ -108,7 +105,10 @@ fn suite_ablation_runs_every_departure_switched_off_in_its_own_row() {
     // the run's scenario has the switch in its stage's section, and says nothing else
     let f = out.join("no_weighted_fine-strip-bend-s1-pathset/scenario.toml");
     let s = Scenario::load(&f).unwrap();
-    assert_eq!(s.control.off, vec![dom_proto::scenario::Departure::WeightedFine]);
+    assert_eq!(
+        s.control.off,
+        vec![dom_proto::scenario::Departure::WeightedFine]
+    );
     assert!(s.planner.off.is_empty());
     let _ = std::fs::remove_dir_all(&out);
 }

@@ -24,6 +24,30 @@ fn params() -> PlannerParams {
     }
 }
 
+/// A plan from `start` to `goal` carrying `offset` at 12 px, unchecked within `free_near_goal_px`
+/// of the goal.
+fn carrying(
+    start: Point,
+    goal: Point,
+    offset: Point,
+    free_near_goal_px: f64,
+) -> Result<dom_planner::PivotPlan, PlanError> {
+    let carried = CarriedPoints {
+        offsets: vec![offset],
+        clearance_px: 12.0,
+        free_near_goal_px,
+    };
+    plan_pivot_carrying(
+        &scene(),
+        start,
+        goal,
+        &params(),
+        CostKind::Length,
+        5.0,
+        Some(&carried),
+    )
+}
+
 /// Distance from `p` to the block, px (0 inside).
 fn to_block(p: Point) -> f64 {
     let dx = (160.0 - p.x).max(p.x - 240.0).max(0.0);
@@ -54,21 +78,7 @@ fn the_pivot_passes_above_the_block_but_the_carried_point_would_hit_it() {
         carried_clearance(bare.path.points(), offset) < 1.0,
         "the bare plan should carry the point through the block"
     );
-    let carried = CarriedPoints {
-        offsets: vec![offset],
-        clearance_px: 12.0,
-        free_near_goal_px: 0.0,
-    };
-    let plan = plan_pivot_carrying(
-        &scene(),
-        start,
-        goal,
-        &params(),
-        CostKind::Length,
-        5.0,
-        Some(&carried),
-    )
-    .unwrap();
+    let plan = carrying(start, goal, offset, 0.0).unwrap();
     let d = carried_clearance(plan.path.points(), offset);
     assert!(
         d >= 12.0 - 1e-6,
@@ -85,40 +95,18 @@ fn a_carried_point_that_starts_close_keeps_its_own_clearance_there() {
     // the grasp starts 6 px left of the block, less than the 12 px asked for
     let start = Point::new(60.0, 150.0);
     let offset = Point::new(94.0, 0.0);
-    let carried = CarriedPoints {
-        offsets: vec![offset],
-        clearance_px: 12.0,
-        free_near_goal_px: 0.0,
-    };
-    let plan = plan_pivot_carrying(
-        &scene(),
-        start,
-        Point::new(60.0, 40.0),
-        &params(),
-        CostKind::Length,
-        5.0,
-        Some(&carried),
-    )
-    .unwrap();
+    let plan = carrying(start, Point::new(60.0, 40.0), offset, 0.0).unwrap();
     let d = carried_clearance(plan.path.points(), offset);
     assert!(d >= 6.0 - 1e-6, "came {d:.2} px from the block");
 }
 
 #[test]
 fn a_carried_point_in_an_obstacle_at_the_goal_is_refused() {
-    let carried = CarriedPoints {
-        offsets: vec![Point::new(0.0, 60.0)],
-        clearance_px: 12.0,
-        free_near_goal_px: 0.0,
-    };
-    let e = plan_pivot_carrying(
-        &scene(),
+    let e = carrying(
         Point::new(60.0, 40.0),
         Point::new(200.0, 90.0),
-        &params(),
-        CostKind::Length,
-        5.0,
-        Some(&carried),
+        Point::new(0.0, 60.0),
+        0.0,
     )
     .unwrap_err();
     assert!(
@@ -133,21 +121,7 @@ fn near_the_goal_the_carried_point_is_free() {
     // goal the carried point is not checked, so the plan reaches it
     let (start, goal) = (Point::new(60.0, 40.0), Point::new(200.0, 90.0));
     let offset = Point::new(0.0, 60.0);
-    let carried = CarriedPoints {
-        offsets: vec![offset],
-        clearance_px: 12.0,
-        free_near_goal_px: 70.0,
-    };
-    let plan = plan_pivot_carrying(
-        &scene(),
-        start,
-        goal,
-        &params(),
-        CostKind::Length,
-        5.0,
-        Some(&carried),
-    )
-    .unwrap();
+    let plan = carrying(start, goal, offset, 70.0).unwrap();
     // every path point farther than 70 px from the goal carries the point clear
     for w in plan.path.points().windows(2) {
         for k in 0..=20 {
