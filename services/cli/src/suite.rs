@@ -61,9 +61,10 @@ pub struct SuiteArgs {
     /// generated task DIR/<family>-s<N>-<controller>/), to look into the runs that failed.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// With `--generated`: the ablation instead, one row per departure from the paper
-    /// switched off (and one with all on), path-set controller only (docs/choices.md).
-    #[arg(long, requires = "generated")]
+    /// The ablation instead: one row per departure from the paper switched off (and one
+    /// with all on) over all the tasks (generated, or scenario files × seeds), path-set
+    /// controller only (docs/choices.md).
+    #[arg(long, conflicts_with = "controller")]
     pub ablation: bool,
 }
 
