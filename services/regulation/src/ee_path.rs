@@ -21,6 +21,24 @@ use dom_proto::{Path, Point, Scene, Segment};
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
+/// Spacing of the τ-aligned point pairs of [`same_side`], px of the longer path.
+pub const SAME_SIDE_STEP_PX: f64 = 4.0;
+
+/// Whether paths `a` and `b` pass every obstacle on the same side: the
+/// straight segments between their points at equal fractions of their lengths, every
+/// [`SAME_SIDE_STEP_PX`] along the longer one, touch no obstacle or wall. Two paths round an
+/// obstacle on opposite sides have a pair whose segment crosses it.
+pub fn same_side(scene: &Scene, a: &Path, b: &Path) -> bool {
+    let n = (a.length().max(b.length()) / SAME_SIDE_STEP_PX)
+        .ceil()
+        .max(1.0) as usize;
+    (0..=n).all(|k| {
+        let t = k as f64 / n as f64;
+        let (p, q) = (a.point_at(t), b.point_at(t));
+        p == q || scene.segment_free(&Segment::new(p, q), 0.0)
+    })
+}
+
 /// Cell size of the local planning grid, px.
 pub const EE_GRID_PX: f64 = 4.0;
 
@@ -494,6 +512,20 @@ mod tests {
                 polygon: Polygon::rect(Point::new(180.0, 60.0), Point::new(40.0, 180.0)),
             }],
         )
+    }
+
+    #[test]
+    fn paths_round_the_wall_on_opposite_sides_are_not_on_the_same_side() {
+        // the wall spans x 180–220, y 60–240: over its top or under its bottom
+        let scene = wall_scene();
+        let pts = |v: &[(f64, f64)]| Path::new(v.iter().map(|&(x, y)| Point::new(x, y)).collect());
+        let over = pts(&[(100.0, 150.0), (200.0, 40.0), (300.0, 150.0)]).unwrap();
+        let under = pts(&[(100.0, 150.0), (200.0, 260.0), (300.0, 150.0)]).unwrap();
+        let over_wider = pts(&[(100.0, 150.0), (200.0, 20.0), (300.0, 150.0)]).unwrap();
+        assert!(!same_side(&scene, &over, &under));
+        assert!(!same_side(&scene, &under, &over));
+        assert!(same_side(&scene, &over, &over_wider));
+        assert!(same_side(&scene, &under, &under));
     }
 
     #[test]

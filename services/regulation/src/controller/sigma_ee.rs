@@ -6,14 +6,16 @@ use super::{
     Regulator, EE_AHEAD_PX, EE_BEYOND_RISK_PX, EE_SHIFT_MAX_FACTOR, EE_TARGET_CLEARANCE_MARGIN_PX,
     EE_TARGET_SCAN_PX, PIVOT_ON_PATH_PX,
 };
-use crate::ee_path::{plan_ee_path_carrying, Carried, EePathTracker, EE_STALL_PX, EE_STALL_S};
+use crate::ee_path::{
+    plan_ee_path_carrying, same_side, Carried, EePathTracker, EE_STALL_PX, EE_STALL_S,
+};
 use crate::error::RegulationError;
 use crate::jacobian::{damped_pinv, PINV_DAMPING};
 use crate::risk::risky_at;
 use crate::tracking::PathSetTracker;
 use dom_proto::msg::EePathEnd;
 use dom_proto::scenario::Departure;
-use dom_proto::Point;
+use dom_proto::{Path, Point, Segment};
 use nalgebra::{DMatrix, DVector};
 
 /// One σ_EE episode: the arms' paths and how far they have come.
@@ -113,6 +115,7 @@ impl Regulator {
             self.ee_pivot_target(tracker)
         };
         let shift = ee_shift(jd, p, q - input.s[p], self.cfg.arms.len());
+        let stretch = tracker.pivot_path().sub_path(tracker.tau(), tau_target);
         let mut paths = Vec::with_capacity(shift.len());
         for (a, sh) in shift.iter().enumerate() {
             let r = input.ee_at(a);
@@ -139,6 +142,7 @@ impl Regulator {
                 self.c2_activation_px(),
                 carried.as_ref(),
             )?;
+            let path = self.homotopic_to_sigma_p(path, &stretch)?;
             paths.push(EePathTracker::new(path));
         }
         let budget = paths
@@ -152,6 +156,41 @@ impl Regulator {
             tau_target,
             give_up_on_stall: self.cfg.control.on(Departure::EePathStallGiveUp),
         })
+    }
+
+    /// §V-C's check of σ_EE against σ_p, {σ_p, σ_EE} as a path set: `path` (an arm's σ_EE)
+    /// is kept when it and `stretch` (σ_p from τ_e,p to the target's τ) pass every obstacle
+    /// on the same side ([`same_side`]: no obstacle between their points at equal fractions
+    /// of their lengths, so the object between the arm and the pivot never straddles one).
+    /// Otherwise the arm follows the stretch itself, moved to start where the arm is, when
+    /// that passes the same check and keeps clear of c₂'s activation band.
+    ///
+    /// No judgement, and `path` is kept, when the object already straddles an obstacle (the
+    /// arm and σ_p(τ_e,p) have one between them: σ_EE is what takes it off) or the stretch
+    /// itself runs into one (a plan the object cannot follow).
+    ///
+    /// Fails with [`RegulationError::EePath`] when neither path passes.
+    fn homotopic_to_sigma_p(&self, path: Path, stretch: &Path) -> Result<Path, RegulationError> {
+        let scene = &self.cfg.scene;
+        let free = |s: &Segment| scene.segment_free(s, 0.0);
+        let straddles = !free(&Segment::new(path.start(), stretch.start()));
+        let stretch_free = stretch.segments().all(|s| free(&s));
+        if stretch.length() <= 0.0 || straddles || !stretch_free || same_side(scene, &path, stretch)
+        {
+            return Ok(path);
+        }
+        let guide = stretch.translated(path.start() - stretch.start());
+        let band = self.c2_activation_px();
+        if guide.segments().all(|s| scene.segment_free(&s, band))
+            && same_side(scene, &guide, stretch)
+        {
+            return Ok(guide);
+        }
+        Err(RegulationError::EePath(
+            "σ_EE passes an obstacle on the other side from σ_p, and σ_p's own stretch is \
+             blocked for the arm"
+                .into(),
+        ))
     }
 
     /// The pivot's σ_EE target on σ_p and its τ: [`EE_AHEAD_PX`] ahead of τ_e,p, beyond the
