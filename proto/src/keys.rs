@@ -15,6 +15,7 @@
 //! use dom_proto::scenario::ArmName;
 //! let k = Keys::new("cell1").unwrap();
 //! assert_eq!(k.observation(), "dom/@v1/cell1/plant/observation");
+//! assert_eq!(k.camera(), "dom/@v1/cell1/plant/camera");
 //! assert_eq!(k.arm_command(ArmName::Left), "dom/@v1/cell1/actuation/arm/left/command");
 //! assert_eq!(k.alive(Service::Planner), "dom/@v1/cell1/@alive/planner");
 //! ```
@@ -173,6 +174,11 @@ impl Keys {
     /// Camera observation of the plant (tracked points, contour, EE pixels).
     pub fn observation(&self) -> String {
         self.topic(Service::Plant, "observation")
+    }
+    /// Camera image of the plant (or a real camera's driver, or `dom serve camera`):
+    /// `dom.CameraImage`.
+    pub fn camera(&self) -> String {
+        self.topic(Service::Plant, "camera")
     }
     /// Arm state reported by the plant (or a real arm driver).
     pub fn arm_state(&self, arm: ArmName) -> String {

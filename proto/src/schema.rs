@@ -655,6 +655,7 @@ macro_rules! for_each_message {
     ($m:ident) => {
         $m! {
             $crate::msg::Observation,
+            $crate::msg::CameraImage,
             $crate::msg::ArmState,
             $crate::msg::Truth,
             $crate::msg::plant::EstopRequest,

@@ -25,8 +25,8 @@
 mod fuzzkit;
 
 use dom_proto::msg::plant::{
-    ArmPoint, BendAngle, ClearFaultRequest, EeObstacle, EePixel, EstopRequest, PlantReply,
-    RejectCounters, RejectReason, TrackedPoint, TruthPoint,
+    ArmPoint, BendAngle, ClearFaultRequest, EeObstacle, EePixel, EstopRequest, ImageEncoding,
+    PlantReply, RejectCounters, RejectReason, TrackedPoint, TruthPoint,
 };
 use dom_proto::msg::*;
 use dom_proto::scenario::{
@@ -328,6 +328,20 @@ fn corpus() -> Vec<Vec<u8>> {
                 }],
             },
         ),
+        encode(
+            8,
+            1_400_000_000,
+            &CameraImage {
+                seq: 42,
+                stamp_ns: 1_400_000_000,
+                frame_id: "camera".into(),
+                width: 4,
+                height: 3,
+                encoding: ImageEncoding::Rgb8,
+                step: 12,
+                data: (0..36u8).map(|b| b.wrapping_mul(37)).collect(),
+            },
+        ),
         encode(8, 1_400_000_000, &arm_state(ArmName::Left)),
         encode(9, 1_400_000_000, &truth()),
         encode(1, 0, &EstopRequest { engage: true }),
@@ -588,6 +602,16 @@ fn exercise_matrix(what: &str, m: &Matrix) -> Result<(), String> {
 }
 
 impl Exercise for Observation {}
+
+impl Exercise for CameraImage {
+    fn exercise(&self) -> Result<(), String> {
+        // a validated image has every pixel in its buffer
+        match self.rgb(self.width - 1, self.height - 1) {
+            Some(_) => Ok(()),
+            None => Err("last pixel outside the buffer".into()),
+        }
+    }
+}
 impl Exercise for ArmState {}
 impl Exercise for Truth {}
 impl Exercise for EstopRequest {}

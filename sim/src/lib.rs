@@ -15,6 +15,8 @@
 //!   command validation.
 //! * [`camera`] — what a tracker reports at the camera rate ([`Observation`]); ground truth
 //!   is separate ([`Truth`]) and never reaches a controller.
+//! * [`pixels`] — the rendered camera: the table, obstacles, the printed object and the arms
+//!   as an RGB8 image ([`dom_proto::msg::CameraImage`]), with noise and lighting drift.
 //! * [`plant`] — [`Plant`]: all of it stepped together, deterministic for a seed.
 //! * [`script`] — scripted arm waypoints (a TOML moves file) driven by a P-controller.
 //! * [`render`] — `frames.svg` and `truth.csv` of a scripted run.
@@ -59,6 +61,7 @@ pub mod bench;
 pub mod camera;
 pub mod contact;
 pub mod object;
+pub mod pixels;
 pub mod plant;
 pub mod render;
 pub mod script;

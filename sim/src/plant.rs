@@ -26,6 +26,7 @@ use crate::contact::{self, Obstacles, CONTACT_TOLERANCE_PX};
 use crate::object::{MaterialPoint, Mesh};
 use crate::SimError;
 use dom_proto::geom::{Point, Polygon};
+use dom_proto::msg::plant::CameraImage;
 use dom_proto::scenario::{ArmName, FeatureSpec, ObjectKind, ObjectSpec};
 use dom_proto::{Rng, Scenario, Scene};
 
@@ -152,6 +153,8 @@ pub struct Plant {
     /// Scratch: structural edges (indices into `taut_at`) stretched beyond the pull limit at
     /// the start of the substep.
     overstretched: Vec<usize>,
+    /// The rendered camera, when enabled ([`Plant::with_pixels`]), and its last frame.
+    pixels: Option<(crate::pixels::Renderer, Option<CameraImage>)>,
 }
 
 fn arm_index(a: ArmName) -> usize {
@@ -395,6 +398,7 @@ impl Plant {
                 }
             },
             overstretched: Vec::new(),
+            pixels: None,
         };
         let f = (1.0 + plant.pull_limit) * (1.0 + plant.pull_limit);
         plant.taut_at = plant
@@ -718,6 +722,38 @@ impl Plant {
             .collect();
         self.camera
             .capture(self.time_ns, &self.mesh, &self.feedback, ee);
+        self.render_frame();
+    }
+
+    /// Renders the frame just captured, when the rendered camera is on.
+    fn render_frame(&mut self) {
+        let Some((renderer, image)) = self.pixels.as_mut() else {
+            return;
+        };
+        let ee: Vec<(ArmName, Point)> = self.arms.iter().map(|a| (a.name, a.ee)).collect();
+        let view = crate::pixels::View {
+            particles: &self.mesh.x,
+            rest: &self.mesh.rest,
+            triangles: &self.mesh.triangles,
+            chain_radius: self.mesh.radius,
+            ee: &ee,
+        };
+        let seq = self.camera.last.as_ref().map_or(0, |o| o.seq);
+        *image = Some(renderer.render(seq, self.time_ns, &view));
+    }
+
+    /// The plant with its rendered camera on: from now on every camera frame is also drawn by
+    /// `renderer` ([`Plant::image`]), the current one at once.
+    pub fn with_pixels(mut self, renderer: crate::pixels::Renderer) -> Plant {
+        self.pixels = Some((renderer, None));
+        self.render_frame();
+        self
+    }
+
+    /// The latest rendered camera image (the frame of [`Plant::observe`]); `None` when the
+    /// rendered camera is off.
+    pub fn image(&self) -> Option<&CameraImage> {
+        self.pixels.as_ref().and_then(|p| p.1.as_ref())
     }
 
     /// Takes a velocity command for `arm` now. A rejected command changes nothing and is
@@ -888,6 +924,16 @@ impl Plant {
     /// Current particle positions, px.
     pub fn particles(&self) -> &[Point] {
         &self.mesh.x
+    }
+
+    /// Particle positions in the object's rest frame (material coordinates), px.
+    pub fn rest_frame(&self) -> &[Point] {
+        &self.mesh.rest
+    }
+
+    /// Half the thickness of a chain, px (0 for a grid).
+    pub fn chain_radius(&self) -> f64 {
+        self.mesh.radius
     }
 
     /// The mesh triangles (node indices; empty for a chain).

@@ -1,7 +1,8 @@
 //! The plant on the key space: what the hardware (two arms and a camera) would publish and
 //! accept.
 //!
-//! Out: `plant/observation` (camera frames), `plant/arm/<arm>/state` (with every frame),
+//! Out: `plant/observation` (camera frames), `plant/camera` (the rendered image of each frame,
+//! when [`PlantOptions::pixels`] is set), `plant/arm/<arm>/state` (with every frame),
 //! `plant/truth` (ground truth, for evaluation only). In: `actuation/arm/<arm>/command`, and
 //! the queryables `plant/rpc/estop` and `plant/rpc/clear_fault`.
 //!
@@ -47,7 +48,7 @@
 use crate::arm::ArmCommand as SimCommand;
 use crate::{Plant, SimError};
 use dom_proto::keys::Service;
-use dom_proto::msg::plant::{ClearFaultRequest, EstopRequest, PlantReply};
+use dom_proto::msg::plant::{CameraImage, ClearFaultRequest, EstopRequest, PlantReply};
 use dom_proto::msg::{ArmCommand, ArmState, Observation, Truth};
 use dom_proto::scenario::{ArmName, ClockKind};
 use dom_proto::Scenario;
@@ -89,6 +90,9 @@ pub struct PlantOptions {
     /// it at the final phase or the time limit, and where a task paused on a fault must not
     /// turn its remaining seconds into wall time.
     pub idle_pacing: bool,
+    /// The rendered camera: when set, every frame is also drawn ([`crate::pixels`]) and
+    /// published on `plant/camera` right after its observation.
+    pub pixels: Option<crate::pixels::RenderOptions>,
 }
 
 impl PlantOptions {
@@ -98,6 +102,7 @@ impl PlantOptions {
             seed,
             lockstep_timeout: Duration::from_secs(30),
             idle_pacing: false,
+            pixels: None,
         }
     }
 }
@@ -120,6 +125,8 @@ pub struct PlantCounters {
 
 struct Outputs {
     obs: Publisher<Observation>,
+    /// `plant/camera`, when the rendered camera is on.
+    camera: Option<Publisher<CameraImage>>,
     truth: Publisher<Truth>,
     arms: Vec<(ArmName, Publisher<ArmState>)>,
 }
@@ -134,7 +141,16 @@ impl Outputs {
         }
         self.truth.put(plant.time_ns(), &plant.truth()).await?;
         let sent = self.obs.put_traced(stamp, &o).await?;
+        self.publish_image(plant).await?;
         Ok((o, sent.fate == dom_runtime::Fate::Lost))
+    }
+
+    /// Publishes the frame's rendered image, when the rendered camera is on.
+    async fn publish_image(&self, plant: &Plant) -> Result<(), ServeError> {
+        if let (Some(p), Some(img)) = (&self.camera, plant.image()) {
+            p.put(img.stamp_ns, img).await?;
+        }
+        Ok(())
     }
 
     /// Realtime: publishes the arms' states alone, stamped now (between frames).
@@ -164,6 +180,7 @@ impl Outputs {
         }
         self.truth.put(plant.time_ns(), &plant.truth()).await?;
         let lost = self.obs.put_traced(stamp, &o).await?.fate == dom_runtime::Fate::Lost;
+        self.publish_image(plant).await?;
         counters.frames += 1;
         counters.lost += u64::from(lost);
         Ok(Waiting {
@@ -246,6 +263,10 @@ pub async fn serve(
 ) -> Result<PlantCounters, ServeError> {
     let s = plant_scenario(scenario, opts.clock);
     let mut plant = Plant::new(&s, opts.seed).map_err(|e| ServeError::setup(Service::Plant, e))?;
+    if let Some(look) = &opts.pixels {
+        let r = crate::pixels::Renderer::new(&s, opts.seed, look.clone());
+        plant = plant.with_pixels(r);
+    }
     let keys = node.keys().clone();
     let grasping: Vec<ArmName> = s.object.as_ref().map(|o| o.arms()).unwrap_or_default();
     let mut arms = Vec::new();
@@ -261,6 +282,21 @@ pub async fn serve(
             .publisher::<Observation>(keys.observation(), Qos::Command)
             .await?,
         truth: node.publisher::<Truth>(keys.truth(), Qos::Command).await?,
+        camera: match opts.pixels {
+            // lockstep: a frame must arrive (the loop waits on it); realtime: a late one
+            // may be dropped
+            Some(_) => Some(
+                node.publisher::<CameraImage>(
+                    keys.camera(),
+                    match opts.clock {
+                        ClockKind::Lockstep => Qos::Command,
+                        ClockKind::Realtime => Qos::Telemetry,
+                    },
+                )
+                .await?,
+            ),
+            None => None,
+        },
         arms,
     };
     let mut left: Subscriber<ArmCommand> = node.subscriber(keys.arm_command(ArmName::Left)).await?;

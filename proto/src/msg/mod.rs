@@ -3,9 +3,10 @@
 //!
 //! Units: image space in px (and px/s), arm base frames in m (and m/s).
 
+pub mod base64;
 pub mod plant;
 
-pub use plant::{ArmMode, ArmState, FaultCode, Observation, Truth};
+pub use plant::{ArmMode, ArmState, CameraImage, FaultCode, Observation, Truth};
 
 use crate::geom::Point;
 use crate::scenario::ArmName;

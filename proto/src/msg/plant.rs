@@ -276,3 +276,89 @@ pub struct PlantReply {
 impl Message for PlantReply {
     const SCHEMA: &'static str = "dom.PlantReply";
 }
+
+/// Largest side of a [`CameraImage`], px: anything larger is refused as corrupt.
+pub const MAX_IMAGE_SIDE_PX: u32 = 8192;
+
+/// The pixel layout of a [`CameraImage`] (Foxglove `RawImage` encoding names).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum ImageEncoding {
+    /// 8-bit red, green, blue per pixel, rows top to bottom.
+    Rgb8,
+}
+
+impl ImageEncoding {
+    /// Bytes per pixel.
+    pub fn bytes_per_pixel(self) -> u32 {
+        match self {
+            ImageEncoding::Rgb8 => 3,
+        }
+    }
+}
+
+/// One frame of the top-down camera (`plant/camera`), with the fields of Foxglove's
+/// `foxglove.RawImage`: what the simulated plant renders and what a real camera's driver (or
+/// `dom serve camera --frames DIR`) publishes. Pixel (i, j) covers image space
+/// [i, i+1) × [j, j+1) px, so its centre is (i + ½, j + ½) (docs/design.md, "Units and
+/// frames").
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+pub struct CameraImage {
+    /// Frame number, from 0 (the plant's: the same as its [`Observation::seq`]).
+    pub seq: u64,
+    /// Time of the exposure, ns (plant time, as [`Observation::stamp_ns`]).
+    pub stamp_ns: u64,
+    /// The camera's frame (`camera`).
+    pub frame_id: String,
+    /// px.
+    pub width: u32,
+    /// px.
+    pub height: u32,
+    pub encoding: ImageEncoding,
+    /// Bytes per row (at least `width` × bytes per pixel).
+    pub step: u32,
+    /// The pixels, `step` × `height` bytes; base64 in the JSON envelope.
+    #[serde(with = "super::base64::serde_bytes")]
+    #[schemars(with = "String")]
+    pub data: Vec<u8>,
+}
+
+impl CameraImage {
+    /// The RGB of pixel (x, y); `None` outside the image or for a short buffer.
+    pub fn rgb(&self, x: u32, y: u32) -> Option<[u8; 3]> {
+        if x >= self.width || y >= self.height {
+            return None;
+        }
+        let i = y as usize * self.step as usize + x as usize * 3;
+        self.data.get(i..i + 3).map(|p| [p[0], p[1], p[2]])
+    }
+}
+
+impl Message for CameraImage {
+    const SCHEMA: &'static str = "dom.CameraImage";
+    fn validate(&self) -> Result<(), Invalid> {
+        for (field, side) in [("width", self.width), ("height", self.height)] {
+            if side == 0 || side > MAX_IMAGE_SIDE_PX {
+                return Err(Invalid::new(
+                    field,
+                    format!("{side} px is not in 1..={MAX_IMAGE_SIDE_PX}"),
+                ));
+            }
+        }
+        let row = u64::from(self.width) * u64::from(self.encoding.bytes_per_pixel());
+        if u64::from(self.step) < row {
+            return Err(Invalid::new(
+                "step",
+                format!("{} bytes is less than a row ({row} bytes)", self.step),
+            ));
+        }
+        let need = u64::from(self.step) * u64::from(self.height);
+        if self.data.len() as u64 != need {
+            return Err(Invalid::new(
+                "data",
+                format!("{} bytes, expected step × height = {need}", self.data.len()),
+            ));
+        }
+        Ok(())
+    }
+}

@@ -6,7 +6,7 @@ use crate::scenario::ArmName;
 #[test]
 fn every_message_type_has_a_schema_foxglove_accepts() {
     let types = message_types();
-    assert_eq!(types.len(), 22);
+    assert_eq!(types.len(), 23);
     let mut names: Vec<_> = types.iter().map(|t| t.schema).collect();
     names.sort();
     names.dedup();

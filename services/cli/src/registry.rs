@@ -48,6 +48,8 @@ pub struct LoopOptions {
     pub idle_pacing: bool,
     /// Plant, lockstep: how long to wait for a frame's commands; `None`: the plant's default.
     pub lockstep_timeout: Option<Duration>,
+    /// Perception's source; `Pixels` also turns the plant's rendered camera on.
+    pub perception: dom_perception::Source,
 }
 
 impl LoopOptions {
@@ -66,6 +68,9 @@ impl LoopOptions {
         opts.idle_pacing = self.idle_pacing;
         if let Some(t) = self.lockstep_timeout {
             opts.lockstep_timeout = t;
+        }
+        if self.perception == dom_perception::Source::Pixels {
+            opts.pixels = Some(dom_sim::pixels::RenderOptions::default());
         }
         opts
     }
@@ -92,7 +97,9 @@ pub async fn serve_loop(node: &Node, o: &LoopOptions, stop: Shutdown) -> Result<
         return Err(refuse(format!("{service} needs a scenario")));
     };
     match service {
-        Service::Perception => dom_perception::service::serve(node, s, stop).await,
+        Service::Perception => {
+            dom_perception::service::serve_source(node, s, o.perception, stop).await
+        }
         Service::Regulation => {
             let opts = dom_regulation::service::RegulationOptions {
                 controller: o.controller,

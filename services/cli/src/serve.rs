@@ -54,6 +54,11 @@ pub struct ServeArgs {
     /// Plant seed; default from the scenario.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Perception's source: `tracked` (the plant's tracker) or `pixels` (the camera image,
+    /// segmented and tracked). For the plant, `pixels` turns its rendered camera on
+    /// (`plant/camera`).
+    #[arg(long, default_value = "tracked")]
+    pub source: dom_perception::Source,
     /// The recorder's MCAP file (finished on SIGINT / SIGTERM).
     #[arg(long, default_value = "recording.mcap")]
     pub out: PathBuf,
@@ -113,6 +118,7 @@ pub async fn serve(a: &ServeArgs) -> anyhow::Result<()> {
                     // must not spin the whole stack
                     idle_pacing: true,
                     lockstep_timeout: None,
+                    perception: a.source,
                 };
                 crate::registry::serve_loop(&node, &opts, stop).await
             }

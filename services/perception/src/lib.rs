@@ -13,11 +13,16 @@
 //! A pure library: no I/O, no async. Bad input is a typed [`PerceptionError`]; a refused frame
 //! leaves the estimator's state unchanged, so the caller can count it and drop it.
 //!
+//! [`pixels`] is the camera front end (`--source pixels`): segmentation and Lucas–Kanade
+//! tracking turn a camera image into the feedback points and the silhouette this estimator
+//! takes; `--source tracked` takes them from the plant's tracker instead ([`Source`]).
+//!
 //! The Zenoh service wrapper is the module `service`, compiled only with the cargo feature
 //! `service` (enabled by dom-cli and dom-tests): without it this crate depends on neither
 //! zenoh, tokio nor clap.
 
 pub mod geometry;
+pub mod pixels;
 #[cfg(feature = "service")]
 pub mod service;
 
@@ -30,6 +35,37 @@ use dom_proto::{Point, Polygon, Scenario, ScenarioError, Scene};
 pub use geometry::{
     closest_obstacle, nearest_by_inner_distance, point_clearance, segment_inside, ContourClearance,
 };
+
+/// Where perception takes the feedback points and the contour from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Source {
+    /// The plant's tracked observation (`plant/observation`): the oracle, for fast suites
+    /// and as the reference the pixel tracker is measured against.
+    #[default]
+    Tracked,
+    /// The camera image (`plant/camera`), segmented and tracked by [`pixels`].
+    Pixels,
+}
+
+impl Source {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Source::Tracked => "tracked",
+            Source::Pixels => "pixels",
+        }
+    }
+}
+
+impl std::str::FromStr for Source {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Source, String> {
+        match s {
+            "tracked" => Ok(Source::Tracked),
+            "pixels" => Ok(Source::Pixels),
+            _ => Err(format!("unknown perception source {s:?} (tracked, pixels)")),
+        }
+    }
+}
 
 /// Why perception could not be built or could not process a frame.
 #[derive(Debug, thiserror::Error)]

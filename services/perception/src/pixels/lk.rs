@@ -1,0 +1,360 @@
+//! Pyramidal Lucas–Kanade (Bouguet's form) for one point, and the patch correlation that
+//! checks a track.
+//!
+//! On each level from the coarsest, the template is the window around the point in the
+//! earlier image (bilinear samples, central-difference gradients, G = Σ ∇T ∇Tᵀ); the
+//! displacement is refined by Gauss–Newton steps η = G⁻¹ Σ ∇T (T − J(x + d)) until
+//! |η| < [`LkParams::epsilon_px`] or [`LkParams::max_iterations`]; the result seeds the next
+//! finer level (× 2).
+
+use super::image::{to_level, Pyramid};
+use dom_proto::geom::Point;
+
+/// Half the side of the tracking window, px (21 × 21, as the paper's code).
+pub const WINDOW_HALF_PX: usize = 10;
+/// Pyramid levels (as the paper's code).
+pub const PYRAMID_LEVELS: usize = 3;
+/// Most Gauss–Newton steps per level (the paper's code: 20–30).
+pub const MAX_ITERATIONS: usize = 30;
+/// A step shorter than this ends a level's iterations, level px.
+pub const EPSILON_PX: f32 = 0.01;
+/// Smallest eigenvalue of G per window pixel for a trackable window, grey² / px².
+pub const MIN_EIGEN: f32 = 2.0;
+/// A point within this of the image border is lost (its window leaves the image), px.
+pub const BORDER_PX: f64 = 2.0;
+
+/// The tracker's parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LkParams {
+    pub half: usize,
+    pub levels: usize,
+    pub max_iterations: usize,
+    pub epsilon_px: f32,
+    pub min_eigen: f32,
+}
+
+impl Default for LkParams {
+    fn default() -> Self {
+        LkParams {
+            half: WINDOW_HALF_PX,
+            levels: PYRAMID_LEVELS,
+            max_iterations: MAX_ITERATIONS,
+            epsilon_px: EPSILON_PX,
+            min_eigen: MIN_EIGEN,
+        }
+    }
+}
+
+/// Why a point could not be tracked.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LkFail {
+    /// The start or the result is outside the image (less [`BORDER_PX`]).
+    OutOfImage,
+    /// The window has too little texture (G is near singular).
+    Flat,
+    /// The iterations ran off (NaN, or further than the pyramid can see).
+    Diverged,
+}
+
+fn inside(p: Point, w: usize, h: usize) -> bool {
+    p.is_finite()
+        && p.x >= BORDER_PX
+        && p.y >= BORDER_PX
+        && p.x <= w as f64 - BORDER_PX
+        && p.y <= h as f64 - BORDER_PX
+}
+
+/// Tracks the point at `from` (image px) of `prev` into `cur`, starting the search at
+/// `guess` (image px; `from` when nothing better is known). Returns its position in `cur`.
+///
+/// Fails with [`LkFail::OutOfImage`], [`LkFail::Flat`] or [`LkFail::Diverged`]; the two
+/// pyramids must be of the same image size (else [`LkFail::OutOfImage`]).
+pub fn track(
+    prev: &Pyramid,
+    cur: &Pyramid,
+    from: Point,
+    guess: Point,
+    p: &LkParams,
+) -> Result<Point, LkFail> {
+    let (w, h) = prev.size();
+    if cur.size() != (w, h) || !inside(from, w, h) || !guess.is_finite() {
+        return Err(LkFail::OutOfImage);
+    }
+    let levels = p.levels.min(prev.levels.len()).min(cur.levels.len()).max(1);
+    let n = 2 * p.half + 1;
+    let r = p.half as f32;
+    let mut t = vec![0f32; n * n];
+    let mut gx = vec![0f32; n * n];
+    let mut gy = vec![0f32; n * n];
+    let top = levels - 1;
+    let s_top = 1.0 / (1u32 << top) as f64;
+    let mut d = ((guess.x - from.x) * s_top) as f32;
+    let mut e = ((guess.y - from.y) * s_top) as f32;
+    for level in (0..levels).rev() {
+        let (a, b) = (&prev.levels[level], &cur.levels[level]);
+        let (ux, uy) = to_level(from, level);
+        let (mut gxx, mut gxy, mut gyy) = (0f32, 0f32, 0f32);
+        for (k, (dy, dx)) in (0..n).flat_map(|y| (0..n).map(move |x| (y, x))).enumerate() {
+            let (x, y) = (ux + dx as f32 - r, uy + dy as f32 - r);
+            t[k] = a.sample(x, y);
+            let ix = 0.5 * (a.sample(x + 1.0, y) - a.sample(x - 1.0, y));
+            let iy = 0.5 * (a.sample(x, y + 1.0) - a.sample(x, y - 1.0));
+            gx[k] = ix;
+            gy[k] = iy;
+            gxx += ix * ix;
+            gxy += ix * iy;
+            gyy += iy * iy;
+        }
+        let nn = (n * n) as f32;
+        let (ma, mb, mc) = (gxx / nn, gxy / nn, gyy / nn);
+        let min_eig = 0.5 * (ma + mc) - (0.25 * (ma - mc) * (ma - mc) + mb * mb).sqrt();
+        if min_eig < p.min_eigen {
+            return Err(LkFail::Flat);
+        }
+        let det = gxx * gyy - gxy * gxy;
+        for _ in 0..p.max_iterations {
+            let (mut bx, mut by) = (0f32, 0f32);
+            for (k, (dy, dx)) in (0..n).flat_map(|y| (0..n).map(move |x| (y, x))).enumerate() {
+                let (x, y) = (ux + dx as f32 - r + d, uy + dy as f32 - r + e);
+                let diff = t[k] - b.sample(x, y);
+                bx += diff * gx[k];
+                by += diff * gy[k];
+            }
+            let (ex, ey) = ((gyy * bx - gxy * by) / det, (gxx * by - gxy * bx) / det);
+            if !(ex.is_finite() && ey.is_finite()) {
+                return Err(LkFail::Diverged);
+            }
+            d += ex;
+            e += ey;
+            if d.abs() > b.w as f32 || e.abs() > b.h as f32 {
+                return Err(LkFail::Diverged);
+            }
+            if ex * ex + ey * ey < p.epsilon_px * p.epsilon_px {
+                break;
+            }
+        }
+        if level > 0 {
+            d *= 2.0;
+            e *= 2.0;
+        }
+    }
+    let out = Point::new(from.x + f64::from(d), from.y + f64::from(e));
+    if inside(out, w, h) {
+        Ok(out)
+    } else {
+        Err(LkFail::OutOfImage)
+    }
+}
+
+/// Normalised cross-correlation of the level-0 windows (half side `half`) around `p` in `a`
+/// and `q` in `b`, in [−1, 1] (0 when a window is flat). Gain and offset invariant.
+pub fn ncc(a: &Pyramid, p: Point, b: &Pyramid, q: Point, half: usize) -> f32 {
+    let (ga, gb) = (&a.levels[0], &b.levels[0]);
+    let (px, py) = to_level(p, 0);
+    let (qx, qy) = to_level(q, 0);
+    let r = half as f32;
+    let n = 2 * half + 1;
+    let (mut sa, mut sb, mut saa, mut sbb, mut sab) = (0f64, 0f64, 0f64, 0f64, 0f64);
+    for dy in 0..n {
+        for dx in 0..n {
+            let (ox, oy) = (dx as f32 - r, dy as f32 - r);
+            let va = f64::from(ga.sample(px + ox, py + oy));
+            let vb = f64::from(gb.sample(qx + ox, qy + oy));
+            sa += va;
+            sb += vb;
+            saa += va * va;
+            sbb += vb * vb;
+            sab += va * vb;
+        }
+    }
+    let m = (n * n) as f64;
+    let cov = sab - sa * sb / m;
+    let var = (saa - sa * sa / m) * (sbb - sb * sb / m);
+    if var <= 1e-9 {
+        0.0
+    } else {
+        (cov / var.sqrt()) as f32
+    }
+}
+
+/// The affine warp of a window: centre `at` (image px) and the 2 × 2 matrix `m` (row-major)
+/// that maps a window offset in the reference to one in this image.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Warp {
+    pub at: Point,
+    pub m: [f32; 4],
+}
+
+impl Warp {
+    /// No deformation, centred at `at`.
+    pub fn at(at: Point) -> Warp {
+        Warp {
+            at,
+            m: [1.0, 0.0, 0.0, 1.0],
+        }
+    }
+    /// How far `m` is from the identity (largest entry difference).
+    pub fn deformation(&self) -> f32 {
+        let [a, b, c, d] = self.m;
+        (a - 1.0)
+            .abs()
+            .max(b.abs())
+            .max(c.abs())
+            .max((d - 1.0).abs())
+    }
+}
+
+/// Most Gauss–Newton steps of the affine refinement.
+pub const AFFINE_ITERATIONS: usize = 12;
+/// The affine refinement stops when the centre moves less than this, px.
+pub const AFFINE_EPSILON_PX: f32 = 0.005;
+
+#[allow(clippy::needless_range_loop)] // triangular index loops read as the algorithm
+/// Solves the symmetric positive definite 6 × 6 system `h x = b` (Cholesky); `None` when it
+/// is not positive definite.
+fn solve6(h: &[[f64; 6]; 6], b: &[f64; 6]) -> Option<[f64; 6]> {
+    let mut l = [[0f64; 6]; 6];
+    for i in 0..6 {
+        for j in 0..=i {
+            let mut s = h[i][j];
+            for k in 0..j {
+                s -= l[i][k] * l[j][k];
+            }
+            if i == j {
+                if s <= 1e-12 {
+                    return None;
+                }
+                l[i][i] = s.sqrt();
+            } else {
+                l[i][j] = s / l[j][j];
+            }
+        }
+    }
+    let mut y = [0f64; 6];
+    for i in 0..6 {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= l[i][k] * y[k];
+        }
+        y[i] = s / l[i][i];
+    }
+    let mut x = [0f64; 6];
+    for i in (0..6).rev() {
+        let mut s = y[i];
+        for k in i + 1..6 {
+            s -= l[k][i] * x[k];
+        }
+        x[i] = s / l[i][i];
+    }
+    Some(x)
+}
+
+/// Fills the upper triangle of `h` from its lower one.
+#[allow(clippy::needless_range_loop)]
+fn mirror(h: &mut [[f64; 6]; 6]) {
+    for p in 0..6 {
+        for q in p + 1..6 {
+            h[p][q] = h[q][p];
+        }
+    }
+}
+
+/// Refines the affine warp `w` (start: the translation estimate and the last frame's
+/// matrix) of the reference window around `ref_at` in `reference` into `cur`, on level 0
+/// (forward-additive Gauss–Newton on the 6 parameters). Returns the warp and the NCC of the
+/// reference window with the warped one.
+///
+/// Fails with [`LkFail::Flat`] when the system is singular, [`LkFail::Diverged`] when the
+/// centre runs further than the window's side or the matrix degenerates, and
+/// [`LkFail::OutOfImage`] when the result leaves the image.
+pub fn refine_affine(
+    reference: &Pyramid,
+    ref_at: Point,
+    cur: &Pyramid,
+    w: Warp,
+    half: usize,
+) -> Result<(Warp, f32), LkFail> {
+    let (a, b) = (&reference.levels[0], &cur.levels[0]);
+    let n = 2 * half + 1;
+    let r = half as f32;
+    // offsets scaled to [-1, 1] so the six parameters are of one size
+    let s = 1.0 / r.max(1.0);
+    let (rx, ry) = to_level(ref_at, 0);
+    let mut t = Vec::with_capacity(n * n);
+    for dy in 0..n {
+        for dx in 0..n {
+            t.push(a.sample(rx + dx as f32 - r, ry + dy as f32 - r));
+        }
+    }
+    let start = w.at;
+    let (mut cx, mut cy) = to_level(w.at, 0);
+    let mut m = w.m;
+    for _ in 0..AFFINE_ITERATIONS {
+        let mut h = [[0f64; 6]; 6];
+        let mut g = [0f64; 6];
+        for dy in 0..n {
+            for dx in 0..n {
+                let (ox, oy) = (dx as f32 - r, dy as f32 - r);
+                let x = cx + m[0] * ox + m[1] * oy;
+                let y = cy + m[2] * ox + m[3] * oy;
+                let j = b.sample(x, y);
+                let jx = 0.5 * (b.sample(x + 1.0, y) - b.sample(x - 1.0, y));
+                let jy = 0.5 * (b.sample(x, y + 1.0) - b.sample(x, y - 1.0));
+                let (sx, sy) = (ox * s, oy * s);
+                let sd = [jx, jy, jx * sx, jx * sy, jy * sx, jy * sy].map(f64::from);
+                let e = f64::from(t[dy * n + dx] - j);
+                for p in 0..6 {
+                    g[p] += sd[p] * e;
+                    for q in 0..=p {
+                        h[p][q] += sd[p] * sd[q];
+                    }
+                }
+            }
+        }
+        mirror(&mut h);
+        let dp = solve6(&h, &g).ok_or(LkFail::Flat)?;
+        let dp = dp.map(|v| v as f32);
+        cx += dp[0];
+        cy += dp[1];
+        m[0] += dp[2] * s;
+        m[1] += dp[3] * s;
+        m[2] += dp[4] * s;
+        m[3] += dp[5] * s;
+        let det = m[0] * m[3] - m[1] * m[2];
+        if !(cx.is_finite() && cy.is_finite() && (0.25..4.0).contains(&det)) {
+            return Err(LkFail::Diverged);
+        }
+        if dp[0] * dp[0] + dp[1] * dp[1] < AFFINE_EPSILON_PX * AFFINE_EPSILON_PX {
+            break;
+        }
+    }
+    let at = Point::new(f64::from(cx) + 0.5, f64::from(cy) + 0.5);
+    if at.dist(start) > n as f64 {
+        return Err(LkFail::Diverged);
+    }
+    if !inside(at, b.w, b.h) {
+        return Err(LkFail::OutOfImage);
+    }
+    // NCC of the template with the warped window
+    let (mut sa, mut sb, mut saa, mut sbb, mut sab) = (0f64, 0f64, 0f64, 0f64, 0f64);
+    for dy in 0..n {
+        for dx in 0..n {
+            let (ox, oy) = (dx as f32 - r, dy as f32 - r);
+            let va = f64::from(t[dy * n + dx]);
+            let vb = f64::from(b.sample(cx + m[0] * ox + m[1] * oy, cy + m[2] * ox + m[3] * oy));
+            sa += va;
+            sb += vb;
+            saa += va * va;
+            sbb += vb * vb;
+            sab += va * vb;
+        }
+    }
+    let k = (n * n) as f64;
+    let var = (saa - sa * sa / k) * (sbb - sb * sb / k);
+    let c = if var <= 1e-9 {
+        0.0
+    } else {
+        ((sab - sa * sb / k) / var.sqrt()) as f32
+    };
+    Ok((Warp { at, m }, c))
+}
