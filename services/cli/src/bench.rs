@@ -36,8 +36,13 @@ pub enum Suite {
     /// process's memory after each (soak_lockstep), and `--minutes` of realtime runs with the
     /// missed control deadlines counted (soak_realtime). Run from the workspace root.
     Soak,
+    /// The camera from pixels (module [`perception`]): render, camera_encode, camera_decode,
+    /// perception_pixels per frame at 640×480, and the tracking accuracy against truth over
+    /// the task scenarios ("accuracy"). Run from the workspace root.
+    Perception,
 }
 
+pub mod perception;
 pub mod soak;
 
 #[derive(Args, Debug)]
@@ -73,7 +78,7 @@ pub fn figures(suite: Suite, filter: Option<&str>) -> Vec<BenchFigure> {
             .filter(|b| filter.is_none_or(|f| b.name.contains(f)))
             .collect(),
         Suite::Loop => loop_figures(filter),
-        Suite::Soak => Vec::new(),
+        Suite::Soak | Suite::Perception => Vec::new(),
     }
 }
 
@@ -554,8 +559,61 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<ExitCode> {
     if a.suite == Suite::Soak {
         return run_soak(a);
     }
+    if a.suite == Suite::Perception {
+        return run_perception(a);
+    }
     let benchmarks = figures(a.suite, a.filter.as_deref());
     print_figures(&benchmarks, a.json)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `dom bench perception`: the per-frame figures, then the accuracy table (unless
+/// `--filter` leaves it out); with `--json` the document `{"benchmarks": [...],
+/// "accuracy": [...]}`.
+fn run_perception(a: &BenchArgs) -> anyhow::Result<ExitCode> {
+    let f = a.filter.as_deref();
+    let benchmarks = perception::figures(f)?;
+    let accuracy = if f.is_none_or(|f| "accuracy".contains(f)) {
+        perception::accuracy(std::path::Path::new(crate::SCENARIO_DIR), 1)?
+    } else {
+        Vec::new()
+    };
+    if a.json {
+        let doc = serde_json::json!({"benchmarks": benchmarks, "accuracy": accuracy});
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    print_figures(&benchmarks, false)?;
+    if !accuracy.is_empty() {
+        println!(
+            "\n{:<18} {:>6} {:>6} {:>7} {:>6} {:>7} {:>7} {:>7} {:>6} {:>6}",
+            "scenario",
+            "frames",
+            "points",
+            "good",
+            "lost",
+            "p50_px",
+            "p95_px",
+            "max_px",
+            ">8px",
+            "reacq"
+        );
+        for r in &accuracy {
+            println!(
+                "{:<18} {:>6} {:>6} {:>7} {:>6} {:>7.3} {:>7.3} {:>7.2} {:>6} {:>6}",
+                r.scenario,
+                r.frames,
+                r.points,
+                r.good,
+                r.lost,
+                r.p50_px,
+                r.p95_px,
+                r.max_px,
+                r.over_8px,
+                r.reacquired
+            );
+        }
+    }
     Ok(ExitCode::SUCCESS)
 }
 
