@@ -28,8 +28,16 @@
 //!    at the prediction, accepted when the patch correlates (NCC ≥ [`REACQUIRE_NCC`]), lies
 //!    within [`REACQUIRE_RADIUS_PX`] of the prediction and on the object.
 //!
-//! The end-effector pixels come from the caller (the arm states through the calibration);
-//! the tracker only uses them to know where the grippers are.
+//! A point within its gripper's jaws at rest (within the jaws' radius of a grasp) is under
+//! the gripper, which hides it; it moves with the jaws rigidly (the plant's grasp), so its
+//! position is its gripper's plus its offset on the first frame. A point next to its
+//! gripper (within [`GRIPPER_SLACK_PX`] beyond the jaws) is tracked, and may be under that
+//! gripper's rim.
+//!
+//! A point whose window's material has shrunk below [`MIN_AREA_RATIO`] of its first area
+//! (the affine warps' determinants) is lost: the cloth is folded there.
+//!
+//! The end-effector pixels come from the caller (the arm states through the calibration).
 
 pub mod image;
 pub mod lk;
@@ -59,7 +67,11 @@ pub const MAX_DEFORMATION: f32 = 0.3;
 /// before the point counts as occluded.
 pub const MAX_VISIBLE_DROP: f32 = 0.12;
 /// Least patch correlation to re-acquire a lost point.
-pub const REACQUIRE_NCC: f32 = 0.85;
+pub const REACQUIRE_NCC: f32 = 0.92;
+/// A point whose window's material has shrunk below this fraction of its area on the first
+/// frame is lost: the material there is folded over itself, and what the camera sees is
+/// the layer on top.
+pub const MIN_AREA_RATIO: f32 = 0.4;
 /// Pyramid levels of the re-acquisition search (it starts at the prediction).
 pub const REACQUIRE_LEVELS: usize = 1;
 /// How far from its prediction a lost point may be re-acquired, px.
@@ -125,6 +137,8 @@ struct Track {
     m: [f32; 4],
     /// Fraction of the reference window that showed the object's colour.
     ref_visible: f32,
+    /// Area of the reference window's material relative to the first frame's.
+    ref_area: f32,
 }
 
 /// The pixel tracker of one camera and scenario.
@@ -136,6 +150,11 @@ pub struct PixelTracker {
     initial: Vec<Point>,
     /// Per point: the arm whose jaws hold it at rest.
     held_by: Vec<Option<ArmName>>,
+    /// Per point: the arm whose gripper covers it at rest (jaws plus [`GRIPPER_SLACK_PX`]).
+    near_by: Vec<Option<ArmName>>,
+    /// Per held point: its offset from its gripper, px (set on the first frame with the
+    /// gripper's position).
+    held_offset: Vec<Option<Point>>,
     grippers: Vec<(ArmName, f64)>,
     lk: LkParams,
     segmenter: Segmenter,
@@ -163,22 +182,28 @@ impl PixelTracker {
             .iter()
             .map(|&a| (a, scenario.arm(a).gripper_radius_px + GRIPPER_SLACK_PX))
             .collect();
-        let held_by = obj
-            .feedback
-            .iter()
-            .map(|f| {
-                obj.grasps
-                    .iter()
-                    .find(|g| f.at.dist(g.at) <= scenario.arm(g.arm).gripper_radius_px)
-                    .map(|g| g.arm)
-            })
-            .collect();
+        // the arm whose grasp is within `slack` px beyond its jaws of each point, at rest
+        let grasped = |slack: f64| -> Vec<Option<ArmName>> {
+            obj.feedback
+                .iter()
+                .map(|f| {
+                    obj.grasps
+                        .iter()
+                        .find(|g| f.at.dist(g.at) <= scenario.arm(g.arm).gripper_radius_px + slack)
+                        .map(|g| g.arm)
+                })
+                .collect()
+        };
+        let held_by = grasped(0.0);
+        let near_by = grasped(GRIPPER_SLACK_PX);
         Ok(PixelTracker {
             w: scenario.workspace.width.round().max(1.0) as usize,
             h: scenario.workspace.height.round().max(1.0) as usize,
             ids,
             initial,
+            held_offset: vec![None; held_by.len()],
             held_by,
+            near_by,
             grippers,
             lk: LkParams::default(),
             segmenter: Segmenter::new(),
@@ -264,12 +289,14 @@ impl PixelTracker {
                             ref_at: p,
                             m: Warp::at(p).m,
                             ref_visible: seg.visible.fraction(p, self.lk.half),
+                            ref_area: 1.0,
                         }
                     })
                     .collect();
             }
             Some(prev) => self.track_all(&prev, &cur, &seg, ee),
         }
+        self.follow_grippers(ee);
         self.prev = Some(cur);
         let feedback: Vec<Option<Point>> =
             self.tracks.iter().map(|t| t.good.then_some(t.at)).collect();
@@ -299,10 +326,29 @@ impl PixelTracker {
                         .any(|&(g, r)| g == arm && p.dist(e) <= r)
             })
         };
-        let own = self.held_by[k];
+        let own = self.near_by[k];
         let covered = ArmName::ALL.iter().any(|&a| Some(a) != own && under(a));
         let held = own.is_some_and(under);
         inside && !covered && (held || seg.visible.near(p, ON_OBJECT_PX))
+    }
+
+    /// Points held in a gripper's jaws move with it rigidly (the grasped material does not
+    /// slide in the jaws): their position is the gripper's (from the arm state) plus their
+    /// offset from it on the first frame both were known. Without the arm's state, LK's
+    /// result stands.
+    fn follow_grippers(&mut self, ee: &[(ArmName, Point)]) {
+        let (w, h) = (self.w as f64, self.h as f64);
+        for (k, t) in self.tracks.iter_mut().enumerate() {
+            let Some(arm) = self.held_by[k] else { continue };
+            let Some(&(_, e)) = ee.iter().find(|x| x.0 == arm) else {
+                continue;
+            };
+            let off = *self.held_offset[k].get_or_insert(self.initial[k] - e);
+            let p = e + off;
+            let b = lk::BORDER_PX;
+            t.good = p.x >= b && p.y >= b && p.x <= w - b && p.y <= h - b;
+            t.at = p;
+        }
     }
 
     /// Tracks good point `k` into `cur` (module doc); `None`: lost.
@@ -327,7 +373,9 @@ impl PixelTracker {
         .ok()?;
         let back = lk::track(cur, prev, w.at, w.at, lkp).ok()?;
         let visible = seg.visible.fraction(w.at, lkp.half);
+        let det = w.m[0] * w.m[3] - w.m[1] * w.m[2];
         let ok = back.dist(t.at) <= FB_MAX_PX
+            && t.ref_area * det >= MIN_AREA_RATIO
             && c >= NCC_MIN
             && visible >= t.ref_visible - MAX_VISIBLE_DROP
             && self.seen(k, w.at, seg, ee);
@@ -357,6 +405,7 @@ impl PixelTracker {
                     t.at = w.at;
                     t.m = w.m;
                     if c < NCC_REFRESH || w.deformation() > MAX_DEFORMATION {
+                        t.ref_area *= w.m[0] * w.m[3] - w.m[1] * w.m[2];
                         t.reference = cur.clone();
                         t.ref_at = w.at;
                         t.m = Warp::at(w.at).m;
@@ -399,6 +448,7 @@ impl PixelTracker {
                 let t = &mut self.tracks[k];
                 t.at = w.at;
                 t.good = true;
+                t.ref_area *= w.m[0] * w.m[3] - w.m[1] * w.m[2];
                 t.reference = cur.clone();
                 t.ref_at = w.at;
                 t.m = Warp::at(w.at).m;
