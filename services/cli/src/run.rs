@@ -52,6 +52,10 @@ pub struct RunArgs {
     /// No live progress line.
     #[arg(long)]
     pub quiet: bool,
+    /// Perception's source: `tracked` (the plant's tracker, the oracle) or `pixels` (the
+    /// rendered camera, segmented and tracked).
+    #[arg(long, default_value = "tracked")]
+    pub perception: dom_perception::Source,
 }
 
 /// The scenario of a closed-loop run and its overrides, shared by `dom run` and `dom monitor`.
@@ -96,6 +100,8 @@ pub struct RunConfig {
     pub seed: u64,
     /// Print a live progress line on stderr.
     pub progress: bool,
+    /// Perception's source (`pixels` also renders the camera).
+    pub perception: dom_perception::Source,
 }
 
 impl RunConfig {
@@ -112,6 +118,7 @@ impl RunConfig {
             clock,
             seed,
             progress: false,
+            perception: dom_perception::Source::Tracked,
         }
     }
 
@@ -124,6 +131,7 @@ impl RunConfig {
             clock,
             seed,
             progress: !a.quiet && !a.json,
+            perception: a.perception,
         })
     }
 }
@@ -235,6 +243,7 @@ async fn spawn_service(
         controller: Some(cfg.controller),
         clock: Some(cfg.clock),
         seed: Some(cfg.seed),
+        perception: cfg.perception,
         ..LoopOptions::of(cfg.scenario.clone())
     };
     let stop = shutdown.clone();

@@ -56,6 +56,10 @@ pub struct SuiteArgs {
     /// Print {"rows": [...]} as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Perception's source: `tracked` (the plant's tracker, the oracle) or `pixels` (the
+    /// rendered camera, segmented and tracked).
+    #[arg(long, default_value = "tracked")]
+    pub perception: dom_perception::Source,
     /// Also write every run's report.json, report.svg and scenario.toml (the run's scenario:
     /// `dom run` on it repeats the run) into DIR/<scenario>-<controller>-seed<N>/ (for a
     /// generated task DIR/<family>-s<N>-<controller>/), to look into the runs that failed.
@@ -244,11 +248,30 @@ pub async fn run_tasks(
     out: Option<&Path>,
     progress: bool,
 ) -> anyhow::Result<Vec<SuiteRow>> {
+    run_tasks_with(
+        tasks,
+        controllers,
+        out,
+        progress,
+        dom_perception::Source::Tracked,
+    )
+    .await
+}
+
+/// [`run_tasks`] with perception from `perception`.
+pub async fn run_tasks_with(
+    tasks: &[SuiteTask],
+    controllers: &[ControllerKind],
+    out: Option<&Path>,
+    progress: bool,
+    perception: dom_perception::Source,
+) -> anyhow::Result<Vec<SuiteRow>> {
     let mut groups: Vec<(String, Option<Family>, ControllerKind, Vec<RunReport>)> = Vec::new();
     let mut meter = Progress::new(tasks.len() * controllers.len(), progress);
     for t in tasks {
         for &c in controllers {
-            let cfg = RunConfig::new(t.scenario.clone(), c, ClockKind::Lockstep, t.seed);
+            let mut cfg = RunConfig::new(t.scenario.clone(), c, ClockKind::Lockstep, t.seed);
+            cfg.perception = perception;
             let report = run_embedded(&cfg).await?;
             if let Some(out) = out {
                 let dir = crate::ensure_dir(&out.join(t.dir_for(c)))?;
@@ -403,7 +426,13 @@ pub fn run(a: &SuiteArgs) -> anyhow::Result<ExitCode> {
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()?;
-    let rows = rt.block_on(run_tasks(&tasks, &controllers, a.out.as_deref(), true))?;
+    let rows = rt.block_on(run_tasks_with(
+        &tasks,
+        &controllers,
+        a.out.as_deref(),
+        true,
+        a.perception,
+    ))?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&SuiteDoc { rows })?);
     } else {

@@ -84,9 +84,11 @@ impl ArmPixels {
         self.latest.push((s.arm, stamp_ns, px));
         self.latest.sort_by_key(|e| e.0);
     }
-    /// Whether every arm seen has reported at or after `stamp_ns`.
-    fn caught_up(&self, stamp_ns: u64) -> bool {
-        self.latest.iter().all(|e| e.1 >= stamp_ns)
+    /// Whether every arm in `needed` has reported, and every arm seen has reported at or
+    /// after `stamp_ns`.
+    fn caught_up(&self, needed: &[ArmName], stamp_ns: u64) -> bool {
+        needed.iter().all(|a| self.latest.iter().any(|e| e.0 == *a))
+            && self.latest.iter().all(|e| e.1 >= stamp_ns)
     }
     fn ee(&self) -> Vec<(ArmName, Point)> {
         self.latest.iter().map(|e| (e.0, e.2)).collect()
@@ -107,6 +109,12 @@ async fn serve_pixels(
     let mut arms = node.subscriber::<ArmState>(keys.arm_state_all()).await?;
     node.announce().await?;
     let mut seen = ArmPixels::default();
+    // the grasping arms: d(r, E) of each is part of every state
+    let needed: Vec<ArmName> = scenario
+        .object
+        .as_ref()
+        .map(|o| o.arms())
+        .unwrap_or_default();
     // an image waits for the arm states of its instant (they travel on other keys)
     let mut pending: Option<(String, CameraImage)> = None;
     loop {
@@ -126,7 +134,7 @@ async fn serve_pixels(
         }
         if pending
             .as_ref()
-            .is_some_and(|(_, img)| seen.caught_up(img.stamp_ns))
+            .is_some_and(|(_, img)| seen.caught_up(&needed, img.stamp_ns))
         {
             if let Some((key, img)) = pending.take() {
                 process(node, &mut tracker, &mut perception, &out, &seen, &key, &img).await?;

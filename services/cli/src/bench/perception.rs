@@ -8,7 +8,7 @@
 //!   10 feedback points spread over the sheet: grey pyramid, segmentation and tracking, p50
 //!   and p99 over the frames;
 //! * the tracking accuracy ([`accuracy`]): for every closed-loop task scenario, the arms
-//!   follow a scripted slow figure (a Lissajous of [`SCRIPT_SPEED_M_S`]) for
+//!   follow a scripted slow figure together (a Lissajous of [`SCRIPT_SPEED_M_S`]) for
 //!   [`ACCURACY_FRAMES`] frames, and each reported point is compared with the plant's truth.
 
 use dom_perception::pixels::PixelTracker;
@@ -35,14 +35,12 @@ pub const ACCURACY_FRAMES: usize = 250;
 /// Speed of the scripted arm motion, m/s.
 pub const SCRIPT_SPEED_M_S: f64 = 0.02;
 
-/// The scripted velocity of arm `k` at time `t_s`, m/s: a slow Lissajous figure, the two arms
-/// out of phase.
-fn script_velocity(k: usize, t_s: f64) -> [f64; 2] {
-    let phase = k as f64 * 1.7;
-    [
-        SCRIPT_SPEED_M_S * (0.6 * t_s + phase).cos(),
-        SCRIPT_SPEED_M_S * (0.9 * t_s + phase).sin(),
-    ]
+/// The scripted image-space velocity of every grasping arm at time `t_s`, px/s: a slow
+/// Lissajous figure of [`SCRIPT_SPEED_M_S`], the same for all arms (the object is carried,
+/// turned and dragged against what is in its way, as a task does; not crumpled by arms
+/// moving apart).
+fn script_velocity(t_s: f64, px_per_m: f64) -> Point {
+    Point::new((0.6 * t_s).cos(), (0.9 * t_s).sin()) * (SCRIPT_SPEED_M_S * px_per_m)
 }
 
 /// One frame of a scripted run: the image and the true feedback points.
@@ -79,11 +77,13 @@ fn scripted(s: &Scenario, seed: u64, n: usize) -> anyhow::Result<Vec<Frame>> {
             ee,
             render_ms,
         });
-        for (i, &a) in arms.iter().enumerate() {
+        let ppm = s.workspace.px_per_m;
+        let v = script_velocity(plant.time_s(), ppm);
+        for &a in &arms {
             let cmd = ArmCommand {
                 seq: k as u64 + 1,
                 stamp_ns: plant.time_ns(),
-                velocity_m_s: script_velocity(i, plant.time_s()),
+                velocity_m_s: s.arm(a).image_vec_to_base(v, ppm),
             };
             // a faulted arm refuses: it stays where it stopped
             let _ = plant.command(a, cmd);
@@ -174,6 +174,8 @@ pub struct Accuracy {
     /// Good point-frames more than 8 px off.
     pub over_8px: usize,
     pub reacquired: u64,
+    /// Good points lost, by why (dom_perception::pixels::LostWhy).
+    pub lost_why: std::collections::BTreeMap<&'static str, u64>,
 }
 
 /// The accuracy of every closed-loop task scenario in `dir` (module doc).
@@ -207,6 +209,11 @@ pub fn accuracy(dir: &Path, seed: u64) -> anyhow::Result<Vec<Accuracy>> {
             max_px: err.last().copied().unwrap_or(0.0),
             over_8px: err.iter().filter(|&&e| e > 8.0).count(),
             reacquired: t.counters().reacquired,
+            lost_why: dom_perception::pixels::LostWhy::ALL
+                .iter()
+                .map(|w| (w.as_str(), t.counters().lost_why[*w as usize]))
+                .filter(|w| w.1 > 0)
+                .collect(),
         });
     }
     Ok(out)

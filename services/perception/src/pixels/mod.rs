@@ -71,7 +71,7 @@ pub const REACQUIRE_NCC: f32 = 0.92;
 /// A point whose window's material has shrunk below this fraction of its area on the first
 /// frame is lost: the material there is folded over itself, and what the camera sees is
 /// the layer on top.
-pub const MIN_AREA_RATIO: f32 = 0.4;
+pub const MIN_AREA_RATIO: f32 = 0.25;
 /// Pyramid levels of the re-acquisition search (it starts at the prediction).
 pub const REACQUIRE_LEVELS: usize = 1;
 /// How far from its prediction a lost point may be re-acquired, px.
@@ -111,6 +111,54 @@ pub struct PixelCounters {
     pub lost: u64,
     /// Times a lost point was re-acquired.
     pub reacquired: u64,
+    /// Times a good point was lost, by [`LostWhy`] (its index).
+    pub lost_why: [u64; LostWhy::ALL.len()],
+}
+
+/// Why a good point was lost.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LostWhy {
+    /// Frame-to-frame LK failed (flat window, out of the image, diverged).
+    Track = 0,
+    /// The affine refinement against the reference failed.
+    Affine,
+    /// LK back into the previous frame failed.
+    Backward,
+    /// The forward–backward distance exceeded [`FB_MAX_PX`].
+    ForwardBackward,
+    /// The window's material shrank below [`MIN_AREA_RATIO`] (folded).
+    Folded,
+    /// The patch no longer correlates with the reference ([`NCC_MIN`]).
+    Correlation,
+    /// The window's visible object colour dropped by more than [`MAX_VISIBLE_DROP`].
+    Occluded,
+    /// Off the object's colour, under another gripper, or at the image border.
+    Unseen,
+}
+
+impl LostWhy {
+    pub const ALL: [LostWhy; 8] = [
+        LostWhy::Track,
+        LostWhy::Affine,
+        LostWhy::Backward,
+        LostWhy::ForwardBackward,
+        LostWhy::Folded,
+        LostWhy::Correlation,
+        LostWhy::Occluded,
+        LostWhy::Unseen,
+    ];
+    pub fn as_str(self) -> &'static str {
+        match self {
+            LostWhy::Track => "track",
+            LostWhy::Affine => "affine",
+            LostWhy::Backward => "backward",
+            LostWhy::ForwardBackward => "forward_backward",
+            LostWhy::Folded => "folded",
+            LostWhy::Correlation => "correlation",
+            LostWhy::Occluded => "occluded",
+            LostWhy::Unseen => "unseen",
+        }
+    }
 }
 
 /// What one frame gave.
@@ -351,7 +399,7 @@ impl PixelTracker {
         }
     }
 
-    /// Tracks good point `k` into `cur` (module doc); `None`: lost.
+    /// Tracks good point `k` into `cur` (module doc); the error says why it is lost.
     fn track_one(
         &self,
         k: usize,
@@ -359,27 +407,31 @@ impl PixelTracker {
         cur: &Pyramid,
         seg: &Segmentation,
         ee: &[(ArmName, Point)],
-    ) -> Option<(Warp, f32)> {
+    ) -> Result<(Warp, f32), LostWhy> {
         let t = &self.tracks[k];
         let lkp = &self.lk;
-        let p1 = lk::track(prev, cur, t.at, t.at, lkp).ok()?;
-        let (w, c) = lk::refine_affine(
-            &t.reference,
-            t.ref_at,
-            cur,
-            Warp { at: p1, m: t.m },
-            lkp.half,
-        )
-        .ok()?;
-        let back = lk::track(cur, prev, w.at, w.at, lkp).ok()?;
-        let visible = seg.visible.fraction(w.at, lkp.half);
+        let p1 = lk::track(prev, cur, t.at, t.at, lkp).map_err(|_| LostWhy::Track)?;
+        let w0 = Warp { at: p1, m: t.m };
+        let (w, c) = lk::refine_affine(&t.reference, t.ref_at, cur, w0, lkp.half)
+            .map_err(|_| LostWhy::Affine)?;
+        let back = lk::track(cur, prev, w.at, w.at, lkp).map_err(|_| LostWhy::Backward)?;
         let det = w.m[0] * w.m[3] - w.m[1] * w.m[2];
-        let ok = back.dist(t.at) <= FB_MAX_PX
-            && t.ref_area * det >= MIN_AREA_RATIO
-            && c >= NCC_MIN
-            && visible >= t.ref_visible - MAX_VISIBLE_DROP
-            && self.seen(k, w.at, seg, ee);
-        ok.then_some((w, c))
+        if back.dist(t.at) > FB_MAX_PX {
+            return Err(LostWhy::ForwardBackward);
+        }
+        if t.ref_area * det < MIN_AREA_RATIO {
+            return Err(LostWhy::Folded);
+        }
+        if c < NCC_MIN {
+            return Err(LostWhy::Correlation);
+        }
+        if seg.visible.fraction(w.at, lkp.half) < t.ref_visible - MAX_VISIBLE_DROP {
+            return Err(LostWhy::Occluded);
+        }
+        if !self.seen(k, w.at, seg, ee) {
+            return Err(LostWhy::Unseen);
+        }
+        Ok((w, c))
     }
 
     fn track_all(
@@ -400,7 +452,7 @@ impl PixelTracker {
             let r = self.track_one(k, prev, cur, seg, ee);
             let t = &mut self.tracks[k];
             match r {
-                Some((w, c)) => {
+                Ok((w, c)) => {
                     moved.push((t.at, w.at));
                     t.at = w.at;
                     t.m = w.m;
@@ -412,7 +464,10 @@ impl PixelTracker {
                         t.ref_visible = seg.visible.fraction(w.at, half);
                     }
                 }
-                None => t.good = false,
+                Err(why) => {
+                    t.good = false;
+                    self.counters.lost_why[why as usize] += 1;
+                }
             }
         }
         // lost points: follow the good points' motion, then try to re-acquire
