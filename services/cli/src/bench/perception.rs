@@ -6,7 +6,7 @@
 //!   one frame, both ways (what crosses Zenoh);
 //! * `perception_pixels`: [`dom_perception::pixels::PixelTracker::process`] of one frame, with
 //!   10 feedback points spread over the sheet: grey pyramid, segmentation and tracking, p50
-//!   and p99 over the frames;
+//!   and p99 over the frames, and its parts (`_pyramid`, `_segment`, `_track`);
 //! * the tracking accuracy ([`accuracy`]): for every closed-loop task scenario, the arms
 //!   follow a scripted slow figure together (a Lissajous of [`SCRIPT_SPEED_M_S`]) for
 //!   [`ACCURACY_FRAMES`] frames, and each reported point is compared with the plant's truth.
@@ -147,12 +147,19 @@ pub fn figures(filter: Option<&str>) -> anyhow::Result<Vec<BenchFigure>> {
     if wanted("perception_pixels") {
         let mut t = PixelTracker::new(&s)?;
         let mut v = Vec::with_capacity(frames.len());
+        let (mut pyr, mut seg, mut trk) = (Vec::new(), Vec::new(), Vec::new());
         for f in &frames {
             let t0 = Instant::now();
-            t.process(&f.image, &f.ee)?;
+            let r = t.process(&f.image, &f.ee)?;
             v.push(t0.elapsed().as_secs_f64() * 1e3);
+            pyr.push(r.pyramid_ms);
+            seg.push(r.segment_ms);
+            trk.push(r.track_ms);
         }
         out.push(figure("perception_pixels", &v));
+        out.push(figure("perception_pixels_pyramid", &pyr));
+        out.push(figure("perception_pixels_segment", &seg));
+        out.push(figure("perception_pixels_track", &trk));
     }
     Ok(out)
 }

@@ -358,3 +358,185 @@ pub fn refine_affine(
     };
     Ok((Warp { at, m }, c))
 }
+
+/// The reference window of a point, prepared for the inverse-compositional affine refinement
+/// ([`AffineTemplate::refine`]): its samples, steepest-descent images and the Cholesky
+/// factor of its Gauss–Newton matrix, computed once per reference.
+#[derive(Clone, Debug)]
+pub struct AffineTemplate {
+    half: usize,
+    t: Vec<f32>,
+    sd: Vec<[f32; 6]>,
+    /// Lower Cholesky factor of H = Σ sdᵀ sd.
+    l: [[f64; 6]; 6],
+}
+
+/// Lower Cholesky factor of the symmetric matrix `h` (lower triangle used); `None` when it
+/// is not positive definite.
+#[allow(clippy::needless_range_loop)]
+fn cholesky6(h: &[[f64; 6]; 6]) -> Option<[[f64; 6]; 6]> {
+    let mut l = [[0f64; 6]; 6];
+    for i in 0..6 {
+        for j in 0..=i {
+            let mut s = h[i][j];
+            for k in 0..j {
+                s -= l[i][k] * l[j][k];
+            }
+            if i == j {
+                if s <= 1e-9 {
+                    return None;
+                }
+                l[i][i] = s.sqrt();
+            } else {
+                l[i][j] = s / l[j][j];
+            }
+        }
+    }
+    Some(l)
+}
+
+/// Solves `l lᵀ x = b`.
+#[allow(clippy::needless_range_loop)]
+fn cholesky_solve6(l: &[[f64; 6]; 6], b: &[f64; 6]) -> [f64; 6] {
+    let mut y = [0f64; 6];
+    for i in 0..6 {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= l[i][k] * y[k];
+        }
+        y[i] = s / l[i][i];
+    }
+    let mut x = [0f64; 6];
+    for i in (0..6).rev() {
+        let mut s = y[i];
+        for k in i + 1..6 {
+            s -= l[k][i] * x[k];
+        }
+        x[i] = s / l[i][i];
+    }
+    x
+}
+
+impl AffineTemplate {
+    /// The template of the window (half side `half`) around `at` in `reference`; `None` when
+    /// the window is too flat to fix six parameters.
+    pub fn new(reference: &Pyramid, at: Point, half: usize) -> Option<AffineTemplate> {
+        let a = &reference.levels[0];
+        let n = 2 * half + 1;
+        let r = half as f32;
+        let s = 1.0 / r.max(1.0);
+        let (rx, ry) = to_level(at, 0);
+        let mut t = Vec::with_capacity(n * n);
+        let mut sd = Vec::with_capacity(n * n);
+        let mut h = [[0f64; 6]; 6];
+        for dy in 0..n {
+            for dx in 0..n {
+                let (ox, oy) = (dx as f32 - r, dy as f32 - r);
+                let (x, y) = (rx + ox, ry + oy);
+                t.push(a.sample(x, y));
+                let tx = 0.5 * (a.sample(x + 1.0, y) - a.sample(x - 1.0, y));
+                let ty = 0.5 * (a.sample(x, y + 1.0) - a.sample(x, y - 1.0));
+                let (sx, sy) = (ox * s, oy * s);
+                let v = [tx, ty, tx * sx, tx * sy, ty * sx, ty * sy];
+                for p in 0..6 {
+                    for q in 0..=p {
+                        h[p][q] += f64::from(v[p]) * f64::from(v[q]);
+                    }
+                }
+                sd.push(v);
+            }
+        }
+        let l = cholesky6(&h)?;
+        Some(AffineTemplate { half, t, sd, l })
+    }
+
+    /// Refines warp `w` of this template into `cur` (inverse compositional: the template's
+    /// matrix is fixed, each step's warp is composed with the inverse of the increment).
+    /// Returns the warp and the NCC of the template with the warped window.
+    ///
+    /// Fails with [`LkFail::Diverged`] when the centre runs further than the window's side
+    /// from the start or the matrix degenerates, [`LkFail::OutOfImage`] when the result
+    /// leaves the image.
+    pub fn refine(&self, cur: &Pyramid, w: Warp) -> Result<(Warp, f32), LkFail> {
+        let b = &cur.levels[0];
+        let n = 2 * self.half + 1;
+        let r = self.half as f32;
+        let s = 1.0 / r.max(1.0);
+        let (mut cx, mut cy) = to_level(w.at, 0);
+        let mut m = w.m;
+        for _ in 0..AFFINE_ITERATIONS {
+            let mut g = [0f64; 6];
+            let mut k = 0;
+            for dy in 0..n {
+                let oy = dy as f32 - r;
+                for dx in 0..n {
+                    let ox = dx as f32 - r;
+                    let j = b.sample(cx + m[0] * ox + m[1] * oy, cy + m[2] * ox + m[3] * oy);
+                    let e = j - self.t[k];
+                    let v = &self.sd[k];
+                    for p in 0..6 {
+                        g[p] += f64::from(v[p] * e);
+                    }
+                    k += 1;
+                }
+            }
+            let dp = cholesky_solve6(&self.l, &g).map(|v| v as f32);
+            // increment: Δc + (I + ΔA) x, ΔA in image units
+            let (a11, a12, a21, a22) = (1.0 + dp[2] * s, dp[3] * s, dp[4] * s, 1.0 + dp[5] * s);
+            let det = a11 * a22 - a12 * a21;
+            if !(det.is_finite() && det.abs() > 1e-3) {
+                return Err(LkFail::Diverged);
+            }
+            let inv = [a22 / det, -a12 / det, -a21 / det, a11 / det];
+            let mn = [
+                m[0] * inv[0] + m[1] * inv[2],
+                m[0] * inv[1] + m[1] * inv[3],
+                m[2] * inv[0] + m[3] * inv[2],
+                m[2] * inv[1] + m[3] * inv[3],
+            ];
+            let (ddx, ddy) = (mn[0] * dp[0] + mn[1] * dp[1], mn[2] * dp[0] + mn[3] * dp[1]);
+            cx -= ddx;
+            cy -= ddy;
+            m = mn;
+            let dm = m[0] * m[3] - m[1] * m[2];
+            if !(cx.is_finite() && cy.is_finite() && (0.25..4.0).contains(&dm)) {
+                return Err(LkFail::Diverged);
+            }
+            if ddx * ddx + ddy * ddy < AFFINE_EPSILON_PX * AFFINE_EPSILON_PX {
+                break;
+            }
+        }
+        let at = Point::new(f64::from(cx) + 0.5, f64::from(cy) + 0.5);
+        if at.dist(w.at) > n as f64 {
+            return Err(LkFail::Diverged);
+        }
+        if !inside(at, b.w, b.h) {
+            return Err(LkFail::OutOfImage);
+        }
+        let (mut sa, mut sb, mut saa, mut sbb, mut sab) = (0f64, 0f64, 0f64, 0f64, 0f64);
+        let mut k = 0;
+        for dy in 0..n {
+            let oy = dy as f32 - r;
+            for dx in 0..n {
+                let ox = dx as f32 - r;
+                let va = f64::from(self.t[k]);
+                let vb =
+                    f64::from(b.sample(cx + m[0] * ox + m[1] * oy, cy + m[2] * ox + m[3] * oy));
+                sa += va;
+                sb += vb;
+                saa += va * va;
+                sbb += vb * vb;
+                sab += va * vb;
+                k += 1;
+            }
+        }
+        let kk = (n * n) as f64;
+        let var = (saa - sa * sa / kk) * (sbb - sb * sb / kk);
+        let c = if var <= 1e-9 {
+            0.0
+        } else {
+            ((sab - sa * sb / kk) / var.sqrt()) as f32
+        };
+        Ok((Warp { at, m }, c))
+    }
+}

@@ -48,7 +48,7 @@ use dom_proto::msg::plant::{CameraImage, ImageEncoding};
 use dom_proto::scenario::ArmName;
 use dom_proto::{Scenario, ScenarioError};
 use image::{Gray, Pyramid};
-use lk::{LkParams, Warp};
+use lk::{AffineTemplate, LkParams, Warp};
 use segment::{Segmentation, Segmenter};
 use std::sync::Arc;
 use std::time::Instant;
@@ -187,6 +187,30 @@ struct Track {
     ref_visible: f32,
     /// Area of the reference window's material relative to the first frame's.
     ref_area: f32,
+    /// The reference window prepared for the affine refinement (`None`: too flat).
+    tpl: Option<Arc<AffineTemplate>>,
+    /// The last frame's displacement, px (the next frame's first guess).
+    vel: Point,
+}
+
+impl Track {
+    /// Takes the window at `at` of `cur` as the new reference; `area` is the deformation
+    /// (determinant) of the window from the old reference to it.
+    fn rebase(
+        &mut self,
+        cur: &Arc<Pyramid>,
+        at: Point,
+        area: f32,
+        seg: &Segmentation,
+        half: usize,
+    ) {
+        self.ref_area *= area;
+        self.reference = cur.clone();
+        self.ref_at = at;
+        self.m = Warp::at(at).m;
+        self.ref_visible = seg.visible.fraction(at, half);
+        self.tpl = AffineTemplate::new(cur, at, half).map(Arc::new);
+    }
 }
 
 /// The pixel tracker of one camera and scenario.
@@ -338,6 +362,8 @@ impl PixelTracker {
                             m: Warp::at(p).m,
                             ref_visible: seg.visible.fraction(p, self.lk.half),
                             ref_area: 1.0,
+                            tpl: AffineTemplate::new(&cur, p, self.lk.half).map(Arc::new),
+                            vel: Point::ZERO,
                         }
                     })
                     .collect();
@@ -410,10 +436,27 @@ impl PixelTracker {
     ) -> Result<(Warp, f32), LostWhy> {
         let t = &self.tracks[k];
         let lkp = &self.lk;
-        let p1 = lk::track(prev, cur, t.at, t.at, lkp).map_err(|_| LostWhy::Track)?;
-        let w0 = Warp { at: p1, m: t.m };
-        let (w, c) = lk::refine_affine(&t.reference, t.ref_at, cur, w0, lkp.half)
-            .map_err(|_| LostWhy::Affine)?;
+        let tpl = t.tpl.as_ref().ok_or(LostWhy::Affine)?;
+        // first straight from the last warp moved by the last displacement; when that does
+        // not hold, from a pyramidal frame-to-frame track
+        let direct = tpl
+            .refine(
+                cur,
+                Warp {
+                    at: t.at + t.vel,
+                    m: t.m,
+                },
+            )
+            .ok()
+            .filter(|(_, c)| *c >= NCC_MIN);
+        let (w, c) = match direct {
+            Some(r) => r,
+            None => {
+                let p1 = lk::track(prev, cur, t.at, t.at, lkp).map_err(|_| LostWhy::Track)?;
+                tpl.refine(cur, Warp { at: p1, m: t.m })
+                    .map_err(|_| LostWhy::Affine)?
+            }
+        };
         let back = lk::track(cur, prev, w.at, w.at, lkp).map_err(|_| LostWhy::Backward)?;
         let det = w.m[0] * w.m[3] - w.m[1] * w.m[2];
         if back.dist(t.at) > FB_MAX_PX {
@@ -454,14 +497,12 @@ impl PixelTracker {
             match r {
                 Ok((w, c)) => {
                     moved.push((t.at, w.at));
+                    t.vel = w.at - t.at;
                     t.at = w.at;
                     t.m = w.m;
-                    if c < NCC_REFRESH || w.deformation() > MAX_DEFORMATION {
-                        t.ref_area *= w.m[0] * w.m[3] - w.m[1] * w.m[2];
-                        t.reference = cur.clone();
-                        t.ref_at = w.at;
-                        t.m = Warp::at(w.at).m;
-                        t.ref_visible = seg.visible.fraction(w.at, half);
+                    if c < NCC_REFRESH || w.deformation() > MAX_DEFORMATION || t.tpl.is_none() {
+                        let det = w.m[0] * w.m[3] - w.m[1] * w.m[2];
+                        t.rebase(cur, w.at, det, seg, half);
                     }
                 }
                 Err(why) => {
@@ -487,12 +528,10 @@ impl PixelTracker {
                 levels: REACQUIRE_LEVELS,
                 ..self.lk
             };
+            let Some(tpl) = t.tpl.as_ref() else { continue };
             let found = lk::track(&t.reference, cur, t.ref_at, at, &near)
                 .ok()
-                .and_then(|p| {
-                    lk::refine_affine(&t.reference, t.ref_at, cur, Warp { at: p, m: t.m }, half)
-                        .ok()
-                })
+                .and_then(|p| tpl.refine(cur, Warp { at: p, m: t.m }).ok())
                 .filter(|(w, c)| {
                     *c >= REACQUIRE_NCC
                         && w.at.dist(at) <= REACQUIRE_RADIUS_PX
@@ -503,11 +542,8 @@ impl PixelTracker {
                 let t = &mut self.tracks[k];
                 t.at = w.at;
                 t.good = true;
-                t.ref_area *= w.m[0] * w.m[3] - w.m[1] * w.m[2];
-                t.reference = cur.clone();
-                t.ref_at = w.at;
-                t.m = Warp::at(w.at).m;
-                t.ref_visible = seg.visible.fraction(w.at, half);
+                t.vel = Point::ZERO;
+                t.rebase(cur, w.at, w.m[0] * w.m[3] - w.m[1] * w.m[2], seg, half);
                 self.counters.reacquired += 1;
             }
         }
