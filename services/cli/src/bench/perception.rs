@@ -45,6 +45,9 @@ fn script_velocity(t_s: f64, px_per_m: f64) -> Point {
 
 /// One frame of a scripted run: the image and the true feedback points.
 struct Frame {
+    /// Whether a mesh triangle is folded over (its orientation flipped from rest): the
+    /// picture is then the layer drawn last, not necessarily the material tracked.
+    folded: bool,
     image: CameraImage,
     truth: Vec<Point>,
     ee: Vec<(ArmName, Point)>,
@@ -66,12 +69,20 @@ fn scripted(s: &Scenario, seed: u64, n: usize) -> anyhow::Result<Vec<Frame>> {
             rest: plant.rest_frame(),
             triangles: plant.triangles(),
             chain_radius: plant.chain_radius(),
-            ee: &ee,
+            ee: if std::env::var("DOM_NOARMS").is_ok() { &[] } else { &ee },
         };
         let t0 = Instant::now();
         let image = renderer.render(k as u64, plant.time_ns(), &view);
         let render_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let (x, r) = (plant.particles(), plant.rest_frame());
+        let area =
+            |p: &[dom_proto::Point], t: &[usize; 3]| (p[t[1]] - p[t[0]]).cross(p[t[2]] - p[t[0]]);
+        let folded = plant
+            .triangles()
+            .iter()
+            .any(|t| area(x, t) * area(r, t) <= 0.0);
         out.push(Frame {
+            folded,
             image,
             truth: truth.feedback.iter().map(|p| p.px).collect(),
             ee,
@@ -181,6 +192,10 @@ pub struct Accuracy {
     /// Good point-frames more than 8 px off.
     pub over_8px: usize,
     pub reacquired: u64,
+    /// Frames in which the simulated mesh is folded over itself somewhere.
+    pub folded_frames: usize,
+    /// Error of the good points in the frames with no fold, px.
+    pub p95_unfolded_px: f64,
     /// Good points lost, by why (dom_perception::pixels::LostWhy).
     pub lost_why: std::collections::BTreeMap<&'static str, u64>,
 }
@@ -194,17 +209,23 @@ pub fn accuracy(dir: &Path, seed: u64) -> anyhow::Result<Vec<Accuracy>> {
         }
         let frames = scripted(&s, seed, ACCURACY_FRAMES)?;
         let mut t = PixelTracker::new(&s)?;
-        let (mut err, mut lost) = (Vec::new(), 0);
+        let (mut err, mut lost, mut unfolded) = (Vec::new(), 0, Vec::new());
         for f in &frames {
             let r = t.process(&f.image, &f.ee)?;
             for (p, q) in r.feedback.iter().zip(&f.truth) {
                 match p {
-                    Some(p) => err.push(p.dist(*q)),
+                    Some(p) => {
+                        err.push(p.dist(*q));
+                        if !f.folded {
+                            unfolded.push(p.dist(*q));
+                        }
+                    }
                     None => lost += 1,
                 }
             }
         }
         err.sort_by(f64::total_cmp);
+        unfolded.sort_by(f64::total_cmp);
         out.push(Accuracy {
             scenario: s.name.clone(),
             frames: frames.len(),
@@ -216,6 +237,8 @@ pub fn accuracy(dir: &Path, seed: u64) -> anyhow::Result<Vec<Accuracy>> {
             max_px: err.last().copied().unwrap_or(0.0),
             over_8px: err.iter().filter(|&&e| e > 8.0).count(),
             reacquired: t.counters().reacquired,
+            folded_frames: frames.iter().filter(|f| f.folded).count(),
+            p95_unfolded_px: percentile(&unfolded, 0.95),
             lost_why: dom_perception::pixels::LostWhy::ALL
                 .iter()
                 .map(|w| (w.as_str(), t.counters().lost_why[*w as usize]))

@@ -365,6 +365,8 @@ pub fn refine_affine(
 #[derive(Clone, Debug)]
 pub struct AffineTemplate {
     half: usize,
+    /// Per window pixel: whether it counts (it showed the object in the reference).
+    keep: Vec<bool>,
     t: Vec<f32>,
     sd: Vec<[f32; 6]>,
     /// Lower Cholesky factor of H = Σ sdᵀ sd.
@@ -418,9 +420,16 @@ fn cholesky_solve6(l: &[[f64; 6]; 6], b: &[f64; 6]) -> [f64; 6] {
 }
 
 impl AffineTemplate {
-    /// The template of the window (half side `half`) around `at` in `reference`; `None` when
-    /// the window is too flat to fix six parameters.
-    pub fn new(reference: &Pyramid, at: Point, half: usize) -> Option<AffineTemplate> {
+    /// The template of the window (half side `half`) around `at` in `reference`, of the
+    /// pixels for which `keep(p)` (image px) holds (those that show the object: an arm or
+    /// the table in the window moves otherwise and would pull the estimate); `None` when
+    /// what is kept is too flat to fix six parameters.
+    pub fn new(
+        reference: &Pyramid,
+        at: Point,
+        half: usize,
+        keep: impl Fn(Point) -> bool,
+    ) -> Option<AffineTemplate> {
         let a = &reference.levels[0];
         let n = 2 * half + 1;
         let r = half as f32;
@@ -428,16 +437,23 @@ impl AffineTemplate {
         let (rx, ry) = to_level(at, 0);
         let mut t = Vec::with_capacity(n * n);
         let mut sd = Vec::with_capacity(n * n);
+        let mut kept = Vec::with_capacity(n * n);
         let mut h = [[0f64; 6]; 6];
         for dy in 0..n {
             for dx in 0..n {
                 let (ox, oy) = (dx as f32 - r, dy as f32 - r);
                 let (x, y) = (rx + ox, ry + oy);
+                let k = keep(Point::new(f64::from(x) + 0.5, f64::from(y) + 0.5));
+                kept.push(k);
                 t.push(a.sample(x, y));
                 let tx = 0.5 * (a.sample(x + 1.0, y) - a.sample(x - 1.0, y));
                 let ty = 0.5 * (a.sample(x, y + 1.0) - a.sample(x, y - 1.0));
                 let (sx, sy) = (ox * s, oy * s);
-                let v = [tx, ty, tx * sx, tx * sy, ty * sx, ty * sy];
+                let v = if k {
+                    [tx, ty, tx * sx, tx * sy, ty * sx, ty * sy]
+                } else {
+                    [0.0; 6]
+                };
                 for p in 0..6 {
                     for q in 0..=p {
                         h[p][q] += f64::from(v[p]) * f64::from(v[q]);
@@ -447,7 +463,13 @@ impl AffineTemplate {
             }
         }
         let l = cholesky6(&h)?;
-        Some(AffineTemplate { half, t, sd, l })
+        Some(AffineTemplate {
+            half,
+            keep: kept,
+            t,
+            sd,
+            l,
+        })
     }
 
     /// Refines warp `w` of this template into `cur` (inverse compositional: the template's
@@ -519,6 +541,10 @@ impl AffineTemplate {
             let oy = dy as f32 - r;
             for dx in 0..n {
                 let ox = dx as f32 - r;
+                if !self.keep[k] {
+                    k += 1;
+                    continue;
+                }
                 let va = f64::from(self.t[k]);
                 let vb =
                     f64::from(b.sample(cx + m[0] * ox + m[1] * oy, cy + m[2] * ox + m[3] * oy));
@@ -530,7 +556,7 @@ impl AffineTemplate {
                 k += 1;
             }
         }
-        let kk = (n * n) as f64;
+        let kk = self.keep.iter().filter(|&&x| x).count().max(1) as f64;
         let var = (saa - sa * sa / kk) * (sbb - sb * sb / kk);
         let c = if var <= 1e-9 {
             0.0

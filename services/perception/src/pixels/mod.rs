@@ -68,6 +68,9 @@ pub const MAX_DEFORMATION: f32 = 0.3;
 pub const MAX_VISIBLE_DROP: f32 = 0.12;
 /// Least patch correlation to re-acquire a lost point.
 pub const REACQUIRE_NCC: f32 = 0.92;
+/// The affine refinement uses the window's pixels within this of the object's visible
+/// colour in the reference, px (so the object's silhouette edge counts, an arm does not).
+pub const TEMPLATE_OBJECT_PX: f64 = 1.0;
 /// A point whose window's material has shrunk below this fraction of its area on the first
 /// frame is lost: the material there is folded over itself, and what the camera sees is
 /// the layer on top.
@@ -209,7 +212,7 @@ impl Track {
         self.ref_at = at;
         self.m = Warp::at(at).m;
         self.ref_visible = seg.visible.fraction(at, half);
-        self.tpl = AffineTemplate::new(cur, at, half).map(Arc::new);
+        self.tpl = template(cur, at, half, seg);
     }
 }
 
@@ -362,7 +365,7 @@ impl PixelTracker {
                             m: Warp::at(p).m,
                             ref_visible: seg.visible.fraction(p, self.lk.half),
                             ref_area: 1.0,
-                            tpl: AffineTemplate::new(&cur, p, self.lk.half).map(Arc::new),
+                            tpl: template(&cur, p, self.lk.half, &seg),
                             vel: Point::ZERO,
                         }
                     })
@@ -548,6 +551,17 @@ impl PixelTracker {
             }
         }
     }
+}
+
+/// The affine template of the window at `at` of `cur`, of the pixels within
+/// [`TEMPLATE_OBJECT_PX`] of the object's visible colour.
+fn template(
+    cur: &Pyramid,
+    at: Point,
+    half: usize,
+    seg: &Segmentation,
+) -> Option<Arc<AffineTemplate>> {
+    AffineTemplate::new(cur, at, half, |p| seg.visible.near(p, TEMPLATE_OBJECT_PX)).map(Arc::new)
 }
 
 /// `p` moved by the inverse-square-distance weighted mean of the displacements `moved`
