@@ -69,7 +69,7 @@ fn scripted(s: &Scenario, seed: u64, n: usize) -> anyhow::Result<Vec<Frame>> {
             rest: plant.rest_frame(),
             triangles: plant.triangles(),
             chain_radius: plant.chain_radius(),
-            ee: if std::env::var("DOM_NOARMS").is_ok() { &[] } else { &ee },
+            ee: &ee,
         };
         let t0 = Instant::now();
         let image = renderer.render(k as u64, plant.time_ns(), &view);

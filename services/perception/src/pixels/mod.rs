@@ -26,7 +26,8 @@
 //!    guess), while its predicted position follows the good points' motion (inverse-distance
 //!    weighted). Each later frame tries to **re-acquire** it: LK from its reference started
 //!    at the prediction, accepted when the patch correlates (NCC ≥ [`REACQUIRE_NCC`]), lies
-//!    within [`REACQUIRE_RADIUS_PX`] of the prediction and on the object.
+//!    within [`REACQUIRE_RADIUS_PX`] of the prediction and on the object. The reference
+//!    stays the one taken while the point was tracked, so re-acquisitions do not chain.
 //!
 //! A point within its gripper's jaws at rest (within the jaws' radius of a grasp) is under
 //! the gripper, which hides it; it moves with the jaws rigidly (the plant's grasp), so its
@@ -78,7 +79,7 @@ pub const MIN_AREA_RATIO: f32 = 0.25;
 /// Pyramid levels of the re-acquisition search (it starts at the prediction).
 pub const REACQUIRE_LEVELS: usize = 1;
 /// How far from its prediction a lost point may be re-acquired, px.
-pub const REACQUIRE_RADIUS_PX: f64 = 12.0;
+pub const REACQUIRE_RADIUS_PX: f64 = 6.0;
 /// A good point lies within this of the object's closed mask, px.
 pub const ON_OBJECT_PX: f64 = 3.0;
 /// A point this much beyond a gripper's jaws' radius counts as under the gripper, px (the
@@ -546,7 +547,9 @@ impl PixelTracker {
                 t.at = w.at;
                 t.good = true;
                 t.vel = Point::ZERO;
-                t.rebase(cur, w.at, w.m[0] * w.m[3] - w.m[1] * w.m[2], seg, half);
+                // the reference stays the last one taken while tracked: a re-acquisition
+                // never becomes the template of the next one (no drift through them)
+                t.m = w.m;
                 self.counters.reacquired += 1;
             }
         }
