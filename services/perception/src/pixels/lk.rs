@@ -1,8 +1,9 @@
-//! Pyramidal Lucas–Kanade (Bouguet's form) for one point, and the patch correlation that
-//! checks a track.
+//! Lucas–Kanade for one point: pyramidal translation tracking (Bouguet's form, [`track`])
+//! and the inverse-compositional affine refinement of a window against its reference
+//! ([`AffineTemplate`]).
 //!
-//! On each level from the coarsest, the template is the window around the point in the
-//! earlier image (bilinear samples, central-difference gradients, G = Σ ∇T ∇Tᵀ); the
+//! [`track`]: on each level from the coarsest, the template is the window around the point
+//! in the earlier image (bilinear samples, central-difference gradients, G = Σ ∇T ∇Tᵀ); the
 //! displacement is refined by Gauss–Newton steps η = G⁻¹ Σ ∇T (T − J(x + d)) until
 //! |η| < [`LkParams::epsilon_px`] or [`LkParams::max_iterations`]; the result seeds the next
 //! finer level (× 2).
@@ -146,37 +147,6 @@ pub fn track(
     }
 }
 
-/// Normalised cross-correlation of the level-0 windows (half side `half`) around `p` in `a`
-/// and `q` in `b`, in [−1, 1] (0 when a window is flat). Gain and offset invariant.
-pub fn ncc(a: &Pyramid, p: Point, b: &Pyramid, q: Point, half: usize) -> f32 {
-    let (ga, gb) = (&a.levels[0], &b.levels[0]);
-    let (px, py) = to_level(p, 0);
-    let (qx, qy) = to_level(q, 0);
-    let r = half as f32;
-    let n = 2 * half + 1;
-    let (mut sa, mut sb, mut saa, mut sbb, mut sab) = (0f64, 0f64, 0f64, 0f64, 0f64);
-    for dy in 0..n {
-        for dx in 0..n {
-            let (ox, oy) = (dx as f32 - r, dy as f32 - r);
-            let va = f64::from(ga.sample(px + ox, py + oy));
-            let vb = f64::from(gb.sample(qx + ox, qy + oy));
-            sa += va;
-            sb += vb;
-            saa += va * va;
-            sbb += vb * vb;
-            sab += va * vb;
-        }
-    }
-    let m = (n * n) as f64;
-    let cov = sab - sa * sb / m;
-    let var = (saa - sa * sa / m) * (sbb - sb * sb / m);
-    if var <= 1e-9 {
-        0.0
-    } else {
-        (cov / var.sqrt()) as f32
-    }
-}
-
 /// The affine warp of a window: centre `at` (image px) and the 2 × 2 matrix `m` (row-major)
 /// that maps a window offset in the reference to one in this image.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -208,156 +178,6 @@ impl Warp {
 pub const AFFINE_ITERATIONS: usize = 12;
 /// The affine refinement stops when the centre moves less than this, px.
 pub const AFFINE_EPSILON_PX: f32 = 0.005;
-
-#[allow(clippy::needless_range_loop)] // triangular index loops read as the algorithm
-/// Solves the symmetric positive definite 6 × 6 system `h x = b` (Cholesky); `None` when it
-/// is not positive definite.
-fn solve6(h: &[[f64; 6]; 6], b: &[f64; 6]) -> Option<[f64; 6]> {
-    let mut l = [[0f64; 6]; 6];
-    for i in 0..6 {
-        for j in 0..=i {
-            let mut s = h[i][j];
-            for k in 0..j {
-                s -= l[i][k] * l[j][k];
-            }
-            if i == j {
-                if s <= 1e-12 {
-                    return None;
-                }
-                l[i][i] = s.sqrt();
-            } else {
-                l[i][j] = s / l[j][j];
-            }
-        }
-    }
-    let mut y = [0f64; 6];
-    for i in 0..6 {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= l[i][k] * y[k];
-        }
-        y[i] = s / l[i][i];
-    }
-    let mut x = [0f64; 6];
-    for i in (0..6).rev() {
-        let mut s = y[i];
-        for k in i + 1..6 {
-            s -= l[k][i] * x[k];
-        }
-        x[i] = s / l[i][i];
-    }
-    Some(x)
-}
-
-/// Fills the upper triangle of `h` from its lower one.
-#[allow(clippy::needless_range_loop)]
-fn mirror(h: &mut [[f64; 6]; 6]) {
-    for p in 0..6 {
-        for q in p + 1..6 {
-            h[p][q] = h[q][p];
-        }
-    }
-}
-
-/// Refines the affine warp `w` (start: the translation estimate and the last frame's
-/// matrix) of the reference window around `ref_at` in `reference` into `cur`, on level 0
-/// (forward-additive Gauss–Newton on the 6 parameters). Returns the warp and the NCC of the
-/// reference window with the warped one.
-///
-/// Fails with [`LkFail::Flat`] when the system is singular, [`LkFail::Diverged`] when the
-/// centre runs further than the window's side or the matrix degenerates, and
-/// [`LkFail::OutOfImage`] when the result leaves the image.
-pub fn refine_affine(
-    reference: &Pyramid,
-    ref_at: Point,
-    cur: &Pyramid,
-    w: Warp,
-    half: usize,
-) -> Result<(Warp, f32), LkFail> {
-    let (a, b) = (&reference.levels[0], &cur.levels[0]);
-    let n = 2 * half + 1;
-    let r = half as f32;
-    // offsets scaled to [-1, 1] so the six parameters are of one size
-    let s = 1.0 / r.max(1.0);
-    let (rx, ry) = to_level(ref_at, 0);
-    let mut t = Vec::with_capacity(n * n);
-    for dy in 0..n {
-        for dx in 0..n {
-            t.push(a.sample(rx + dx as f32 - r, ry + dy as f32 - r));
-        }
-    }
-    let start = w.at;
-    let (mut cx, mut cy) = to_level(w.at, 0);
-    let mut m = w.m;
-    for _ in 0..AFFINE_ITERATIONS {
-        let mut h = [[0f64; 6]; 6];
-        let mut g = [0f64; 6];
-        for dy in 0..n {
-            for dx in 0..n {
-                let (ox, oy) = (dx as f32 - r, dy as f32 - r);
-                let x = cx + m[0] * ox + m[1] * oy;
-                let y = cy + m[2] * ox + m[3] * oy;
-                let j = b.sample(x, y);
-                let jx = 0.5 * (b.sample(x + 1.0, y) - b.sample(x - 1.0, y));
-                let jy = 0.5 * (b.sample(x, y + 1.0) - b.sample(x, y - 1.0));
-                let (sx, sy) = (ox * s, oy * s);
-                let sd = [jx, jy, jx * sx, jx * sy, jy * sx, jy * sy].map(f64::from);
-                let e = f64::from(t[dy * n + dx] - j);
-                for p in 0..6 {
-                    g[p] += sd[p] * e;
-                    for q in 0..=p {
-                        h[p][q] += sd[p] * sd[q];
-                    }
-                }
-            }
-        }
-        mirror(&mut h);
-        let dp = solve6(&h, &g).ok_or(LkFail::Flat)?;
-        let dp = dp.map(|v| v as f32);
-        cx += dp[0];
-        cy += dp[1];
-        m[0] += dp[2] * s;
-        m[1] += dp[3] * s;
-        m[2] += dp[4] * s;
-        m[3] += dp[5] * s;
-        let det = m[0] * m[3] - m[1] * m[2];
-        if !(cx.is_finite() && cy.is_finite() && (0.25..4.0).contains(&det)) {
-            return Err(LkFail::Diverged);
-        }
-        if dp[0] * dp[0] + dp[1] * dp[1] < AFFINE_EPSILON_PX * AFFINE_EPSILON_PX {
-            break;
-        }
-    }
-    let at = Point::new(f64::from(cx) + 0.5, f64::from(cy) + 0.5);
-    if at.dist(start) > n as f64 {
-        return Err(LkFail::Diverged);
-    }
-    if !inside(at, b.w, b.h) {
-        return Err(LkFail::OutOfImage);
-    }
-    // NCC of the template with the warped window
-    let (mut sa, mut sb, mut saa, mut sbb, mut sab) = (0f64, 0f64, 0f64, 0f64, 0f64);
-    for dy in 0..n {
-        for dx in 0..n {
-            let (ox, oy) = (dx as f32 - r, dy as f32 - r);
-            let va = f64::from(t[dy * n + dx]);
-            let vb = f64::from(b.sample(cx + m[0] * ox + m[1] * oy, cy + m[2] * ox + m[3] * oy));
-            sa += va;
-            sb += vb;
-            saa += va * va;
-            sbb += vb * vb;
-            sab += va * vb;
-        }
-    }
-    let k = (n * n) as f64;
-    let var = (saa - sa * sa / k) * (sbb - sb * sb / k);
-    let c = if var <= 1e-9 {
-        0.0
-    } else {
-        ((sab - sa * sb / k) / var.sqrt()) as f32
-    };
-    Ok((Warp { at, m }, c))
-}
 
 /// The reference window of a point, prepared for the inverse-compositional affine refinement
 /// ([`AffineTemplate::refine`]): its samples, steepest-descent images and the Cholesky
