@@ -2,6 +2,7 @@
 //! whose entry point is a plain function, so tests call them without a process.
 
 pub mod bench;
+pub mod camera;
 pub mod feasible;
 pub mod gen;
 pub mod health;

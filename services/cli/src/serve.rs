@@ -25,6 +25,8 @@ pub enum Served {
     Service(Service),
     /// A router-mode Zenoh session (see [`crate::router`]).
     Router,
+    /// A camera from a PNG sequence (see [`crate::camera`]).
+    Camera,
 }
 
 impl std::str::FromStr for Served {
@@ -33,6 +35,9 @@ impl std::str::FromStr for Served {
         if s == crate::router::ROUTER_TOKEN {
             return Ok(Served::Router);
         }
+        if s == "camera" {
+            return Ok(Served::Camera);
+        }
         s.parse().map(Served::Service)
     }
 }
@@ -40,7 +45,8 @@ impl std::str::FromStr for Served {
 #[derive(Args, Debug)]
 pub struct ServeArgs {
     /// plant, perception, target, planner, transfer, regulation, actuation, recorder,
-    /// dashboard, foxglove (the live Foxglove WebSocket bridge), or router (a router-mode Zenoh session for the distributed deployment).
+    /// dashboard, foxglove (the live Foxglove WebSocket bridge), camera (a PNG sequence on
+    /// plant/camera, `--frames`), or router (a router-mode Zenoh session for the distributed deployment).
     pub service: Served,
     /// The scenario (needed by plant, perception, regulation and actuation).
     #[arg(long)]
@@ -71,6 +77,15 @@ pub struct ServeArgs {
     /// The Foxglove bridge's listening address.
     #[arg(long, default_value = "127.0.0.1")]
     pub bind: std::net::IpAddr,
+    /// camera: the directory of PNG frames (published in name order).
+    #[arg(long)]
+    pub frames: Option<PathBuf>,
+    /// camera: frames a second.
+    #[arg(long, default_value_t = crate::camera::DEFAULT_RATE_HZ)]
+    pub rate: f64,
+    /// camera: publish the sequence once instead of looping.
+    #[arg(long)]
+    pub once: bool,
     #[command(flatten)]
     pub common: CommonArgs,
 }
@@ -79,6 +94,7 @@ pub struct ServeArgs {
 pub async fn serve(a: &ServeArgs) -> anyhow::Result<()> {
     let service = match a.service {
         Served::Router => return crate::router::serve_router(&a.common).await,
+        Served::Camera => return serve_camera(a).await,
         Served::Service(s) => s,
     };
     let scenario = match &a.scenario {
@@ -164,6 +180,28 @@ pub async fn serve(a: &ServeArgs) -> anyhow::Result<()> {
     };
     let (r, ()) = tokio::join!(served, withdraw);
     r??;
+    Ok(())
+}
+
+/// `dom serve camera --frames DIR`: the PNG sequence on `plant/camera` until SIGINT/SIGTERM.
+async fn serve_camera(a: &ServeArgs) -> anyhow::Result<()> {
+    let dir = a
+        .frames
+        .as_ref()
+        .ok_or_else(|| anyhow::anyhow!("`dom serve camera` needs --frames DIR"))?;
+    let files = crate::camera::frame_files(dir)?;
+    let node = Node::open(a.common.config()?, a.common.keys()?, Service::Cli).await?;
+    let shutdown = Shutdown::new();
+    shutdown.on_signals();
+    eprintln!(
+        "camera: {} frames of {} at {} Hz on {}",
+        files.len(),
+        dir.display(),
+        a.rate,
+        node.keys().camera()
+    );
+    let n = crate::camera::publish_frames(&node, &files, a.rate, a.once, shutdown).await?;
+    eprintln!("camera: {n} frames sent");
     Ok(())
 }
 
