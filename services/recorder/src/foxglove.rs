@@ -436,6 +436,45 @@ pub fn log(time_ns: u64, level: Level, name: &str, message: &str) -> Value {
     })
 }
 
+/// Topic of the camera images as Foxglove's image panel shows them.
+pub const IMAGE_TOPIC: &str = "/foxglove/camera";
+/// Schema name of Foxglove's raw image.
+pub const IMAGE_SCHEMA: &str = "foxglove.RawImage";
+
+/// The JSON Schema of Foxglove's well-known `foxglove.RawImage` (its `data` base64 text, as
+/// Foxglove's JSON encoding writes bytes).
+pub fn raw_image_schema() -> Value {
+    let mut data = string();
+    data["contentEncoding"] = json!("base64");
+    let mut s = obj(
+        IMAGE_SCHEMA,
+        json!({
+            "timestamp": time_schema(),
+            "frame_id": string(),
+            "width": int(), "height": int(),
+            "encoding": string(),
+            "step": int(),
+            "data": data,
+        }),
+    );
+    s["description"] = json!("A raw image");
+    s
+}
+
+/// The `foxglove.RawImage` of a `dom.CameraImage` body (its Foxglove form: the same fields,
+/// `data` already base64) at `time_ns`; `None` when a field is missing.
+pub fn raw_image(time_ns: u64, body: &Value) -> Option<Value> {
+    Some(json!({
+        "timestamp": time(time_ns),
+        "frame_id": body.get("frame_id")?,
+        "width": body.get("width")?,
+        "height": body.get("height")?,
+        "encoding": body.get("encoding")?,
+        "step": body.get("step")?,
+        "data": body.get("data")?,
+    }))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -81,6 +81,7 @@ impl Transcoder {
             foxglove::SCENE_SCHEMA => Some(foxglove::scene_update_schema()),
             foxglove::TRANSFORM_SCHEMA => Some(foxglove::frame_transform_schema()),
             foxglove::LOG_SCHEMA => Some(foxglove::log_schema()),
+            foxglove::IMAGE_SCHEMA => Some(foxglove::raw_image_schema()),
             LIVELINESS_SCHEMA => Some(json!({
                 "title": LIVELINESS_SCHEMA,
                 "description": "A liveliness token of the rig appeared (alive) or went away",
@@ -140,6 +141,17 @@ impl Transcoder {
             log_time: t,
             data: c.foxglove.to_string().into_bytes(),
         });
+        if c.schema == <dom_proto::msg::CameraImage as dom_proto::wire::Message>::SCHEMA {
+            if let Some(img) = foxglove::raw_image(t, &c.foxglove["body"]) {
+                out.push(Out {
+                    topic: foxglove::IMAGE_TOPIC.into(),
+                    kind: Kind::Foxglove,
+                    schema: foxglove::IMAGE_SCHEMA,
+                    log_time: t,
+                    data: img.to_string().into_bytes(),
+                });
+            }
+        }
         if let Some(update) = foxglove::scene_update(key, t, &c.drawable) {
             out.push(Out {
                 topic: foxglove::SCENE_TOPIC.into(),
@@ -243,6 +255,41 @@ mod tests {
             accepted: 0,
             rejects: RejectCounters::default(),
             last_reject: None,
+        }
+    }
+
+    #[test]
+    fn camera_images_are_also_written_as_foxglove_raw_images() {
+        use dom_proto::msg::plant::{CameraImage, ImageEncoding};
+        let mut t = Transcoder::new().unwrap();
+        let k = "dom/@v1/r/plant/camera";
+        let img = CameraImage {
+            seq: 3,
+            stamp_ns: 40,
+            frame_id: "camera".into(),
+            width: 2,
+            height: 1,
+            encoding: ImageEncoding::Rgb8,
+            step: 6,
+            data: vec![1, 2, 3, 4, 5, 6],
+        };
+        let out = t
+            .sample(k, Some(CameraImage::SCHEMA), &encode(1, 40, &img), 1_000)
+            .unwrap();
+        let topics: Vec<_> = out.iter().map(|o| o.topic.as_str()).collect();
+        assert_eq!(
+            topics,
+            [foxglove::TRANSFORM_TOPIC, k, foxglove::IMAGE_TOPIC]
+        );
+        let raw: Value = serde_json::from_slice(&out[2].data).unwrap();
+        assert_eq!(raw["encoding"], "rgb8");
+        assert_eq!(raw["data"], dom_proto::msg::base64::encode(&img.data));
+        assert_eq!(raw["timestamp"], foxglove::time(1_000));
+        for o in &out {
+            let s = t.schema(o.schema).unwrap();
+            dom_proto::schema::foxglove_refusal(&s).unwrap();
+            let v: Value = serde_json::from_slice(&o.data).unwrap();
+            dom_proto::schema::conforms(&s, &v).unwrap_or_else(|e| panic!("{}: {e}", o.topic));
         }
     }
 
