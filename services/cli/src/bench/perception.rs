@@ -50,6 +50,8 @@ struct Frame {
     folded: bool,
     image: CameraImage,
     truth: Vec<Point>,
+    /// The true silhouette (the mesh's outer boundary), px.
+    silhouette: Vec<Point>,
     ee: Vec<(ArmName, Point)>,
     render_ms: f64,
 }
@@ -82,6 +84,7 @@ fn scripted(s: &Scenario, seed: u64, n: usize) -> anyhow::Result<Vec<Frame>> {
             .iter()
             .any(|t| area(x, t) * area(r, t) <= 0.0);
         out.push(Frame {
+            silhouette: plant.observe().contour,
             folded,
             image,
             truth: truth.feedback.iter().map(|p| p.px).collect(),
@@ -192,6 +195,10 @@ pub struct Accuracy {
     /// Good point-frames more than 8 px off.
     pub over_8px: usize,
     pub reacquired: u64,
+    /// Per frame the farthest vertex of the segmented contour from the true silhouette's
+    /// boundary, px: median and 95th percentile over the frames.
+    pub contour_p50_px: f64,
+    pub contour_p95_px: f64,
     /// Frames in which the simulated mesh is folded over itself somewhere.
     pub folded_frames: usize,
     /// Error of the good points in the frames with no fold, px.
@@ -210,8 +217,17 @@ pub fn accuracy(dir: &Path, seed: u64) -> anyhow::Result<Vec<Accuracy>> {
         let frames = scripted(&s, seed, ACCURACY_FRAMES)?;
         let mut t = PixelTracker::new(&s)?;
         let (mut err, mut lost, mut unfolded) = (Vec::new(), 0, Vec::new());
+        let mut contour = Vec::new();
         for f in &frames {
             let r = t.process(&f.image, &f.ee)?;
+            if let Ok(sil) = dom_proto::Polygon::new(f.silhouette.clone()) {
+                let far = r
+                    .contour
+                    .iter()
+                    .map(|&q| sil.distance(q))
+                    .fold(0.0, f64::max);
+                contour.push(far);
+            }
             for (p, q) in r.feedback.iter().zip(&f.truth) {
                 match p {
                     Some(p) => {
@@ -226,6 +242,7 @@ pub fn accuracy(dir: &Path, seed: u64) -> anyhow::Result<Vec<Accuracy>> {
         }
         err.sort_by(f64::total_cmp);
         unfolded.sort_by(f64::total_cmp);
+        contour.sort_by(f64::total_cmp);
         out.push(Accuracy {
             scenario: s.name.clone(),
             frames: frames.len(),
@@ -237,6 +254,8 @@ pub fn accuracy(dir: &Path, seed: u64) -> anyhow::Result<Vec<Accuracy>> {
             max_px: err.last().copied().unwrap_or(0.0),
             over_8px: err.iter().filter(|&&e| e > 8.0).count(),
             reacquired: t.counters().reacquired,
+            contour_p50_px: percentile(&contour, 0.5),
+            contour_p95_px: percentile(&contour, 0.95),
             folded_frames: frames.iter().filter(|f| f.folded).count(),
             p95_unfolded_px: percentile(&unfolded, 0.95),
             lost_why: dom_perception::pixels::LostWhy::ALL
