@@ -3,6 +3,7 @@
 
 pub mod ablation;
 pub mod bench;
+pub mod camera;
 pub mod feasible;
 pub mod gen;
 pub mod health;
