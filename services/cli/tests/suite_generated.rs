@@ -103,7 +103,7 @@ fn suite_ablation_runs_every_departure_switched_off_in_its_own_row() {
         assert_eq!(row["controller"], "pathset");
     }
     // the run's scenario has the switch in its stage's section, and says nothing else
-    let f = out.join("no_weighted_fine-strip-bend-s1-pathset/scenario.toml");
+    let f = out.join("no_weighted_fine-strip-bend-s1-pathset-seed1/scenario.toml");
     let s = Scenario::load(&f).unwrap();
     assert_eq!(
         s.control.off,
