@@ -321,7 +321,7 @@ async fn regulation_service_contract() {
     let pivot_reqs = pivots.lock().unwrap().clone();
     let set_reqs = sets.lock().unwrap().clone();
     assert_eq!(target_reqs.len(), 1);
-    assert_eq!(pivot_reqs.len(), 2, "δ_p-interior, then passage-aware");
+    assert_eq!(pivot_reqs.len(), 2, "passage-aware, then δ_p-interior");
     assert_eq!(set_reqs.len(), 1);
     // planning starts from the current S (the point is back at rest after exploring)
     let s_now = w.world.s0 + (w.world.r - w.world.r0);
@@ -333,13 +333,19 @@ async fn regulation_service_contract() {
         .iter()
         .any(|o| o.name == "E1"));
     let goal = Point::new(460.0, 240.0);
-    assert_eq!(pivot_reqs[0].cost, CostKind::Clearance);
-    assert_eq!(pivot_reqs[1].cost, s.planner.cost);
+    assert_eq!(pivot_reqs[0].cost, s.planner.cost);
+    assert_eq!(pivot_reqs[1].cost, CostKind::Clearance);
+    // one grasping arm: both plans carry its end-effector, at its offset from the pivot
+    let r_now = w.world.r;
     for p in &pivot_reqs {
         assert!(
             p.start.dist(s_now) < 1e-9 && p.goal.dist(goal) < 1e-6,
             "{p:?}"
         );
+        let carried = p.carried.as_ref().expect("the one grasp is carried");
+        assert_eq!(carried.offsets.len(), 1);
+        assert!(carried.offsets[0].dist(r_now - s_now) < 1e-6, "{carried:?}");
+        assert!(carried.clearance_px > s.constraints.ee_obstacle_px, "{carried:?}");
     }
     assert_eq!(set_reqs[0].pivot, "s1");
     assert!(set_reqs[0].sd[0].at.dist(goal) < 1e-6);
