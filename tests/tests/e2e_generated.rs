@@ -39,7 +39,7 @@ async fn a_dual_gap_task_succeeds() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_cable_slot_task_succeeds() {
-    run_family(Family::CableSlot, 6).await;
+    run_family(Family::CableSlot, 16).await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
