@@ -345,7 +345,10 @@ async fn regulation_service_contract() {
         let carried = p.carried.as_ref().expect("the one grasp is carried");
         assert_eq!(carried.offsets.len(), 1);
         assert!(carried.offsets[0].dist(r_now - s_now) < 1e-6, "{carried:?}");
-        assert!(carried.clearance_px > s.constraints.ee_obstacle_px, "{carried:?}");
+        assert!(
+            carried.clearance_px > s.constraints.ee_obstacle_px,
+            "{carried:?}"
+        );
     }
     assert_eq!(set_reqs[0].pivot, "s1");
     assert!(set_reqs[0].sd[0].at.dist(goal) < 1e-6);
