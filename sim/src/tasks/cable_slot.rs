@@ -4,9 +4,13 @@
 //! 40–80 px behind its head (but always far enough that the gripper stays out of the slot),
 //! anywhere in the image at any heading; its head point s₁ is the pivot. The slot — two jaws
 //! 20–40 px thick and 25–50 px deep, 8–24 px wider than the cable, half the time closed at
-//! the back (one U-shaped port) — sits anywhere with its opening facing any direction; s₁'s
-//! target is 50–80 % of the way in. Half the time 1–2 blockers stand between the cable and
-//! the slot's mouth.
+//! the back (one U-shaped port) — sits anywhere; s₁'s target is 50–80 % of the way in. Half
+//! the time 1–2 blockers stand between the cable and the slot's mouth.
+//!
+//! The slot's axis is drawn within ±[`MAX_CLAMPED_TURN_DEG`] of the cable's heading: the
+//! gripper clamps the cable and the arm only translates, so the head enters the slot along
+//! the clamp's heading, turned only as far as the cable bends (the feasibility check refuses
+//! a task that needs more). An open slot is entered from either end.
 //!
 //! c₁ (`constraints.do_obstacle_px`) is part of this task: a port is entered with the cable
 //! closer to its jaws than the default 15 px, so c₁ is set to what the slot leaves on each
@@ -17,6 +21,7 @@ use super::{
     dir, feedback, grasp, object_at, obstacle, point_target, r1, scenario, two_digits, workspace,
     Draft, DrawResult,
 };
+use super::feasible::MAX_CLAMPED_TURN_DEG;
 use dom_proto::scenario::{ArmName, Constraints, ObjectKind, TaskSpec};
 use dom_proto::{Point, Rng, Segment};
 
@@ -39,11 +44,21 @@ pub(crate) fn draw(rng: &mut Rng) -> DrawResult {
     let slot_depth = rng.range(25.0, 50.0);
     let jaw = rng.range(20.0, 40.0);
     let closed = rng.chance(0.5);
-    let opening = rng.range(0.0, 360.0);
+    // the cable's heading (from its grasp to its head), and the slot's axis near it
+    let heading = rng.range(0.0, 360.0);
+    let turn = rng.range(-MAX_CLAMPED_TURN_DEG, MAX_CLAMPED_TURN_DEG);
+    let from_back = !closed && rng.chance(0.5);
+    let opening = (heading + 180.0 + turn + if from_back { 180.0 } else { 0.0 }).rem_euclid(360.0);
     let out = dir(opening); // from the slot's inside out through its mouth
     let depth_in = rng.range(0.5, 0.8) * slot_depth;
+    // how deep the head goes from the end it enters by, and where it comes from
+    let (entry_depth, approach) = if from_back {
+        (slot_depth - depth_in, -out)
+    } else {
+        (depth_in, out)
+    };
     let ee_clear = Constraints::default().ee_obstacle_px + 2.0 + 10.0;
-    let behind = rng.range(40.0, 80.0).max(depth_in + ee_clear);
+    let behind = rng.range(40.0, 80.0).max(entry_depth + ee_clear);
     if behind > len - 20.0 {
         return Err("the cable is too short for its grasp behind the slot");
     }
@@ -63,8 +78,7 @@ pub(crate) fn draw(rng: &mut Rng) -> DrawResult {
             obstacles.push(obstacle(name, place(&rect(slot_depth, jaw), c, opening))?);
         }
     }
-    // the cable: anywhere at any heading, its head at rest x = len − 5
-    let heading = rng.range(0.0, 360.0);
+    // the cable: anywhere, its head at rest x = len − 5
     let start_c = Point::new(rng.range(0.2, 0.8) * w, rng.range(0.2, 0.8) * h);
     if start_c.dist(mouth) < 180.0 {
         return Err("the cable starts too near the slot");
@@ -84,7 +98,10 @@ pub(crate) fn draw(rng: &mut Rng) -> DrawResult {
     let (lo, hi) = CABLE_BEND_COMPLIANCE;
     obj.material.bend_compliance = Some(two_digits(lo * (hi / lo).powf(rng.next_f64())));
     let blockers = if rng.chance(0.5) { 1 + rng.below(2) } else { 0 };
-    let way = Segment::new(obj.rest_to_image(head), mouth + out * (behind + 20.0));
+    let way = Segment::new(
+        obj.rest_to_image(head),
+        target + approach * (entry_depth + behind + 20.0),
+    );
     for k in 0..blockers {
         let side = (way.b - way.a)
             .normalized()

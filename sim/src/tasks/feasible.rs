@@ -23,8 +23,10 @@
 //!    * otherwise for a sheet or strip, or any object with two or more point targets: the
 //!      moved rest rectangle;
 //!    * for a cable with one point target (a head pushed into a port): the straight piece of
-//!      cable from the target back to the nearest grasp must fit in *some* direction (checked
-//!      every degree), with the grasp's end-effector keeping c₂ plus its radius;
+//!      cable from the target back to the nearest grasp must fit in a direction within
+//!      ±[`MAX_CLAMPED_TURN_DEG`] of its heading at the start (checked every degree), with
+//!      the grasp's end-effector keeping c₂ plus its radius ([`Infeasible::CableMustTurn`]
+//!      when only a direction farther round fits);
 //! 5. **reach** — every grasp point at the start and at the target pose lies in its arm's
 //!    reachable box ([`dom_proto::scenario::ArmSpec::workspace_box_m`]; by default the part of
 //!    the base frame the image covers) ([`Infeasible::OutOfReach`]);
@@ -61,6 +63,14 @@ pub const GAP_MARGIN_PX: f64 = 6.0;
 /// Point targets farther than this from the best rigid move of the rest shape ask for a
 /// deformation, px: the target pose is then checked at the points only.
 pub const RIGID_FIT_TOLERANCE_PX: f64 = 10.0;
+/// How far a cable's head can be turned from the heading it has at its grasp, deg.
+///
+/// The gripper clamps the cable (every node within its radius follows it rigidly) and the
+/// arm only translates, so the cable keeps its heading at the grasp; its head turns only as
+/// far as the piece between the grasp and the head bends, pressed against the port's jaws.
+/// Measured on 20 generated cable-slot tasks whose port faced any way: every port entered
+/// 72° or less off the clamp's heading was reached but one, none at 89° or more.
+pub const MAX_CLAMPED_TURN_DEG: f64 = 45.0;
 /// Step of the corridor path when the grasps are carried along it, px.
 const PATH_REACH_STEP_PX: f64 = 10.0;
 
@@ -119,6 +129,14 @@ pub enum Infeasible {
         arm: ArmName,
         at: Point,
         phase: ReachPhase,
+    },
+    /// A cable's head must enter its target turned farther from the clamp's heading than
+    /// the cable bends.
+    #[error("the head `{point}` can only reach its target with the cable turned {turn_deg:.0}° from its heading at the grasp; a clamp that only translates turns a stiff cable by at most {max_deg:.0}° — grasp it heading into the port")]
+    CableMustTurn {
+        point: String,
+        turn_deg: f64,
+        max_deg: f64,
     },
     /// No collision-free path for the pivot at all.
     #[error("no collision-free path for the pivot `{pivot}` from [{:.1}, {:.1}] to [{:.1}, {:.1}]: {detail}", from.x, from.y, to.x, to.y)]
@@ -457,8 +475,12 @@ fn bent_shapes(
 }
 
 /// A cable head pushed into a port: the piece from the target back to the nearest grasp must
-/// lie straight in some direction, clear by c₁ plus half the width, with the end-effector
-/// clear by c₂ plus its radius. Returns that grasp's position at the target.
+/// lie straight in a direction within ±[`MAX_CLAMPED_TURN_DEG`] of the one it has at the
+/// start (the clamp keeps the cable's heading), clear by c₁ plus half the width, with the
+/// end-effector clear by c₂ plus its radius. Returns that grasp's position at the target.
+///
+/// Fails with [`Infeasible::CableMustTurn`] when only a direction farther round fits, and
+/// with [`Infeasible::TargetPoseNotClear`] when none does.
 fn cable_approach(
     s: &Scenario,
     scene: &Scene,
@@ -466,33 +488,48 @@ fn cable_approach(
     t: &Target,
     margin_px: f64,
 ) -> Result<(ArmName, Point), Infeasible> {
-    let head_x = obj.feedback_point(&t.id).map_or(0.0, |f| f.at.x);
+    let head = obj.feedback_point(&t.id).map_or(Point::ZERO, |f| f.at);
     let Some(g) = obj
         .grasps
         .iter()
-        .min_by(|a, b| (a.at.x - head_x).abs().total_cmp(&(b.at.x - head_x).abs()))
+        .min_by(|a, b| (a.at.x - head.x).abs().total_cmp(&(b.at.x - head.x).abs()))
     else {
         return Err(Infeasible::Invalid("the cable has no grasp".into()));
     };
-    let reach_len = (g.at.x - head_x).abs();
+    let reach_len = (g.at.x - head.x).abs();
+    let back = (obj.rest_to_image(g.at) - obj.rest_to_image(head))
+        .normalized()
+        .unwrap_or(Point::new(-1.0, 0.0));
     let seg_req = s.constraints.do_obstacle_px + margin_px + obj.size[1] / 2.0;
     let ee_req = s.constraints.ee_obstacle_px + s.arm(g.arm).ee_radius_px + margin_px;
-    let mut best = (f64::NEG_INFINITY, String::new());
-    for k in 0..360 {
-        let end = t.target + super::dir(k as f64) * reach_len;
+    // the worse of the two shortfalls, as a clearance against seg_req, with its obstacle
+    let shortfall = |end: Point| -> (f64, String) {
         let (d_seg, n_seg) = segment_clearance(scene, &Segment::new(t.target, end));
         let (d_ee, n_ee) = point_clearance(scene, end);
-        if d_seg >= seg_req && d_ee >= ee_req {
-            return Ok((g.arm, end));
-        }
-        // the worse of the two shortfalls, as a clearance against seg_req
-        let (d, n) = if d_seg - seg_req < d_ee - ee_req {
+        if d_seg - seg_req < d_ee - ee_req {
             (d_seg, n_seg)
         } else {
             (d_ee + seg_req - ee_req, n_ee)
-        };
+        }
+    };
+    let end_at = |turn_deg: f64| t.target + back.rotated(turn_deg.to_radians()) * reach_len;
+    // turns by the smallest angle first: 0, 1, −1, 2, −2, … 180
+    let turns = (0..=360).map(|k| if k % 2 == 0 { k / 2 } else { -(k + 1) / 2 });
+    let mut best = (f64::NEG_INFINITY, String::new());
+    for k in turns.map(f64::from) {
+        let (d, name) = shortfall(end_at(k));
+        if d >= seg_req {
+            if k.abs() <= MAX_CLAMPED_TURN_DEG {
+                return Ok((g.arm, end_at(k)));
+            }
+            return Err(Infeasible::CableMustTurn {
+                point: t.id.clone(),
+                turn_deg: k.abs(),
+                max_deg: MAX_CLAMPED_TURN_DEG,
+            });
+        }
         if d > best.0 {
-            best = (d, n);
+            best = (d, name);
         }
     }
     Err(Infeasible::TargetPoseNotClear {

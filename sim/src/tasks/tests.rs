@@ -407,3 +407,83 @@ fn generation_names_the_check_when_every_draw_fails() {
     };
     assert!(e.to_string().contains("pose task for seed 3"), "{e}");
 }
+
+/// A cable along +x (head `s1` at [235, 223], its grasp 55 px behind) and a U-shaped port
+/// at [450, 240] whose mouth faces `opening_deg` (0: +x; image y down), closed at the back;
+/// s1's target is the port's middle. c₁ is 5 px so that the 24 px slot holds the cable.
+fn cable_and_port(opening_deg: f64) -> Scenario {
+    let mut s = Scenario::from_toml_str(
+        r#"
+        name = "port"
+        [workspace]
+        width = 640
+        height = 480
+        [object]
+        kind = "cable"
+        origin = [40, 220]
+        size = [200, 6]
+        [[object.grasps]]
+        arm = "right"
+        at = [140, 3]
+        [[object.feedback]]
+        id = "s1"
+        at = [195, 3]
+        [task]
+        features = [ { kind = "point", point = "s1", target = [450, 240] } ]
+        pivot = "s1"
+        "#,
+    )
+    .unwrap();
+    s.constraints.do_obstacle_px = 5.0;
+    let c = Point::new(450.0, 240.0);
+    let at = |x: f64, y: f64| c + Point::new(x, y).rotated(opening_deg.to_radians());
+    let rect = |x0: f64, x1: f64, y0: f64, y1: f64| {
+        [[x0, y0], [x1, y0], [x1, y1], [x0, y1]].map(|[x, y]| {
+            let p = at(x, y);
+            [p.x, p.y]
+        })
+    };
+    for (name, r) in [
+        ("jaw_a", rect(-30.0, 30.0, 12.0, 32.0)),
+        ("jaw_b", rect(-30.0, 30.0, -32.0, -12.0)),
+        ("back", rect(-50.0, -30.0, -32.0, 32.0)),
+    ] {
+        s = with_obstacle(s, name, &r);
+    }
+    s
+}
+
+#[test]
+fn a_port_facing_the_clamped_cable_passes_the_turn_check() {
+    // the mouth faces the cable (−x): the head goes in along the clamp's heading
+    match check_feasible(&cable_and_port(180.0)) {
+        Ok(()) | Err(Infeasible::NoCorridor { .. } | Infeasible::DoesNotFit { .. }) => {}
+        Err(e) => panic!("{e}"),
+    }
+    // 30° off is within what the cable bends
+    assert!(!matches!(
+        check_feasible(&cable_and_port(150.0)),
+        Err(Infeasible::CableMustTurn { .. } | Infeasible::TargetPoseNotClear { .. })
+    ));
+}
+
+#[test]
+fn refuses_a_port_the_clamped_cable_must_turn_into() {
+    for (opening, turn) in [(270.0, 90.0), (0.0, 180.0), (90.0, 90.0)] {
+        let verdict = check_feasible(&cable_and_port(opening));
+        let text = format!("{verdict:?}");
+        match verdict {
+            Err(e @ Infeasible::CableMustTurn { .. }) => {
+                assert!(e.to_string().contains("heading into the port"), "{e}");
+                if let Infeasible::CableMustTurn {
+                    point, turn_deg, ..
+                } = e
+                {
+                    assert_eq!(point, "s1");
+                    assert!((turn_deg - turn).abs() < 15.0, "{opening}°: {text}");
+                }
+            }
+            other => panic!("port opening {opening}°: {other:?}"),
+        }
+    }
+}
