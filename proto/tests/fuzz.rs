@@ -427,6 +427,7 @@ fn corpus() -> Vec<Vec<u8>> {
                     clearance_px: 14.0,
                     free_near_goal_px: 50.0,
                 }),
+                approach: Some(p(-60.0, 0.0)),
             },
         ),
         encode(

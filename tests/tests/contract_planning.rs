@@ -169,6 +169,7 @@ fn pivot_request(name: &str) -> PivotPlanRequest {
         cost: s.planner.cost,
         params: s.planner.clone(),
         carried: None,
+        approach: None,
     }
 }
 

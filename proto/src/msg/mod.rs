@@ -653,6 +653,11 @@ pub struct PivotPlanRequest {
     /// must keep clear too; absent: the pivot alone.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub carried: Option<CarriedPoints>,
+    /// The path's last stretch, as an offset from the goal, px: the path reaches
+    /// `goal + approach` and goes from there straight to the goal (a head pushed into a port
+    /// goes in along its axis). Absent: the path ends however the planner finds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub approach: Option<Point>,
 }
 
 /// Most points a pivot plan carries along (one per grasping arm, and then some).
@@ -707,6 +712,9 @@ impl Message for PivotPlanRequest {
         check_point("start", self.start)?;
         check_point("goal", self.goal)?;
         crate::wire::check_finite("clearance_px", self.clearance_px)?;
+        if let Some(a) = self.approach {
+            check_point("approach", a)?;
+        }
         self.carried.as_ref().map_or(Ok(()), CarriedPoints::check)
     }
 }

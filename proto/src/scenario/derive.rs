@@ -220,6 +220,60 @@ pub fn clearance_fallbacks(delta: f64) -> Vec<f64> {
     out
 }
 
+/// How far a cable's head can be turned from the heading it has at its grasp, deg.
+///
+/// The gripper clamps the cable (every node within its radius follows it rigidly) and the
+/// arm only translates, so the cable keeps its heading at the grasp; its head turns only as
+/// far as the piece between the grasp and the head bends, pressed against a port's jaws.
+/// Measured on 20 generated cable-slot tasks whose port faced any way: every port entered
+/// 72° or less off the clamp's heading was reached but one, none at 89° or more.
+pub const MAX_CLAMPED_TURN_DEG: f64 = 45.0;
+
+/// The last stretch of a clamped cable's head pushed into a port, as an offset from the
+/// head's target (image px), or `None` when the task is not one.
+///
+/// A cable grasped once, whose only point target is the pivot `g.goal`, and whose target
+/// is closer to an obstacle than the grasp is to the head (the head goes into something):
+/// the head can only go in along the clamp's heading (`g.start` − `grasp`, now), turned by
+/// at most [`MAX_CLAMPED_TURN_DEG`]. Of the directions that close to it, every degree, the
+/// one whose straight piece of cable from the target back by the grasp distance keeps the
+/// most clearance (c₁ for the piece, c₂ plus `ee_radius_px` for the grasp at its end,
+/// counted up to c₁: beyond that a smaller turn wins) gives the stretch, one grasp distance
+/// long. `None` also when no such direction is free, or when the head already lies on the
+/// stretch (a restart inside the port).
+pub fn insertion_approach(
+    g: &TaskGeometry,
+    point_targets: usize,
+    grasp: Point,
+    ee_radius_px: f64,
+) -> Option<Point> {
+    let reach = g.start.dist(grasp);
+    let half_width = g.object.size[1] / 2.0;
+    let confined = g.scene.clearance(g.goal).0 - half_width < reach;
+    let one_grasp = g.object.arms().len() == 1;
+    if g.object.kind != ObjectKind::Cable || point_targets != 1 || !one_grasp || !confined {
+        return None;
+    }
+    let back = (grasp - g.start).normalized()?;
+    let c1 = g.constraints.do_obstacle_px;
+    let score = |a: Point| {
+        let end = g.goal + a * reach;
+        let piece = g.scene.segment_clearance(&crate::geom::Segment::new(g.goal, end));
+        let ee = g.scene.clearance(end).0 - ee_radius_px - g.constraints.ee_obstacle_px;
+        (piece - half_width).min(ee).min(c1)
+    };
+    let max = MAX_CLAMPED_TURN_DEG as i32;
+    let turns = (0..=2 * max).map(|k| if k % 2 == 0 { k / 2 } else { -(k + 1) / 2 });
+    let (best, a) = turns
+        .map(|k| back.rotated(f64::from(k).to_radians()))
+        .map(|a| (score(a), a))
+        .fold((f64::NEG_INFINITY, back), |b, c| if c.0 > b.0 { c } else { b });
+    let approach = a * reach;
+    let on_stretch =
+        crate::geom::Segment::new(g.goal, g.goal + approach).dist_to_point(g.start) < half_width.max(c1);
+    (best > 0.0 && !on_stretch).then_some(approach)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -320,5 +374,86 @@ features = [{ kind = "point", point = "c", target = [470, 240] }]
     fn fallbacks_halve_down_to_the_floor() {
         assert_eq!(clearance_fallbacks(20.0), vec![20.0, 10.0, 5.0, 2.5, 2.0]);
         assert_eq!(clearance_fallbacks(1.0), vec![1.0]);
+    }
+
+    /// A 200 px cable along +x, its grasp 55 px behind its head (at [235, 223]), and a port
+    /// at [450, 240], two 16 px-apart jaws 60 px deep plus a back wall, its mouth facing
+    /// `opening_deg` (0: +x).
+    fn cable_and_port(opening_deg: f64) -> Scenario {
+        let c = Point::new(450.0, 240.0);
+        let at = |x: f64, y: f64| c + Point::new(x, y).rotated(opening_deg.to_radians());
+        let rect = |name: &str, x0: f64, x1: f64, y0: f64, y1: f64| {
+            let p = [[x0, y0], [x1, y0], [x1, y1], [x0, y1]]
+                .map(|[x, y]| at(x, y))
+                .map(|p| format!("[{:.2}, {:.2}]", p.x, p.y))
+                .join(", ");
+            format!("[[obstacles]]\nname = \"{name}\"\npolygon = [{p}]\n")
+        };
+        let obstacles = [
+            rect("jaw_a", -30.0, 30.0, 8.0, 28.0),
+            rect("jaw_b", -30.0, 30.0, -28.0, -8.0),
+            rect("back", -50.0, -30.0, -28.0, 28.0),
+        ]
+        .concat();
+        Scenario::from_toml_str(&format!(
+            r#"
+name = "port"
+[workspace]
+width = 640
+height = 480
+{obstacles}
+[object]
+kind = "cable"
+origin = [40, 220]
+size = [200, 6]
+[[object.grasps]]
+arm = "right"
+at = [140, 3]
+[[object.feedback]]
+id = "s1"
+at = [195, 3]
+[task]
+features = [{{ kind = "point", point = "s1", target = [450, 240] }}]
+"#
+        ))
+        .unwrap()
+    }
+
+    fn approach(s: &Scenario) -> Option<Point> {
+        let scene = s.scene();
+        let o = s.object.as_ref().unwrap();
+        let g = TaskGeometry {
+            scene: &scene,
+            object: o,
+            constraints: &s.constraints,
+            pivot_rest: Point::new(195.0, 3.0),
+            start: o.rest_to_image(Point::new(195.0, 3.0)),
+            goal: Point::new(450.0, 240.0),
+        };
+        let grasp = o.rest_to_image(Point::new(140.0, 3.0));
+        insertion_approach(&g, 1, grasp, 12.0)
+    }
+
+    #[test]
+    fn a_clamped_cable_goes_into_its_port_along_the_port_axis() {
+        // the mouth faces the cable: straight back along the cable, one grasp distance
+        let a = approach(&cable_and_port(180.0)).expect("an approach");
+        assert!((a - Point::new(-55.0, 0.0)).norm() < 1.0, "{a:?}");
+        // turned 30°: along the port's axis, not the cable's heading
+        let a = approach(&cable_and_port(150.0)).expect("an approach");
+        let axis = Point::new(-1.0, 0.0).rotated((-30f64).to_radians());
+        assert!(a.normalized().unwrap().dot(axis) > 0.99, "{a:?}");
+    }
+
+    #[test]
+    fn no_approach_where_the_cable_would_have_to_turn_or_is_not_a_cable() {
+        // the mouth faces away, or sideways: no direction within 45° of the heading is free
+        assert_eq!(approach(&cable_and_port(0.0)), None);
+        assert_eq!(approach(&cable_and_port(270.0)), None);
+        let mut sheet = cable_and_port(180.0);
+        if let Some(o) = sheet.object.as_mut() {
+            o.kind = ObjectKind::Sheet;
+        }
+        assert_eq!(approach(&sheet), None);
     }
 }

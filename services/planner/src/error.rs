@@ -1,5 +1,6 @@
 //! Errors of the planner.
 
+use dom_proto::Point;
 use std::fmt;
 
 /// Which end of the planning problem an error is about.
@@ -89,6 +90,15 @@ pub enum PlanError {
         dy: f64,
         /// Name of the obstacle (or wall) it touches.
         obstacle: String,
+    },
+    /// The straight last stretch asked for ([`crate::with_final_approach`]) touches an
+    /// obstacle or wall.
+    #[error("the straight approach from ({:.1}, {:.1}) to the goal ({:.1}, {:.1}) touches an obstacle", from.x, from.y, to.x, to.y)]
+    ApproachBlocked {
+        /// Where the stretch starts (`goal + approach`), px.
+        from: Point,
+        /// The goal, px.
+        to: Point,
     },
     /// The tree never reached the goal region within the iteration and time budgets.
     #[error(

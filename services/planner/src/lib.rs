@@ -61,7 +61,7 @@ pub use scenes::{
 };
 
 pub use dom_proto::scenario::{CostKind, NearKind, PlannerParams};
-use dom_proto::{Passage, PassageCrossing, Path, Point, Scene};
+use dom_proto::{Passage, PassageCrossing, Path, Point, Scene, Segment};
 use serde::Serialize;
 use std::time::Instant;
 
@@ -169,4 +169,37 @@ pub fn plan_pivot_carrying(
         nodes,
         elapsed_ms: t0.elapsed().as_secs_f64() * 1e3,
     })
+}
+
+/// `plan`, a path to `goal + approach`, continued straight to `goal`: the last stretch
+/// of a pivot that must arrive along one axis (a head pushed into a port). Its length and
+/// passage crossings are the whole path's; its cost adds the stretch's length.
+///
+/// Fails with [`PlanError::ApproachBlocked`] when the straight stretch touches an obstacle
+/// or wall.
+pub fn with_final_approach(
+    scene: &Scene,
+    mut plan: PivotPlan,
+    goal: Point,
+) -> Result<PivotPlan, PlanError> {
+    let via = plan.path.end();
+    let last = Segment::new(via, goal);
+    if !scene.segment_free(&last, 0.0) {
+        return Err(PlanError::ApproachBlocked {
+            from: via,
+            to: goal,
+        });
+    }
+    let Ok(tail) = Path::straight(via, goal) else {
+        return Ok(plan); // the approach is empty: the path already ends at the goal
+    };
+    let Ok(path) = plan.path.concat(&tail) else {
+        return Ok(plan);
+    };
+    plan.cost += last.length();
+    plan.length = path.length();
+    plan.crossings = path_crossings(&path, &plan.passages);
+    plan.min_passage_width = plan.crossings.iter().map(|c| c.width).reduce(f64::min);
+    plan.path = path;
+    Ok(plan)
 }

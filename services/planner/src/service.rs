@@ -1,7 +1,8 @@
 //! The planner service: the queryable `dom/@v1/<rig>/planner/rpc/plan` answering
 //! [`PivotPlanRequest`] with [`PivotPlanReply`] (Algorithms 1–2).
 
-use crate::{plan_pivot_carrying, PlanError};
+use crate::{plan_pivot_carrying, with_final_approach, PlanError};
+use dom_proto::Point;
 use dom_proto::msg::{PivotPlanReply, PivotPlanRequest};
 use dom_proto::wire::Envelope;
 use dom_runtime::typed::serve_rpc;
@@ -23,18 +24,25 @@ pub async fn serve(node: &Node, shutdown: Shutdown) -> Result<(), RuntimeError> 
 /// is `bad_request`.
 pub fn handle(req: &PivotPlanRequest) -> Result<PivotPlanReply, RpcFailure> {
     let scene = req.scene.scene();
+    let via = req.goal + req.approach.unwrap_or(Point::ZERO);
     let plan = plan_pivot_carrying(
         &scene,
         req.start,
-        req.goal,
+        via,
         &req.params,
         req.cost,
         req.clearance_px,
         req.carried.as_ref(),
     )
+    .and_then(|plan| match req.approach {
+        Some(_) => with_final_approach(&scene, plan, req.goal),
+        None => Ok(plan),
+    })
     .map_err(|e| RpcFailure {
         kind: match e {
-            PlanError::NoPath { .. } | PlanError::CarriedNotFree { .. } => {
+            PlanError::NoPath { .. }
+            | PlanError::CarriedNotFree { .. }
+            | PlanError::ApproachBlocked { .. } => {
                 dom_proto::msg::RpcFailureKind::NoPath
             }
             _ => dom_proto::msg::RpcFailureKind::BadRequest,

@@ -54,6 +54,7 @@
 
 use super::corridor::{self, Corridor};
 use dom_proto::scenario::{ArmName, FeatureSpec, ObjectKind, ObjectSpec, TaskSpec};
+pub use dom_proto::scenario::derive::MAX_CLAMPED_TURN_DEG;
 use dom_proto::{Point, Polygon, Scenario, Scene, Segment};
 
 /// A sheet squeezes through a gap down to this fraction of its cross-section.
@@ -63,14 +64,6 @@ pub const GAP_MARGIN_PX: f64 = 6.0;
 /// Point targets farther than this from the best rigid move of the rest shape ask for a
 /// deformation, px: the target pose is then checked at the points only.
 pub const RIGID_FIT_TOLERANCE_PX: f64 = 10.0;
-/// How far a cable's head can be turned from the heading it has at its grasp, deg.
-///
-/// The gripper clamps the cable (every node within its radius follows it rigidly) and the
-/// arm only translates, so the cable keeps its heading at the grasp; its head turns only as
-/// far as the piece between the grasp and the head bends, pressed against the port's jaws.
-/// Measured on 20 generated cable-slot tasks whose port faced any way: every port entered
-/// 72° or less off the clamp's heading was reached but one, none at 89° or more.
-pub const MAX_CLAMPED_TURN_DEG: f64 = 45.0;
 /// Step of the corridor path when the grasps are carried along it, px.
 const PATH_REACH_STEP_PX: f64 = 10.0;
 
