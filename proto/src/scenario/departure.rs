@@ -43,6 +43,9 @@ pub enum Departure {
     /// A single grasp is carried along the pivot path (dom-planner `carry`); off: the pivot
     /// alone.
     CarriedGrasp,
+    /// A clamped cable's head goes into its port along the port's axis (the pivot path's
+    /// last stretch, `derive::insertion_approach`); off: the path ends however RRT* finds.
+    InsertionApproach,
     /// Two grasps never pull the object apart (regulation's stretch guard); off: no guard.
     StretchGuard,
     /// J_d starts from, and its Broyden updates leak towards, the rigid-carry prior; off:
@@ -64,12 +67,13 @@ pub enum Departure {
 
 impl Departure {
     /// Every departure, in the order of the ablation table.
-    pub const ALL: [Departure; 12] = [
+    pub const ALL: [Departure; 13] = [
         Departure::ExitRuns,
         Departure::HeldCompression,
         Departure::WallPassages,
         Departure::ExactCrossings,
         Departure::CarriedGrasp,
+        Departure::InsertionApproach,
         Departure::StretchGuard,
         Departure::RigidCarryPrior,
         Departure::EePathCarriedCost,
@@ -86,7 +90,8 @@ impl Departure {
             | Departure::HeldCompression
             | Departure::WallPassages
             | Departure::ExactCrossings
-            | Departure::CarriedGrasp => Stage::Planning,
+            | Departure::CarriedGrasp
+            | Departure::InsertionApproach => Stage::Planning,
             _ => Stage::Control,
         }
     }
@@ -99,6 +104,7 @@ impl Departure {
             Departure::WallPassages => "wall_passages",
             Departure::ExactCrossings => "exact_crossings",
             Departure::CarriedGrasp => "carried_grasp",
+            Departure::InsertionApproach => "insertion_approach",
             Departure::StretchGuard => "stretch_guard",
             Departure::RigidCarryPrior => "rigid_carry_prior",
             Departure::EePathCarriedCost => "ee_path_carried_cost",

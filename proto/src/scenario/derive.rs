@@ -225,12 +225,27 @@ pub fn clearance_fallbacks(delta: f64) -> Vec<f64> {
 /// The gripper clamps the cable (every node within its radius follows it rigidly) and the
 /// arm only translates, so the cable keeps its heading at the grasp; its head turns only as
 /// far as the piece between the grasp and the head bends, pressed against a port's jaws.
-/// Measured on 20 generated cable-slot tasks whose port faced any way: every port entered
-/// 72° or less off the clamp's heading was reached but one, none at 89° or more.
-pub const MAX_CLAMPED_TURN_DEG: f64 = 45.0;
+/// Measured on 20 generated cable-slot tasks (`dom suite --generated 20 --family cable-slot`,
+/// ports drawn up to 45° off): every port entered 32° or less off the clamp's heading was
+/// reached (17 of 17 feasible draws), none at 38–39° (3 of 3: the fine phase ends 7–8 px
+/// short of the target, the bent piece pressed against a jaw).
+pub const MAX_CLAMPED_TURN_DEG: f64 = 35.0;
 
-/// The last stretch of a clamped cable's head pushed into a port, as an offset from the
-/// head's target (image px), or `None` when the task is not one.
+/// How a task's pivot must arrive at its target ([`insertion_approach`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Insertion {
+    /// Not a clamped cable pushed into something, or its head already on the last stretch:
+    /// the pivot path may end however the planner finds.
+    Free,
+    /// The last stretch, as an offset from the target, px: the pivot reaches
+    /// `target + offset` and goes from there straight to the target.
+    Along(Point),
+    /// No direction within [`MAX_CLAMPED_TURN_DEG`] of the clamp's heading is free: the task
+    /// cannot work with this grasp. `clearance_px` is the best direction's shortfall (< 0).
+    Blocked { clearance_px: f64 },
+}
+
+/// How a clamped cable's head must go into a port ([`Insertion`]).
 ///
 /// A cable grasped once, whose only point target is the pivot `g.goal`, and whose target
 /// is closer to an obstacle than the grasp is to the head (the head goes into something):
@@ -239,39 +254,73 @@ pub const MAX_CLAMPED_TURN_DEG: f64 = 45.0;
 /// one whose straight piece of cable from the target back by the grasp distance keeps the
 /// most clearance (c₁ for the piece, c₂ plus `ee_radius_px` for the grasp at its end,
 /// counted up to c₁: beyond that a smaller turn wins) gives the stretch, one grasp distance
-/// long. `None` also when no such direction is free, or when the head already lies on the
-/// stretch (a restart inside the port).
+/// long; [`Insertion::Blocked`] when none is free. [`Insertion::Free`] for every other task,
+/// and when the head already lies on the stretch (a restart inside the port).
 pub fn insertion_approach(
     g: &TaskGeometry,
     point_targets: usize,
     grasp: Point,
     ee_radius_px: f64,
-) -> Option<Point> {
+) -> Insertion {
     let reach = g.start.dist(grasp);
     let half_width = g.object.size[1] / 2.0;
     let confined = g.scene.clearance(g.goal).0 - half_width < reach;
     let one_grasp = g.object.arms().len() == 1;
-    if g.object.kind != ObjectKind::Cable || point_targets != 1 || !one_grasp || !confined {
-        return None;
-    }
-    let back = (grasp - g.start).normalized()?;
+    let back = (grasp - g.start).normalized();
+    let (true, true, true, true, Some(back)) = (
+        g.object.kind == ObjectKind::Cable,
+        point_targets == 1,
+        one_grasp,
+        confined,
+        back,
+    ) else {
+        return Insertion::Free;
+    };
     let c1 = g.constraints.do_obstacle_px;
     let score = |a: Point| {
         let end = g.goal + a * reach;
-        let piece = g.scene.segment_clearance(&crate::geom::Segment::new(g.goal, end));
+        let piece = g
+            .scene
+            .segment_clearance(&crate::geom::Segment::new(g.goal, end));
         let ee = g.scene.clearance(end).0 - ee_radius_px - g.constraints.ee_obstacle_px;
         (piece - half_width).min(ee).min(c1)
     };
-    let max = MAX_CLAMPED_TURN_DEG as i32;
+    let max = MAX_CLAMPED_TURN_DEG.round() as i32;
     let turns = (0..=2 * max).map(|k| if k % 2 == 0 { k / 2 } else { -(k + 1) / 2 });
     let (best, a) = turns
         .map(|k| back.rotated(f64::from(k).to_radians()))
         .map(|a| (score(a), a))
-        .fold((f64::NEG_INFINITY, back), |b, c| if c.0 > b.0 { c } else { b });
+        .fold(
+            (f64::NEG_INFINITY, back),
+            |b, c| if c.0 > b.0 { c } else { b },
+        );
     let approach = a * reach;
-    let on_stretch =
-        crate::geom::Segment::new(g.goal, g.goal + approach).dist_to_point(g.start) < half_width.max(c1);
-    (best > 0.0 && !on_stretch).then_some(approach)
+    let stretch = crate::geom::Segment::new(g.goal, g.goal + approach);
+    if stretch.dist_to_point(g.start) < half_width.max(c1) {
+        Insertion::Free
+    } else if best > 0.0 {
+        Insertion::Along(approach)
+    } else {
+        Insertion::Blocked { clearance_px: best }
+    }
+}
+
+/// [`insertion_approach`] for scenario `s`'s task, its one grasping end-effector at `ee`
+/// (image px); [`Insertion::Free`] with more or fewer end-effectors, and when `s.planner`
+/// has [`super::Departure::InsertionApproach`] off.
+pub fn task_insertion(s: &super::Scenario, g: &TaskGeometry, ee: &[Point]) -> Insertion {
+    let ([grasp], Some(task), Some(&arm)) = (ee, s.task.as_ref(), g.object.arms().first()) else {
+        return Insertion::Free;
+    };
+    if !s.planner.on(super::Departure::InsertionApproach) {
+        return Insertion::Free;
+    }
+    let point_targets = task
+        .features
+        .iter()
+        .filter(|f| matches!(f, super::FeatureSpec::Point { .. }))
+        .count();
+    insertion_approach(g, point_targets, *grasp, s.arm(arm).ee_radius_px)
 }
 
 #[cfg(test)]
@@ -431,7 +480,14 @@ features = [{{ kind = "point", point = "s1", target = [450, 240] }}]
             goal: Point::new(450.0, 240.0),
         };
         let grasp = o.rest_to_image(Point::new(140.0, 3.0));
-        insertion_approach(&g, 1, grasp, 12.0)
+        match insertion_approach(&g, 1, grasp, 12.0) {
+            Insertion::Along(a) => Some(a),
+            Insertion::Blocked { clearance_px } => {
+                assert!(clearance_px <= 0.0);
+                None
+            }
+            Insertion::Free => None,
+        }
     }
 
     #[test]
@@ -447,13 +503,24 @@ features = [{{ kind = "point", point = "s1", target = [450, 240] }}]
 
     #[test]
     fn no_approach_where_the_cable_would_have_to_turn_or_is_not_a_cable() {
-        // the mouth faces away, or sideways: no direction within 45° of the heading is free
+        // the mouth faces away, or sideways: no direction within 35° of the heading is free
         assert_eq!(approach(&cable_and_port(0.0)), None);
         assert_eq!(approach(&cable_and_port(270.0)), None);
         let mut sheet = cable_and_port(180.0);
         if let Some(o) = sheet.object.as_mut() {
             o.kind = ObjectKind::Sheet;
         }
-        assert_eq!(approach(&sheet), None);
+        let scene = sheet.scene();
+        let o = sheet.object.as_ref().unwrap();
+        let g = TaskGeometry {
+            scene: &scene,
+            object: o,
+            constraints: &sheet.constraints,
+            pivot_rest: Point::new(195.0, 3.0),
+            start: o.rest_to_image(Point::new(195.0, 3.0)),
+            goal: Point::new(450.0, 240.0),
+        };
+        let grasp = o.rest_to_image(Point::new(140.0, 3.0));
+        assert_eq!(insertion_approach(&g, 1, grasp, 12.0), Insertion::Free);
     }
 }

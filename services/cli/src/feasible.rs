@@ -5,6 +5,8 @@
 //! - every point target lies in the image and outside every obstacle;
 //! - every point target meets c₁ (`constraints.do_obstacle_px`), unless it lies in a gap
 //!   narrower than 2·c₁, where no point can meet c₁ and regulation relaxes it by design;
+//! - a clamped cable's head pushed into a port can go in along the clamp's heading, turned
+//!   by at most `MAX_CLAMPED_TURN_DEG` (dom-proto's `insertion_approach`);
 //! - every grasp lies in its arm's workspace at the start, and where the task's point
 //!   targets carry the object rigidly (the best-fit rotation and translation of S₀ onto the
 //!   point targets), within [`REACH_TOLERANCE_PX`] of it at the end.
@@ -18,8 +20,10 @@
 //! other planner seeds (dom-regulation's `plan_task`).
 
 use crate::plan::PlanDoc;
-use dom_proto::scenario::derive::min_passable_width_px;
-use dom_proto::scenario::{ArmName, FeatureSpec, ObjectSpec};
+use dom_proto::scenario::derive::{
+    min_passable_width_px, task_insertion, Insertion, TaskGeometry, MAX_CLAMPED_TURN_DEG,
+};
+use dom_proto::scenario::{ArmName, FeatureSpec, ObjectSpec, TaskSpec};
 use dom_proto::{Point, Scenario, Scene};
 use std::fmt;
 
@@ -58,6 +62,13 @@ pub enum Infeasible {
         obstacles: [String; 2],
         width_px: f64,
         needs_px: f64,
+    },
+    /// A clamped cable's head must go into its target turned farther from the clamp's
+    /// heading than the cable bends (dom-proto's `insertion_approach`).
+    CableMustTurn {
+        point: String,
+        clearance_px: f64,
+        max_deg: f64,
     },
     /// No pivot path, or no collision-free path set, could be planned.
     Planning { reason: String },
@@ -108,6 +119,18 @@ impl fmt::Display for Infeasible {
                 f,
                 "the only way found to the target crosses the passage `{a}`–`{b}`, {width_px:.1} px wide; \
                  the object needs at least {needs_px:.1} px"
+            ),
+            Infeasible::CableMustTurn {
+                point,
+                clearance_px,
+                max_deg,
+            } => write!(
+                f,
+                "the head {point} can only reach its target with the cable turned more than \
+                 {max_deg:.0}° from its heading at the grasp (the best direction within that is \
+                 {:.1} px short of clear); a clamp that only translates turns a stiff cable no \
+                 farther: grasp it heading into the port",
+                -clearance_px
             ),
             Infeasible::Planning { reason } => write!(f, "no plan: {reason}"),
         }
@@ -208,6 +231,7 @@ pub fn check_task(s: &Scenario) -> Result<(), Infeasible> {
             check_target(s, &scene, point, *target)?;
         }
     }
+    check_insertion(s, &scene, object, task)?;
     let targets = complete_point_targets(object, &task.features);
     let s0: Vec<Point> = object.rest_feedback().iter().map(|(_, p)| *p).collect();
     for g in &object.grasps {
@@ -235,6 +259,53 @@ pub fn check_task(s: &Scenario) -> Result<(), Infeasible> {
         }
     }
     Ok(())
+}
+
+/// A clamped cable's head pushed into a port must go in along the clamp's heading
+/// (dom-proto's `insertion_approach`), from the rest pose.
+fn check_insertion(
+    s: &Scenario,
+    scene: &Scene,
+    object: &ObjectSpec,
+    task: &TaskSpec,
+) -> Result<(), Infeasible> {
+    let pivot = task.pivot.clone().or_else(|| {
+        task.features.iter().find_map(|f| match f {
+            FeatureSpec::Point { point, .. } => Some(point.clone()),
+            _ => None,
+        })
+    });
+    let Some((pivot, rest, goal)) = pivot.and_then(|id| {
+        let rest = object.feedback_point(&id)?.at;
+        let goal = task.features.iter().find_map(|f| match f {
+            FeatureSpec::Point { point, target } if *point == id => Some(*target),
+            _ => None,
+        })?;
+        Some((id, rest, goal))
+    }) else {
+        return Ok(());
+    };
+    let g = TaskGeometry {
+        scene,
+        object,
+        constraints: &s.constraints,
+        pivot_rest: rest,
+        start: object.rest_to_image(rest),
+        goal,
+    };
+    let ee: Vec<Point> = object
+        .grasps
+        .iter()
+        .map(|g| object.rest_to_image(g.at))
+        .collect();
+    match task_insertion(s, &g, &ee) {
+        Insertion::Blocked { clearance_px } => Err(Infeasible::CableMustTurn {
+            point: pivot,
+            clearance_px,
+            max_deg: MAX_CLAMPED_TURN_DEG,
+        }),
+        Insertion::Free | Insertion::Along(_) => Ok(()),
+    }
 }
 
 /// The checks on the task's plan (module docs). Fails with the first problem found.

@@ -16,9 +16,12 @@
 
 use anyhow::Context;
 use clap::Args;
-use dom_planner::{plan_pivot, plan_pivot_carrying, CarriedPoints, PivotPlan, PlanError};
+use dom_planner::{
+    plan_pivot, plan_pivot_carrying, with_final_approach, CarriedPoints, PivotPlan, PlanError,
+};
 use dom_proto::scenario::derive::{
-    carried_grasps, carry_ladder, clearance_fallbacks, derive_planner_params, TaskGeometry,
+    carried_grasps, carry_ladder, clearance_fallbacks, derive_planner_params, task_insertion,
+    Insertion, TaskGeometry,
 };
 use dom_proto::scenario::{CostKind, ObjectSpec, PlannerParams, Problem};
 use dom_proto::svg::{Style, Svg};
@@ -242,17 +245,15 @@ fn plan_object(
         .feedback_point(&target.pivot)
         .map(|f| f.at)
         .expect("the pivot is a declared feedback point");
-    let params = &derive_planner_params(
-        &s.planner,
-        &TaskGeometry {
-            scene,
-            object,
-            constraints: &s.constraints,
-            pivot_rest: at,
-            start: s0p,
-            goal: sdp,
-        },
-    );
+    let geometry = TaskGeometry {
+        scene,
+        object,
+        constraints: &s.constraints,
+        pivot_rest: at,
+        start: s0p,
+        goal: sdp,
+    };
+    let params = &derive_planner_params(&s.planner, &geometry);
 
     // the passage-aware pivot plan in the δ-interior, with a smaller δ when none exists
     let t = Instant::now();
@@ -262,23 +263,25 @@ fn plan_object(
         .map(|g| object.rest_to_image(g.at))
         .collect();
     let carried = carried_grasps(s0p, &ee, params, &s.constraints, &s.control);
-    let (plan, clearance, carry) = plan_pivot_falling_back(scene, s0p, sdp, params, cost, carried)?;
+    let approach = match task_insertion(s, &geometry, &ee) {
+        Insertion::Along(a) => Some(a),
+        Insertion::Free | Insertion::Blocked { .. } => None,
+    };
+    let ends = Ends {
+        start: s0p,
+        goal: sdp,
+        approach,
+    };
+    let (plan, clearance, carry) = plan_pivot_falling_back(scene, &ends, params, cost, carried)?;
     let planner_ms = ms(t);
 
     // transfer assumption 1: a pivot path in the δ_p-interior (eq. 16), carrying what the
     // pivot path carries (the forward transfer follows it)
     let delta_p = dom_transfer::delta_p(&s0_pts, s0p, &sd_pts, sdp);
     let t = Instant::now();
-    let delta_plan: Option<PivotPlan> = plan_pivot_carrying(
-        scene,
-        s0p,
-        sdp,
-        params,
-        CostKind::Clearance,
-        delta_p,
-        carry.as_ref(),
-    )
-    .ok();
+    let delta_plan: Option<PivotPlan> = ends
+        .plan(scene, params, CostKind::Clearance, delta_p, carry.as_ref())
+        .ok();
     let planner_delta_p_ms = ms(t);
 
     let t = Instant::now();
@@ -343,8 +346,7 @@ fn plan_object(
 /// used and what it carried.
 fn plan_pivot_falling_back(
     scene: &Scene,
-    start: Point,
-    goal: Point,
+    ends: &Ends,
     params: &PlannerParams,
     cost: CostKind,
     carried: Option<CarriedPoints>,
@@ -353,9 +355,11 @@ fn plan_pivot_falling_back(
     let mut last = None;
     for carry in carry_ladder(carried) {
         for d in clearance_fallbacks(delta) {
-            match plan_pivot_carrying(scene, start, goal, params, cost, d, carry.as_ref()) {
+            match ends.plan(scene, params, cost, d, carry.as_ref()) {
                 Ok(p) => return Ok((p, d, carry)),
-                Err(e @ PlanError::NoPath { .. }) => last = Some(e),
+                Err(e @ (PlanError::NoPath { .. } | PlanError::ApproachBlocked { .. })) => {
+                    last = Some(e)
+                }
                 Err(e @ PlanError::CarriedNotFree { .. }) => {
                     last = Some(e);
                     break;
@@ -365,6 +369,34 @@ fn plan_pivot_falling_back(
         }
     }
     Err(last.expect("clearance_fallbacks is never empty"))
+}
+
+/// Where a pivot path starts and ends, and its last stretch (an offset from the goal, px;
+/// dom-proto's `task_insertion`).
+struct Ends {
+    start: Point,
+    goal: Point,
+    approach: Option<Point>,
+}
+
+impl Ends {
+    /// The pivot plan from start to goal, through `goal + approach` and straight on from
+    /// there when there is an approach (dom-planner's `with_final_approach`).
+    fn plan(
+        &self,
+        scene: &Scene,
+        params: &PlannerParams,
+        cost: CostKind,
+        clearance: f64,
+        carried: Option<&CarriedPoints>,
+    ) -> Result<PivotPlan, PlanError> {
+        let via = self.goal + self.approach.unwrap_or(Point::ZERO);
+        let plan = plan_pivot_carrying(scene, self.start, via, params, cost, clearance, carried)?;
+        match self.approach {
+            Some(_) => with_final_approach(scene, plan, self.goal),
+            None => Ok(plan),
+        }
+    }
 }
 
 /// Colours of the drawings (one palette for plan.svg and report.svg).

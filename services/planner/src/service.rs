@@ -2,9 +2,9 @@
 //! [`PivotPlanRequest`] with [`PivotPlanReply`] (Algorithms 1–2).
 
 use crate::{plan_pivot_carrying, with_final_approach, PlanError};
-use dom_proto::Point;
 use dom_proto::msg::{PivotPlanReply, PivotPlanRequest};
 use dom_proto::wire::Envelope;
+use dom_proto::Point;
 use dom_runtime::typed::serve_rpc;
 use dom_runtime::{Node, RpcFailure, RuntimeError, Shutdown};
 
@@ -42,9 +42,7 @@ pub fn handle(req: &PivotPlanRequest) -> Result<PivotPlanReply, RpcFailure> {
         kind: match e {
             PlanError::NoPath { .. }
             | PlanError::CarriedNotFree { .. }
-            | PlanError::ApproachBlocked { .. } => {
-                dom_proto::msg::RpcFailureKind::NoPath
-            }
+            | PlanError::ApproachBlocked { .. } => dom_proto::msg::RpcFailureKind::NoPath,
             _ => dom_proto::msg::RpcFailureKind::BadRequest,
         },
         message: e.to_string(),

@@ -25,8 +25,8 @@ use dom_proto::msg::{
     TargetRequest, TaskPlan, VelocityCommand,
 };
 use dom_proto::scenario::derive::{
-    carried_grasps, carry_ladder, clearance_fallbacks, derive_planner_params, insertion_approach,
-    TaskGeometry,
+    carried_grasps, carry_ladder, clearance_fallbacks, derive_planner_params, task_insertion,
+    Insertion, TaskGeometry,
 };
 use dom_proto::scenario::{
     ClockKind, ControllerKind, CostKind, Departure, BARE_PIVOT_CLEARANCE_PX,
@@ -194,7 +194,10 @@ async fn plan_once(
         goal: sdp,
     };
     let params = derive_planner_params(&scenario.planner, &geometry);
-    let approach = approach_of(scenario, &geometry, task, &now.ee);
+    let approach = match task_insertion(scenario, &geometry, &now.ee) {
+        Insertion::Along(a) => Some(a),
+        Insertion::Free | Insertion::Blocked { .. } => None,
+    };
     let carried = carried_grasps(
         s0p,
         &now.ee,
@@ -291,26 +294,6 @@ async fn plan_once(
         });
     }
     Ok(plan)
-}
-
-/// The last stretch of the pivot path when the task pushes a clamped cable's head into a
-/// port ([`insertion_approach`]), from the one grasping end-effector in `ee`.
-fn approach_of(
-    scenario: &Scenario,
-    g: &TaskGeometry,
-    task: &dom_proto::scenario::TaskSpec,
-    ee: &[Point],
-) -> Option<Point> {
-    let [grasp] = ee else {
-        return None;
-    };
-    let arm = *g.object.arms().first()?;
-    let point_targets = task
-        .features
-        .iter()
-        .filter(|f| matches!(f, dom_proto::scenario::FeatureSpec::Point { .. }))
-        .count();
-    insertion_approach(g, point_targets, *grasp, scenario.arm(arm).ee_radius_px)
 }
 
 /// Where the object and the arms are when a plan is asked for.

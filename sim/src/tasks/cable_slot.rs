@@ -16,12 +16,12 @@
 //! closer to its jaws than the default 15 px, so c₁ is set to what the slot leaves on each
 //! side of the cable less 3 px (1–9 px); the target then keeps c₁ as every task must.
 
+use super::feasible::MAX_CLAMPED_TURN_DEG;
 use super::shapes::{place, random_blocker, rect, u_box, Side};
 use super::{
     dir, feedback, grasp, object_at, obstacle, point_target, r1, scenario, two_digits, workspace,
     Draft, DrawResult,
 };
-use super::feasible::MAX_CLAMPED_TURN_DEG;
 use dom_proto::scenario::{ArmName, Constraints, ObjectKind, TaskSpec};
 use dom_proto::{Point, Rng, Segment};
 

@@ -53,8 +53,8 @@
 //! required gap of check 6; the generator asks for [`super::GEN_MARGIN_PX`].
 
 use super::corridor::{self, Corridor};
-use dom_proto::scenario::{ArmName, FeatureSpec, ObjectKind, ObjectSpec, TaskSpec};
 pub use dom_proto::scenario::derive::MAX_CLAMPED_TURN_DEG;
+use dom_proto::scenario::{ArmName, FeatureSpec, ObjectKind, ObjectSpec, TaskSpec};
 use dom_proto::{Point, Polygon, Scenario, Scene, Segment};
 
 /// A sheet squeezes through a gap down to this fraction of its cross-section.

@@ -224,3 +224,41 @@ fn the_preflight_verdict_does_not_depend_on_the_wall_clock_budget() {
     s.planner.time_budget_ms = 1e-6;
     preflight(&s).unwrap_or_else(|e| panic!("refused on a wall-clock budget: {e}"));
 }
+
+const CABLE: &str = r#"
+[object]
+kind = "cable"
+origin = [40, 220]
+size = [200, 6]
+[[object.grasps]]
+arm = "right"
+at = [140, 3]
+[[object.feedback]]
+id = "s1"
+at = [195, 3]
+"#;
+
+/// A U-shaped port round [450, 240], 16 px wide inside, its back wall at `back_x`.
+fn port(back_x: f64) -> String {
+    let rect = |name: &str, x0: f64, x1: f64, y0: f64, y1: f64| {
+        format!(
+            "[[obstacles]]\nname = \"{name}\"\npolygon = [[{x0}, {y0}], [{x1}, {y0}], [{x1}, {y1}], [{x0}, {y1}]]\n"
+        )
+    };
+    [
+        rect("jaw_a", 420.0, 480.0, 248.0, 268.0),
+        rect("jaw_b", 420.0, 480.0, 212.0, 232.0),
+        rect("back", back_x, back_x + 20.0, 212.0, 268.0),
+    ]
+    .concat()
+}
+
+#[test]
+fn a_port_facing_away_from_the_clamped_cable_is_refused() {
+    let facing = scenario(CABLE, &format!("{}{}", port(480.0), task(450.0, 240.0)));
+    check_task(&facing).unwrap();
+    let away = scenario(CABLE, &format!("{}{}", port(400.0), task(450.0, 240.0)));
+    let e = check_task(&away).unwrap_err();
+    assert!(matches!(e, Infeasible::CableMustTurn { .. }), "{e}");
+    assert!(e.to_string().contains("heading into the port"), "{e}");
+}
