@@ -468,7 +468,8 @@ features = [{{ kind = "point", point = "s1", target = [450, 240] }}]
         .unwrap()
     }
 
-    fn approach(s: &Scenario) -> Option<Point> {
+    /// The verdict for `s`'s cable (head `s1` at rest [195, 3], grasp at [140, 3]).
+    fn insertion(s: &Scenario) -> Insertion {
         let scene = s.scene();
         let o = s.object.as_ref().unwrap();
         let g = TaskGeometry {
@@ -479,8 +480,11 @@ features = [{{ kind = "point", point = "s1", target = [450, 240] }}]
             start: o.rest_to_image(Point::new(195.0, 3.0)),
             goal: Point::new(450.0, 240.0),
         };
-        let grasp = o.rest_to_image(Point::new(140.0, 3.0));
-        match insertion_approach(&g, 1, grasp, 12.0) {
+        insertion_approach(&g, 1, o.rest_to_image(Point::new(140.0, 3.0)), 12.0)
+    }
+
+    fn approach(s: &Scenario) -> Option<Point> {
+        match insertion(s) {
             Insertion::Along(a) => Some(a),
             Insertion::Blocked { clearance_px } => {
                 assert!(clearance_px <= 0.0);
@@ -510,17 +514,6 @@ features = [{{ kind = "point", point = "s1", target = [450, 240] }}]
         if let Some(o) = sheet.object.as_mut() {
             o.kind = ObjectKind::Sheet;
         }
-        let scene = sheet.scene();
-        let o = sheet.object.as_ref().unwrap();
-        let g = TaskGeometry {
-            scene: &scene,
-            object: o,
-            constraints: &sheet.constraints,
-            pivot_rest: Point::new(195.0, 3.0),
-            start: o.rest_to_image(Point::new(195.0, 3.0)),
-            goal: Point::new(450.0, 240.0),
-        };
-        let grasp = o.rest_to_image(Point::new(140.0, 3.0));
-        assert_eq!(insertion_approach(&g, 1, grasp, 12.0), Insertion::Free);
+        assert_eq!(insertion(&sheet), Insertion::Free);
     }
 }
