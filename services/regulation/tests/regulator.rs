@@ -162,6 +162,33 @@ fn tracking_a_straight_path_set_succeeds_with_monotone_tau() {
     }
 }
 
+/// A held estimate (the tracker lost the point and repeats where it was) never ends the task:
+/// the pivot is at its target, but success waits for a fresh frame.
+#[test]
+fn success_waits_for_fresh_feedback_points() {
+    let sd = [Point::new(380.0, 260.0), Point::new(380.0, 290.0)];
+    let features = point_feature("p", sd[0]);
+    let mut plant = two_point_plant(Scene::new(640.0, 480.0, vec![]), &features);
+    let mut reg = Regulator::new(config(&plant, &features, ControllerKind::Pathset)).unwrap();
+    reg.set_plan(straight_plan(&plant.ids, &plant.s(), &sd, "p"))
+        .unwrap();
+    let mut k = 0;
+    while k < 2000 && step(&mut reg, &mut plant, k).1.status.phase != Phase::Fine {
+        k += 1;
+    }
+    assert!(plant.s()[0].dist(sd[0]) > 5.0, "held from before the tolerance");
+    plant.held_frames = 2;
+    for _ in 0..500 {
+        k += 1;
+        let (_, out) = step(&mut reg, &mut plant, k);
+        assert_eq!(out.status.phase, Phase::Fine, "{}", out.status.message);
+    }
+    assert!(plant.s()[0].dist(sd[0]) <= 5.0, "{:?}", plant.s()[0]);
+    plant.held_frames = 0;
+    let (_, out) = step(&mut reg, &mut plant, k + 1);
+    assert_eq!(out.status.phase, Phase::Succeeded, "{}", out.status.message);
+}
+
 #[test]
 fn set_plan_after_exploration_leaves_planning() {
     let sd = [Point::new(200.0, 150.0), Point::new(200.0, 180.0)];

@@ -152,7 +152,8 @@ impl Regulator {
     }
 
     /// Every point / centroid term within tolerance_px (Euclidean), every distance term within
-    /// tolerance_px, every angle term within tolerance_deg, and every h within its bounds.
+    /// tolerance_px, every angle term within tolerance_deg, every h within its bounds, and
+    /// every feedback point fresh (tracked in this frame, not held from an earlier one).
     pub(super) fn succeeded(&self, ey: &DVector<f64>, st: &PerceptionState) -> bool {
         let tol_px = self.cfg.run.tolerance_px;
         let tol_rad = self.cfg.run.tolerance_deg.to_radians();
@@ -170,8 +171,13 @@ impl Regulator {
             }
             k += t.dim();
         }
-        st.h.iter()
-            .zip(st.h_lo.iter().zip(&st.h_hi))
-            .all(|(&h, (&lo, &hi))| h >= lo && h <= hi)
+        // a held estimate is where a point was, not where it is: success waits for the
+        // tracker to see every point again
+        st.points.iter().all(|p| p.fresh)
+            && st
+                .h
+                .iter()
+                .zip(st.h_lo.iter().zip(&st.h_hi))
+                .all(|(&h, (&lo, &hi))| h >= lo && h <= hi)
     }
 }

@@ -29,6 +29,8 @@ pub struct Plant {
     pub radius: f64,
     pub fmap: FeatureMap,
     pub frame: u64,
+    /// Frames the feedback points have been held (not tracked) for; 0: fresh.
+    pub held_frames: u32,
 }
 
 impl Plant {
@@ -53,6 +55,7 @@ impl Plant {
             radius: 5.0,
             fmap,
             frame: 0,
+            held_frames: 0,
         }
     }
 
@@ -128,8 +131,8 @@ impl Plant {
                 .map(|(id, &at)| PointEstimate {
                     id: id.clone(),
                     at,
-                    fresh: true,
-                    age_frames: 0,
+                    fresh: self.held_frames == 0,
+                    age_frames: self.held_frames,
                 })
                 .collect(),
             y: y.iter().copied().collect(),
