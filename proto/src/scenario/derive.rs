@@ -254,8 +254,7 @@ pub enum Insertion {
 /// one whose straight piece of cable from the target back by the grasp distance keeps the
 /// most clearance (c₁ for the piece, c₂ plus `ee_radius_px` for the grasp at its end,
 /// counted up to c₁: beyond that a smaller turn wins) gives the stretch, one grasp distance
-/// long where the end-effector has room behind it ([`stretch_length`]);
-/// [`Insertion::Blocked`] when none is free. [`Insertion::Free`] for every other task,
+/// long; [`Insertion::Blocked`] when none is free. [`Insertion::Free`] for every other task,
 /// and when the head already lies on the stretch (a restart inside the port).
 pub fn insertion_approach(
     g: &TaskGeometry,
@@ -295,7 +294,7 @@ pub fn insertion_approach(
             (f64::NEG_INFINITY, back),
             |b, c| if c.0 > b.0 { c } else { b },
         );
-    let approach = a * stretch_length(g, a, reach, ee_radius_px);
+    let approach = a * reach;
     let stretch = crate::geom::Segment::new(g.goal, g.goal + approach);
     if stretch.dist_to_point(g.start) < half_width.max(c1) {
         Insertion::Free
@@ -304,35 +303,6 @@ pub fn insertion_approach(
     } else {
         Insertion::Blocked { clearance_px: best }
     }
-}
-
-/// Step of the scans along a port's axis of [`stretch_length`], px.
-pub const STRETCH_SCAN_PX: f64 = 1.0;
-
-/// How long the last stretch along unit direction `a` (from the target out of the port)
-/// is, px: the grasp distance `reach` (the whole piece from head to grasp is on the axis
-/// when the head starts in), shortened where the carried end-effector, a grasp distance
-/// behind the stretch's start, would be outside the image or closer to an obstacle than
-/// `ee_radius_px` + c₂, but never shorter than the port's depth: the first point along `a`
-/// at c₁ + half the cable's width from every obstacle (the head outside the mouth). `reach`
-/// when no length in between leaves the end-effector room.
-fn stretch_length(g: &TaskGeometry, a: Point, reach: f64, ee_radius_px: f64) -> f64 {
-    let need = g.constraints.do_obstacle_px + g.object.size[1] / 2.0;
-    let room = ee_radius_px + g.constraints.ee_obstacle_px;
-    let steps = (reach / STRETCH_SCAN_PX).ceil() as usize;
-    let at = |k: usize| (k as f64 * STRETCH_SCAN_PX).min(reach);
-    let Some(depth) = (0..=steps).find(|&k| g.scene.clearance(g.goal + a * at(k)).0 >= need) else {
-        return reach;
-    };
-    let ee_free = |d: f64| {
-        let ee = g.goal + a * (d + reach);
-        g.scene.in_image(ee) && g.scene.clearance(ee).0 >= room
-    };
-    (depth..=steps)
-        .rev()
-        .map(at)
-        .find(|&d| ee_free(d))
-        .unwrap_or(reach)
 }
 
 /// [`insertion_approach`] for scenario `s`'s task, its one grasping end-effector at `ee`
@@ -533,26 +503,6 @@ features = [{{ kind = "point", point = "s1", target = [450, 240] }}]
         let a = approach(&cable_and_port(150.0)).expect("an approach");
         let axis = Point::new(-1.0, 0.0).rotated((-30f64).to_radians());
         assert!(a.normalized().unwrap().dot(axis) > 0.99, "{a:?}");
-    }
-
-    #[test]
-    fn the_stretch_shortens_where_the_gripper_behind_it_has_no_room() {
-        // a block whose right face is at x = 320: the gripper, a grasp distance (55 px)
-        // behind a full stretch's start (x = 395), would be 20 px from it at x = 340, closer
-        // than its radius (12 px) + c₂ (10 px)
-        let mut s = cable_and_port(180.0);
-        let block = "[[obstacles]]\nname = \"block\"\npolygon = [[290, 200], [320, 200], [320, 280], [290, 280]]\n";
-        let text = s.to_toml_string().replacen("[object]", &format!("{block}[object]"), 1);
-        s = Scenario::from_toml_str(&text).unwrap();
-        let a = approach(&s).expect("an approach");
-        let room = 12.0 + s.constraints.ee_obstacle_px;
-        let gripper_x = 450.0 + a.x - 55.0;
-        assert!(a.x > -55.0 + 1e-9, "{a:?}");
-        assert!(gripper_x >= 320.0 + room - 1e-9, "{a:?}");
-        // still out of the port: the head starts outside the jaws' corners by c₁ + half width
-        let head = Point::new(450.0 + a.x, 240.0);
-        let need = s.constraints.do_obstacle_px + 3.0;
-        assert!(s.scene().clearance(head).0 >= need, "{a:?}");
     }
 
     #[test]
