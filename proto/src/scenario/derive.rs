@@ -243,6 +243,11 @@ pub enum Insertion {
     /// No direction within [`MAX_CLAMPED_TURN_DEG`] of the clamp's heading is free: the task
     /// cannot work with this grasp. `clearance_px` is the best direction's shortfall (< 0).
     Blocked { clearance_px: f64 },
+    /// The cable fits in the port along some direction within [`MAX_CLAMPED_TURN_DEG`], but
+    /// along none of them has the gripper room behind the port's mouth to start the last
+    /// stretch (it would be outside the image or on an obstacle): `shortfall_px` (> 0) is
+    /// how much room the best of them lacks.
+    NoRoom { shortfall_px: f64 },
 }
 
 /// How a clamped cable's head must go into a port ([`Insertion`]).
@@ -254,7 +259,8 @@ pub enum Insertion {
 /// one whose straight piece of cable from the target back by the grasp distance keeps the
 /// most clearance (c₁ for the piece, c₂ plus `ee_radius_px` for the grasp at its end,
 /// counted up to c₁: beyond that a smaller turn wins) gives the stretch, one grasp distance
-/// long; [`Insertion::Blocked`] when none is free. [`Insertion::Free`] for every other task,
+/// long, with room for the gripper behind it ([`gripper_room`]); [`Insertion::Blocked`]
+/// when none is free, [`Insertion::NoRoom`] when the free ones leave the gripper none. [`Insertion::Free`] for every other task,
 /// and when the head already lies on the stretch (a restart inside the port).
 pub fn insertion_approach(
     g: &TaskGeometry,
@@ -277,7 +283,7 @@ pub fn insertion_approach(
         return Insertion::Free;
     };
     let c1 = g.constraints.do_obstacle_px;
-    let score = |a: Point| {
+    let pose = |a: Point| {
         let end = g.goal + a * reach;
         let piece = g
             .scene
@@ -287,22 +293,94 @@ pub fn insertion_approach(
     };
     let max = MAX_CLAMPED_TURN_DEG.round() as i32;
     let turns = (0..=2 * max).map(|k| if k % 2 == 0 { k / 2 } else { -(k + 1) / 2 });
-    let (best, a) = turns
+    let scored: Vec<(f64, f64, Point)> = turns
         .map(|k| back.rotated(f64::from(k).to_radians()))
-        .map(|a| (score(a), a))
-        .fold(
-            (f64::NEG_INFINITY, back),
-            |b, c| if c.0 > b.0 { c } else { b },
-        );
+        .map(|a| {
+            let p = pose(a);
+            let room = if p > 0.0 {
+                gripper_room(g, a, reach, ee_radius_px)
+            } else {
+                f64::NEG_INFINITY
+            };
+            (p, room, a)
+        })
+        .collect();
+    let first_best = |key: &dyn Fn(&(f64, f64, Point)) -> f64| {
+        scored
+            .iter()
+            .fold((f64::NEG_INFINITY, back), |b, c| {
+                if key(c) > b.0 {
+                    (key(c), c.2)
+                } else {
+                    b
+                }
+            })
+    };
+    let (best, a) = first_best(&|&(p, room, _)| p.min(room));
     let approach = a * reach;
     let stretch = crate::geom::Segment::new(g.goal, g.goal + approach);
     if stretch.dist_to_point(g.start) < half_width.max(c1) {
-        Insertion::Free
-    } else if best > 0.0 {
-        Insertion::Along(approach)
-    } else {
-        Insertion::Blocked { clearance_px: best }
+        return Insertion::Free;
     }
+    if best > 0.0 {
+        return Insertion::Along(approach);
+    }
+    let (posed, _) = first_best(&|&(p, _, _)| p);
+    if posed > 0.0 {
+        let (room, _) = first_best(&|&(_, room, _)| room);
+        Insertion::NoRoom { shortfall_px: -room }
+    } else {
+        Insertion::Blocked { clearance_px: posed }
+    }
+}
+
+/// Step of the scans along a port's axis of [`gripper_room`], px.
+pub const PORT_SCAN_PX: f64 = 2.0;
+
+/// How far the head must be from its target along unit direction `a` (out of the port) to
+/// be past the port's mouth, px: the first point on the axis, every [`PORT_SCAN_PX`] up to
+/// `reach`, whose perpendicular is clear on one side at least for twice the target's
+/// clearance plus c₁ (inside the port both sides meet a jaw within the port's width).
+/// `None` when the port is deeper than `reach`.
+fn port_depth(g: &TaskGeometry, a: Point, reach: f64) -> Option<f64> {
+    let side = 2.0 * g.scene.clearance(g.goal).0 + g.constraints.do_obstacle_px;
+    let steps = (reach / PORT_SCAN_PX).ceil() as usize;
+    (0..=steps)
+        .map(|k| (k as f64 * PORT_SCAN_PX).min(reach))
+        .find(|&d| {
+            let p = g.goal + a * d;
+            [a.perp(), -a.perp()].iter().any(|&n| {
+                g.scene
+                    .segment_free(&crate::geom::Segment::new(p, p + n * side), 0.0)
+            })
+        })
+}
+
+/// The room the gripper has when the head starts its last stretch along unit direction
+/// `a`, px: with the head anywhere from the port's mouth ([`port_depth`]) out to `reach`
+/// (the whole piece from head to grasp then lies on the axis), the gripper a grasp
+/// distance `reach` farther out, the best of its clearance less `ee_radius_px` and c₂
+/// (negative: too close to an obstacle; minus its distance out when it would be outside
+/// the image). Negative infinity when the port is deeper than `reach`.
+fn gripper_room(g: &TaskGeometry, a: Point, reach: f64, ee_radius_px: f64) -> f64 {
+    let Some(depth) = port_depth(g, a, reach) else {
+        return f64::NEG_INFINITY;
+    };
+    let need = ee_radius_px + g.constraints.ee_obstacle_px;
+    let (w, h) = (g.scene.width, g.scene.height);
+    let steps = ((reach - depth) / PORT_SCAN_PX).ceil() as usize;
+    (0..=steps)
+        .map(|k| (depth + k as f64 * PORT_SCAN_PX).min(reach))
+        .map(|d| {
+            let ee = g.goal + a * (d + reach);
+            let outside = (-ee.x).max(ee.x - w).max(-ee.y).max(ee.y - h);
+            if outside > 0.0 {
+                -outside - need
+            } else {
+                g.scene.clearance(ee).0 - need
+            }
+        })
+        .fold(f64::NEG_INFINITY, f64::max)
 }
 
 /// [`insertion_approach`] for scenario `s`'s task, its one grasping end-effector at `ee`
@@ -321,6 +399,42 @@ pub fn task_insertion(s: &super::Scenario, g: &TaskGeometry, ee: &[Point]) -> In
         .filter(|f| matches!(f, super::FeatureSpec::Point { .. }))
         .count();
     insertion_approach(g, point_targets, *grasp, s.arm(arm).ee_radius_px)
+}
+
+/// [`task_insertion`] for scenario `s` at rest: its pivot (the task's, else its first point
+/// target) from its rest place to its target, the grasps at rest. `None` without a
+/// closed-loop task or a pivot with a point target; else the pivot's id and the verdict.
+pub fn rest_insertion(s: &super::Scenario) -> Option<(String, Insertion)> {
+    let (object, task) = s.closed_loop().ok()?;
+    let point_target = |id: &str| {
+        task.features.iter().find_map(|f| match f {
+            super::FeatureSpec::Point { point, target } if point == id => Some(*target),
+            _ => None,
+        })
+    };
+    let pivot = task.pivot.clone().or_else(|| {
+        task.features.iter().find_map(|f| match f {
+            super::FeatureSpec::Point { point, .. } => Some(point.clone()),
+            _ => None,
+        })
+    })?;
+    let rest = object.feedback_point(&pivot)?.at;
+    let goal = point_target(&pivot)?;
+    let scene = s.scene();
+    let g = TaskGeometry {
+        scene: &scene,
+        object,
+        constraints: &s.constraints,
+        pivot_rest: rest,
+        start: object.rest_to_image(rest),
+        goal,
+    };
+    let ee: Vec<Point> = object
+        .grasps
+        .iter()
+        .map(|g| object.rest_to_image(g.at))
+        .collect();
+    Some((pivot, task_insertion(s, &g, &ee)))
 }
 
 #[cfg(test)]
@@ -429,6 +543,11 @@ features = [{ kind = "point", point = "c", target = [470, 240] }]
     /// at [450, 240], two 16 px-apart jaws 60 px deep plus a back wall, its mouth facing
     /// `opening_deg` (0: +x).
     fn cable_and_port(opening_deg: f64) -> Scenario {
+        cable_and_port_with(opening_deg, "")
+    }
+
+    /// [`cable_and_port`] with `extra` (TOML `[[obstacles]]` tables) added.
+    fn cable_and_port_with(opening_deg: f64, extra: &str) -> Scenario {
         let c = Point::new(450.0, 240.0);
         let at = |x: f64, y: f64| c + Point::new(x, y).rotated(opening_deg.to_radians());
         let rect = |name: &str, x0: f64, x1: f64, y0: f64, y1: f64| {
@@ -450,7 +569,7 @@ name = "port"
 [workspace]
 width = 640
 height = 480
-{obstacles}
+{obstacles}{extra}
 [object]
 kind = "cable"
 origin = [40, 220]
@@ -490,7 +609,7 @@ features = [{{ kind = "point", point = "s1", target = [450, 240] }}]
                 assert!(clearance_px <= 0.0);
                 None
             }
-            Insertion::Free => None,
+            Insertion::Free | Insertion::NoRoom { .. } => None,
         }
     }
 
@@ -503,6 +622,26 @@ features = [{{ kind = "point", point = "s1", target = [450, 240] }}]
         let a = approach(&cable_and_port(150.0)).expect("an approach");
         let axis = Point::new(-1.0, 0.0).rotated((-30f64).to_radians());
         assert!(a.normalized().unwrap().dot(axis) > 0.99, "{a:?}");
+    }
+
+    #[test]
+    fn no_room_when_the_gripper_behind_the_mouth_would_be_on_an_obstacle() {
+        // a block from x = 300 to 372: the gripper at the target (x = 395) keeps its radius
+        // + c₂ (22 px), but with the head anywhere from the mouth (x ≈ 418) out to a grasp
+        // distance it is 55 px farther out, on the block
+        let block = "[[obstacles]]\nname = \"block\"\n\
+                     polygon = [[300, 150], [372, 150], [372, 330], [300, 330]]\n";
+        match insertion(&cable_and_port_with(180.0, block)) {
+            Insertion::NoRoom { shortfall_px } => assert!(shortfall_px > 0.0, "{shortfall_px}"),
+            other => panic!("{other:?}"),
+        }
+        // the block 30 px farther left leaves room
+        let block = "[[obstacles]]\nname = \"block\"\n\
+                     polygon = [[270, 150], [300, 150], [300, 330], [270, 330]]\n";
+        assert!(matches!(
+            insertion(&cable_and_port_with(180.0, block)),
+            Insertion::Along(_)
+        ));
     }
 
     #[test]

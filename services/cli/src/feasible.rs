@@ -21,9 +21,9 @@
 
 use crate::plan::PlanDoc;
 use dom_proto::scenario::derive::{
-    min_passable_width_px, task_insertion, Insertion, TaskGeometry, MAX_CLAMPED_TURN_DEG,
+    min_passable_width_px, rest_insertion, Insertion, MAX_CLAMPED_TURN_DEG,
 };
-use dom_proto::scenario::{ArmName, FeatureSpec, ObjectSpec, TaskSpec};
+use dom_proto::scenario::{ArmName, FeatureSpec, ObjectSpec};
 use dom_proto::{Point, Scenario, Scene};
 use std::fmt;
 
@@ -70,6 +70,9 @@ pub enum Infeasible {
         clearance_px: f64,
         max_deg: f64,
     },
+    /// A clamped cable fits its port, but its gripper has no room behind the port's mouth to
+    /// start the last stretch (dom-proto's `Insertion::NoRoom`).
+    NoRoomBehindPort { point: String, shortfall_px: f64 },
     /// No pivot path, or no collision-free path set, could be planned.
     Planning { reason: String },
 }
@@ -131,6 +134,16 @@ impl fmt::Display for Infeasible {
                  {:.1} px short of clear); a clamp that only translates turns a stiff cable no \
                  farther: grasp it heading into the port",
                 -clearance_px
+            ),
+            Infeasible::NoRoomBehindPort {
+                point,
+                shortfall_px,
+            } => write!(
+                f,
+                "the head {point} fits its port, but with the head at the port's mouth the \
+                 gripper, a grasp distance behind it, lacks {shortfall_px:.1} px of room (outside \
+                 the image or on an obstacle) in every direction the clamped cable can take: \
+                 grasp it nearer the head, or move the port away from the border"
             ),
             Infeasible::Planning { reason } => write!(f, "no plan: {reason}"),
         }
@@ -231,7 +244,7 @@ pub fn check_task(s: &Scenario) -> Result<(), Infeasible> {
             check_target(s, &scene, point, *target)?;
         }
     }
-    check_insertion(s, &scene, object, task)?;
+    check_insertion(s)?;
     let targets = complete_point_targets(object, &task.features);
     let s0: Vec<Point> = object.rest_feedback().iter().map(|(_, p)| *p).collect();
     for g in &object.grasps {
@@ -261,50 +274,20 @@ pub fn check_task(s: &Scenario) -> Result<(), Infeasible> {
     Ok(())
 }
 
-/// A clamped cable's head pushed into a port must go in along the clamp's heading
-/// (dom-proto's `insertion_approach`), from the rest pose.
-fn check_insertion(
-    s: &Scenario,
-    scene: &Scene,
-    object: &ObjectSpec,
-    task: &TaskSpec,
-) -> Result<(), Infeasible> {
-    let pivot = task.pivot.clone().or_else(|| {
-        task.features.iter().find_map(|f| match f {
-            FeatureSpec::Point { point, .. } => Some(point.clone()),
-            _ => None,
-        })
-    });
-    let Some((pivot, rest, goal)) = pivot.and_then(|id| {
-        let rest = object.feedback_point(&id)?.at;
-        let goal = task.features.iter().find_map(|f| match f {
-            FeatureSpec::Point { point, target } if *point == id => Some(*target),
-            _ => None,
-        })?;
-        Some((id, rest, goal))
-    }) else {
-        return Ok(());
-    };
-    let g = TaskGeometry {
-        scene,
-        object,
-        constraints: &s.constraints,
-        pivot_rest: rest,
-        start: object.rest_to_image(rest),
-        goal,
-    };
-    let ee: Vec<Point> = object
-        .grasps
-        .iter()
-        .map(|g| object.rest_to_image(g.at))
-        .collect();
-    match task_insertion(s, &g, &ee) {
-        Insertion::Blocked { clearance_px } => Err(Infeasible::CableMustTurn {
-            point: pivot,
+/// A clamped cable's head pushed into a port must go in along the clamp's heading, with room
+/// for its gripper behind the port (dom-proto's `insertion_approach`), from the rest pose.
+fn check_insertion(s: &Scenario) -> Result<(), Infeasible> {
+    match rest_insertion(s) {
+        Some((point, Insertion::Blocked { clearance_px })) => Err(Infeasible::CableMustTurn {
+            point,
             clearance_px,
             max_deg: MAX_CLAMPED_TURN_DEG,
         }),
-        Insertion::Free | Insertion::Along(_) => Ok(()),
+        Some((point, Insertion::NoRoom { shortfall_px })) => Err(Infeasible::NoRoomBehindPort {
+            point,
+            shortfall_px,
+        }),
+        _ => Ok(()),
     }
 }
 

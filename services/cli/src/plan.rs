@@ -265,7 +265,7 @@ fn plan_object(
     let carried = carried_grasps(s0p, &ee, params, &s.constraints, &s.control);
     let approach = match task_insertion(s, &geometry, &ee) {
         Insertion::Along(a) => Some(a),
-        Insertion::Free | Insertion::Blocked { .. } => None,
+        Insertion::Free | Insertion::Blocked { .. } | Insertion::NoRoom { .. } => None,
     };
     let ends = Ends {
         start: s0p,

@@ -196,7 +196,7 @@ async fn plan_once(
     let params = derive_planner_params(&scenario.planner, &geometry);
     let approach = match task_insertion(scenario, &geometry, &now.ee) {
         Insertion::Along(a) => Some(a),
-        Insertion::Free | Insertion::Blocked { .. } => None,
+        Insertion::Free | Insertion::Blocked { .. } | Insertion::NoRoom { .. } => None,
     };
     let carried = carried_grasps(
         s0p,

@@ -26,7 +26,10 @@
 //!      cable from the target back to the nearest grasp must fit in a direction within
 //!      ±[`MAX_CLAMPED_TURN_DEG`] of its heading at the start (checked every degree), with
 //!      the grasp's end-effector keeping c₂ plus its radius ([`Infeasible::CableMustTurn`]
-//!      when only a direction farther round fits);
+//!      when only a direction farther round fits), and the gripper must have room behind
+//!      the port's mouth to start that straight piece (dom-proto's `insertion_approach`:
+//!      [`Infeasible::NoRoomBehindPort`] when it would be outside the image or on an
+//!      obstacle);
 //! 5. **reach** — every grasp point at the start and at the target pose lies in its arm's
 //!    reachable box ([`dom_proto::scenario::ArmSpec::workspace_box_m`]; by default the part of
 //!    the base frame the image covers) ([`Infeasible::OutOfReach`]);
@@ -54,6 +57,7 @@
 
 use super::corridor::{self, Corridor};
 pub use dom_proto::scenario::derive::MAX_CLAMPED_TURN_DEG;
+use dom_proto::scenario::derive::{rest_insertion, Insertion};
 use dom_proto::scenario::{ArmName, FeatureSpec, ObjectKind, ObjectSpec, TaskSpec};
 use dom_proto::{Point, Polygon, Scenario, Scene, Segment};
 
@@ -131,6 +135,9 @@ pub enum Infeasible {
         turn_deg: f64,
         max_deg: f64,
     },
+    /// A cable's head fits its port, but its gripper has no room behind the port's mouth.
+    #[error("the head `{point}` fits its port, but with it at the port's mouth its gripper, a grasp distance behind, lacks {shortfall_px:.1} px of room (outside the image or on an obstacle) in every direction the clamped cable can take")]
+    NoRoomBehindPort { point: String, shortfall_px: f64 },
     /// No collision-free path for the pivot at all.
     #[error("no collision-free path for the pivot `{pivot}` from [{:.1}, {:.1}] to [{:.1}, {:.1}]: {detail}", from.x, from.y, to.x, to.y)]
     NoCorridor {
@@ -186,6 +193,12 @@ pub fn check_feasible_with_margin(s: &Scenario, margin_px: f64) -> Result<(), In
     let pose = RigidPose::fit(&targets);
     let grasp_targets =
         check_target_pose(s, &scene, obj, task, &targets, pose.as_ref(), margin_px)?;
+    if let Some((point, Insertion::NoRoom { shortfall_px })) = rest_insertion(s) {
+        return Err(Infeasible::NoRoomBehindPort {
+            point,
+            shortfall_px,
+        });
+    }
     for (arm, at) in obj.grasps.iter().map(|g| (g.arm, obj.rest_to_image(g.at))) {
         reach(s, arm, at, ReachPhase::Start)?;
     }

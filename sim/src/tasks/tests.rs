@@ -487,3 +487,19 @@ fn refuses_a_port_the_clamped_cable_must_turn_into() {
         }
     }
 }
+
+#[test]
+fn refuses_a_port_without_room_for_the_gripper_behind_its_mouth() {
+    // the mouth faces the cable; a block where the gripper must be when the head starts in
+    let s = with_obstacle(
+        cable_and_port(180.0),
+        "block",
+        &[[300.0, 150.0], [372.0, 150.0], [372.0, 330.0], [300.0, 330.0]],
+    );
+    match check_feasible(&s) {
+        Err(e @ Infeasible::NoRoomBehindPort { .. }) => {
+            assert!(e.to_string().contains("room"), "{e}")
+        }
+        other => panic!("{other:?}"),
+    }
+}
