@@ -259,9 +259,10 @@ pub enum Insertion {
 /// one whose straight piece of cable from the target back by the grasp distance keeps the
 /// most clearance (c₁ for the piece, c₂ plus `ee_radius_px` for the grasp at its end,
 /// counted up to c₁: beyond that a smaller turn wins) gives the stretch, one grasp distance
-/// long, with room for the gripper behind it ([`gripper_room`]); [`Insertion::Blocked`]
-/// when none is free, [`Insertion::NoRoom`] when the free ones leave the gripper none. [`Insertion::Free`] for every other task,
-/// and when the head already lies on the stretch (a restart inside the port).
+/// long, among the directions that leave the gripper room behind it ([`gripper_room`]);
+/// [`Insertion::Blocked`] when none is free, [`Insertion::NoRoom`] when the free ones leave
+/// the gripper none. [`Insertion::Free`] for every other task, and when the head already
+/// lies on the stretch (a restart inside the port).
 pub fn insertion_approach(
     g: &TaskGeometry,
     point_targets: usize,
@@ -298,7 +299,7 @@ pub fn insertion_approach(
         .map(|a| {
             let p = pose(a);
             let room = if p > 0.0 {
-                gripper_room(g, a, reach, ee_radius_px)
+                gripper_room(g, a, reach, grasp - g.start, ee_radius_px)
             } else {
                 f64::NEG_INFINITY
             };
@@ -306,17 +307,16 @@ pub fn insertion_approach(
         })
         .collect();
     let first_best = |key: &dyn Fn(&(f64, f64, Point)) -> f64| {
-        scored
-            .iter()
-            .fold((f64::NEG_INFINITY, back), |b, c| {
-                if key(c) > b.0 {
-                    (key(c), c.2)
-                } else {
-                    b
-                }
-            })
+        scored.iter().fold((f64::NEG_INFINITY, back), |b, c| {
+            if key(c) > b.0 {
+                (key(c), c.2)
+            } else {
+                b
+            }
+        })
     };
-    let (best, a) = first_best(&|&(p, room, _)| p.min(room));
+    // the most clearance among the directions that leave the gripper room
+    let (best, a) = first_best(&|&(p, room, _)| if room > 0.0 { p } else { f64::NEG_INFINITY });
     let approach = a * reach;
     let stretch = crate::geom::Segment::new(g.goal, g.goal + approach);
     if stretch.dist_to_point(g.start) < half_width.max(c1) {
@@ -328,9 +328,13 @@ pub fn insertion_approach(
     let (posed, _) = first_best(&|&(p, _, _)| p);
     if posed > 0.0 {
         let (room, _) = first_best(&|&(_, room, _)| room);
-        Insertion::NoRoom { shortfall_px: -room }
+        Insertion::NoRoom {
+            shortfall_px: -room,
+        }
     } else {
-        Insertion::Blocked { clearance_px: posed }
+        Insertion::Blocked {
+            clearance_px: posed,
+        }
     }
 }
 
@@ -357,12 +361,13 @@ fn port_depth(g: &TaskGeometry, a: Point, reach: f64) -> Option<f64> {
 }
 
 /// The room the gripper has when the head starts its last stretch along unit direction
-/// `a`, px: with the head anywhere from the port's mouth ([`port_depth`]) out to `reach`
-/// (the whole piece from head to grasp then lies on the axis), the gripper a grasp
-/// distance `reach` farther out, the best of its clearance less `ee_radius_px` and c₂
-/// (negative: too close to an obstacle; minus its distance out when it would be outside
-/// the image). Negative infinity when the port is deeper than `reach`.
-fn gripper_room(g: &TaskGeometry, a: Point, reach: f64, ee_radius_px: f64) -> f64 {
+/// `a`, px: with the head anywhere from the port's mouth ([`port_depth`]) out to `reach`,
+/// the gripper at `offset` from it (the clamp keeps the cable's heading, so the grasp stays
+/// where it is from the head at the start, as the planner carries it), the best of its
+/// clearance less `ee_radius_px` and c₂ (negative: too close to an obstacle; minus its
+/// distance out when it would be outside the image). Negative infinity when the port is
+/// deeper than `reach`.
+fn gripper_room(g: &TaskGeometry, a: Point, reach: f64, offset: Point, ee_radius_px: f64) -> f64 {
     let Some(depth) = port_depth(g, a, reach) else {
         return f64::NEG_INFINITY;
     };
@@ -372,7 +377,7 @@ fn gripper_room(g: &TaskGeometry, a: Point, reach: f64, ee_radius_px: f64) -> f6
     (0..=steps)
         .map(|k| (depth + k as f64 * PORT_SCAN_PX).min(reach))
         .map(|d| {
-            let ee = g.goal + a * (d + reach);
+            let ee = g.goal + a * d + offset;
             let outside = (-ee.x).max(ee.x - w).max(-ee.y).max(ee.y - h);
             if outside > 0.0 {
                 -outside - need

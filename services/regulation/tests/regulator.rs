@@ -176,7 +176,10 @@ fn success_waits_for_fresh_feedback_points() {
     while k < 2000 && step(&mut reg, &mut plant, k).1.status.phase != Phase::Fine {
         k += 1;
     }
-    assert!(plant.s()[0].dist(sd[0]) > 5.0, "held from before the tolerance");
+    assert!(
+        plant.s()[0].dist(sd[0]) > 5.0,
+        "held from before the tolerance"
+    );
     plant.held_frames = 2;
     for _ in 0..500 {
         k += 1;

@@ -494,7 +494,12 @@ fn refuses_a_port_without_room_for_the_gripper_behind_its_mouth() {
     let s = with_obstacle(
         cable_and_port(180.0),
         "block",
-        &[[300.0, 150.0], [372.0, 150.0], [372.0, 330.0], [300.0, 330.0]],
+        &[
+            [300.0, 150.0],
+            [372.0, 150.0],
+            [372.0, 330.0],
+            [300.0, 330.0],
+        ],
     );
     match check_feasible(&s) {
         Err(e @ Infeasible::NoRoomBehindPort { .. }) => {

@@ -268,7 +268,10 @@ fn a_port_without_room_for_the_gripper_behind_its_mouth_is_refused() {
     // a block 300–372 px: the gripper keeps its room at the target (x = 395), but not a
     // grasp distance behind the head at the mouth
     let block = "[[obstacles]]\nname = \"block\"\npolygon = [[300, 150], [372, 150], [372, 330], [300, 330]]\n";
-    let s = scenario(CABLE, &format!("{}{block}{}", port(480.0), task(450.0, 240.0)));
+    let s = scenario(
+        CABLE,
+        &format!("{}{block}{}", port(480.0), task(450.0, 240.0)),
+    );
     let e = check_task(&s).unwrap_err();
     assert!(
         matches!(e, Infeasible::NoRoomBehindPort { ref point, shortfall_px } if point == "s1" && shortfall_px > 0.0),
