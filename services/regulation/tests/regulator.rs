@@ -30,6 +30,17 @@ fn two_point_plant(scene: Scene, features: &[FeatureSpec]) -> Plant {
     )
 }
 
+/// The two-point plant on an open table and a path-set regulator given the straight plan
+/// to `sd` (pivot `p` to `sd[0]`, its target).
+fn on_a_straight_plan(sd: [Point; 2]) -> (Plant, Regulator) {
+    let features = point_feature("p", sd[0]);
+    let plant = two_point_plant(Scene::new(640.0, 480.0, vec![]), &features);
+    let mut reg = Regulator::new(config(&plant, &features, ControllerKind::Pathset)).unwrap();
+    reg.set_plan(straight_plan(&plant.ids, &plant.s(), &sd, "p"))
+        .unwrap();
+    (plant, reg)
+}
+
 fn kinds(log: &[(dom_proto::msg::PerceptionState, dom_regulation::StepOutput)]) -> Vec<String> {
     log.iter()
         .flat_map(|(_, o)| o.events.iter())
@@ -167,11 +178,7 @@ fn tracking_a_straight_path_set_succeeds_with_monotone_tau() {
 #[test]
 fn success_waits_for_fresh_feedback_points() {
     let sd = [Point::new(380.0, 260.0), Point::new(380.0, 290.0)];
-    let features = point_feature("p", sd[0]);
-    let mut plant = two_point_plant(Scene::new(640.0, 480.0, vec![]), &features);
-    let mut reg = Regulator::new(config(&plant, &features, ControllerKind::Pathset)).unwrap();
-    reg.set_plan(straight_plan(&plant.ids, &plant.s(), &sd, "p"))
-        .unwrap();
+    let (mut plant, mut reg) = on_a_straight_plan(sd);
     let mut k = 0;
     while k < 2000 && step(&mut reg, &mut plant, k).1.status.phase != Phase::Fine {
         k += 1;
@@ -613,11 +620,7 @@ fn times_out_and_then_holds() {
 #[test]
 fn pause_holds_resume_continues_stop_ends() {
     let sd = [Point::new(300.0, 150.0), Point::new(300.0, 180.0)];
-    let features = point_feature("p", sd[0]);
-    let mut plant = two_point_plant(Scene::new(640.0, 480.0, vec![]), &features);
-    let mut reg = Regulator::new(config(&plant, &features, ControllerKind::Pathset)).unwrap();
-    reg.set_plan(straight_plan(&plant.ids, &plant.s(), &sd, "p"))
-        .unwrap();
+    let (mut plant, mut reg) = on_a_straight_plan(sd);
     let mut k = 0;
     while reg.phase() != Phase::Tracking {
         step(&mut reg, &mut plant, k);
