@@ -6,7 +6,8 @@
 //! - every point target meets c₁ (`constraints.do_obstacle_px`), unless it lies in a gap
 //!   narrower than 2·c₁, where no point can meet c₁ and regulation relaxes it by design;
 //! - a clamped cable's head pushed into a port can go in along the clamp's heading, turned
-//!   by at most `MAX_CLAMPED_TURN_DEG` (dom-proto's `insertion_approach`);
+//!   by at most `MAX_CLAMPED_TURN_DEG`, with room for its gripper behind the port's mouth
+//!   (dom-proto's `insertion_approach`);
 //! - every grasp lies in its arm's workspace at the start, and where the task's point
 //!   targets carry the object rigidly (the best-fit rotation and translation of S₀ onto the
 //!   point targets), within [`REACH_TOLERANCE_PX`] of it at the end.
