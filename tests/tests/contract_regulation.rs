@@ -335,6 +335,9 @@ async fn regulation_service_contract() {
     let goal = Point::new(460.0, 240.0);
     assert_eq!(pivot_reqs[0].cost, s.planner.cost);
     assert_eq!(pivot_reqs[1].cost, CostKind::Clearance);
+    // one feedback point: δ_p = 0, so the assumption-1 path keeps the pivot plan's δ
+    assert!(pivot_reqs[0].clearance_px > 0.0);
+    assert_eq!(pivot_reqs[1].clearance_px, pivot_reqs[0].clearance_px);
     // one grasping arm: both plans carry its end-effector, at its offset from the pivot
     let r_now = w.world.r;
     for p in &pivot_reqs {

@@ -46,6 +46,9 @@ pub enum Departure {
     /// A clamped cable's head goes into its port along the port's axis (the pivot path's
     /// last stretch, `derive::insertion_approach`); off: the path ends however RRT* finds.
     InsertionApproach,
+    /// The pivot path of transfer assumption 1 keeps the pivot's δ as well as δ_p
+    /// (`derive::assumption_clearance_px`); off: δ_p alone (§IV-A).
+    AssumptionKeepsDelta,
     /// Two grasps never pull the object apart (regulation's stretch guard); off: no guard.
     StretchGuard,
     /// J_d starts from, and its Broyden updates leak towards, the rigid-carry prior; off:
@@ -67,13 +70,14 @@ pub enum Departure {
 
 impl Departure {
     /// Every departure, in the order of the ablation table.
-    pub const ALL: [Departure; 13] = [
+    pub const ALL: [Departure; 14] = [
         Departure::ExitRuns,
         Departure::HeldCompression,
         Departure::WallPassages,
         Departure::ExactCrossings,
         Departure::CarriedGrasp,
         Departure::InsertionApproach,
+        Departure::AssumptionKeepsDelta,
         Departure::StretchGuard,
         Departure::RigidCarryPrior,
         Departure::EePathCarriedCost,
@@ -91,7 +95,8 @@ impl Departure {
             | Departure::WallPassages
             | Departure::ExactCrossings
             | Departure::CarriedGrasp
-            | Departure::InsertionApproach => Stage::Planning,
+            | Departure::InsertionApproach
+            | Departure::AssumptionKeepsDelta => Stage::Planning,
             _ => Stage::Control,
         }
     }
@@ -105,6 +110,7 @@ impl Departure {
             Departure::ExactCrossings => "exact_crossings",
             Departure::CarriedGrasp => "carried_grasp",
             Departure::InsertionApproach => "insertion_approach",
+            Departure::AssumptionKeepsDelta => "assumption_keeps_delta",
             Departure::StretchGuard => "stretch_guard",
             Departure::RigidCarryPrior => "rigid_carry_prior",
             Departure::EePathCarriedCost => "ee_path_carried_cost",

@@ -12,6 +12,7 @@
 //! | `passage_exit_run_px` | the length of object that trails the pivot in the direction of travel, plus [`EXIT_RUN_MARGIN_PX`] ([`trailing_length_px`]) |
 //! | `min_passage_px` (f̲_P of eq. 11) | the narrowest gap the object can be brought through ([`min_passable_width_px`]): a path through a narrower passage costs Len/ε̲_P |
 //! | `reposition_clearance_px` (δ̲ of eq. 20) | at least c₂'s threshold plus [`REPOSITION_EE_MARGIN_PX`]: the feedback points next to the grasps pass a passage together with their end-effectors, which must keep c₂'s distance |
+//! | the clearance of transfer assumption 1's pivot path ([`assumption_clearance_px`]) | δ_p (eq. 16) and at least the δ of the pivot's own plan: δ_p knows only the feedback points, the body around the pivot needs δ |
 //! | the carried end-effectors' clearance ([`carried_clearance_px`]) | c₂'s activation distance ([`c2_activation_px`]) plus [`CARRY_MARGIN_PX`]: the pivot path keeps every grasp, carried rigidly with the pivot, where c₂ does not act, so that c₂ never stands against the path it is asked to track |
 //!
 //! When no pivot path exists in the derived δ-interior, [`clearance_fallbacks`] gives the
@@ -202,6 +203,24 @@ pub fn derive_planner_params(params: &PlannerParams, g: &TaskGeometry) -> Planne
             .max(ee_floor),
     );
     p
+}
+
+/// The clearance of the pivot path planned for transfer assumption 1 (§IV-A), px: δ_p
+/// (eq. 16, `delta_p`) and at least the δ the pivot's own plan was made with (`delta`).
+///
+/// When the assumptions hold, the forward transfer follows this path instead of the
+/// passage-aware σ_p. δ_p only measures how far the other feedback points lie from the
+/// pivot, so with one feedback point it is 0 and the path would graze every obstacle,
+/// while the object's body around the pivot (which δ keeps clear, k_δ · d(s_p, C)) is
+/// dragged across them: a sheet's trailing part cut the inside of a turn and was caught
+/// there. [`Departure::AssumptionKeepsDelta`](super::Departure::AssumptionKeepsDelta) off:
+/// `delta_p` alone, the paper's.
+pub fn assumption_clearance_px(planner: &PlannerParams, delta_p: f64, delta: f64) -> f64 {
+    if planner.on(super::Departure::AssumptionKeepsDelta) {
+        delta_p.max(delta)
+    } else {
+        delta_p
+    }
 }
 
 /// The δ to try, in order, when no pivot path exists in the δ-interior: `delta`, then
@@ -525,6 +544,18 @@ features = [{ kind = "point", point = "c", target = [470, 240] }]
         assert_eq!(p.clearance_px, Some(3.0));
         assert_eq!(p.passage_exit_run_px, Some(0.0));
         assert_eq!(p.reposition_clearance_px, Some(30.0));
+    }
+
+    #[test]
+    fn the_assumption_path_keeps_the_larger_of_delta_p_and_delta_unless_switched_off() {
+        let mut p = PlannerParams::default();
+        // one feedback point: δ_p = 0, the pivot's δ stays
+        assert_eq!(assumption_clearance_px(&p, 0.0, 33.4), 33.4);
+        // feedback points far apart: δ_p is the larger
+        assert_eq!(assumption_clearance_px(&p, 70.0, 33.4), 70.0);
+        p.off.push(super::super::Departure::AssumptionKeepsDelta);
+        assert_eq!(assumption_clearance_px(&p, 0.0, 33.4), 0.0);
+        assert_eq!(assumption_clearance_px(&p, 70.0, 33.4), 70.0);
     }
 
     #[test]

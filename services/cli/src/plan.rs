@@ -20,8 +20,8 @@ use dom_planner::{
     plan_pivot, plan_pivot_carrying, with_final_approach, CarriedPoints, PivotPlan, PlanError,
 };
 use dom_proto::scenario::derive::{
-    carried_grasps, carry_ladder, clearance_fallbacks, derive_planner_params, task_insertion,
-    Insertion, TaskGeometry,
+    assumption_clearance_px, carried_grasps, carry_ladder, clearance_fallbacks,
+    derive_planner_params, task_insertion, Insertion, TaskGeometry,
 };
 use dom_proto::scenario::{CostKind, ObjectSpec, PlannerParams, Problem};
 use dom_proto::svg::{Style, Svg};
@@ -279,8 +279,9 @@ fn plan_object(
     // pivot path carries (the forward transfer follows it)
     let delta_p = dom_transfer::delta_p(&s0_pts, s0p, &sd_pts, sdp);
     let t = Instant::now();
+    let keep = assumption_clearance_px(params, delta_p, clearance);
     let delta_plan: Option<PivotPlan> = ends
-        .plan(scene, params, CostKind::Clearance, delta_p, carry.as_ref())
+        .plan(scene, params, CostKind::Clearance, keep, carry.as_ref())
         .ok();
     let planner_delta_p_ms = ms(t);
 

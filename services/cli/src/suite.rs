@@ -506,3 +506,55 @@ pub fn table(rows: &[SuiteRow], controllers: &[ControllerKind]) -> String {
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::report::{Failure, FailureKind, Recorder};
+
+    /// A finished report of single-point with the counters the suite sums and averages.
+    fn report(ok: bool, duration_s: f64, contact_s: f64, ee: u32, stuck: u32) -> RunReport {
+        let s = Scenario::from_toml_str(include_str!("../../../sim/scenarios/single-point.toml"))
+            .expect("single-point parses");
+        let mut r = Recorder::new(&s, ControllerKind::Pathset, 1)
+            .expect("a recorder")
+            .finish(None, &[]);
+        r.success = ok;
+        r.failure = (!ok).then(|| Failure {
+            kind: FailureKind::EePathStalled,
+            at_s: 1.0,
+            detail: String::new(),
+        });
+        r.duration_s = duration_s;
+        r.do_obstacle_contact_s = contact_s;
+        r.ee_obstacle_contacts = ee;
+        r.stuck_events = stuck;
+        r.min_do_obstacle_px = duration_s;
+        r.max_strain = contact_s / 100.0;
+        r
+    }
+
+    #[test]
+    fn a_row_sums_contacts_averages_times_and_counts_failure_kinds() {
+        let runs = [
+            report(true, 10.0, 1.0, 0, 1),
+            report(false, 60.0, 5.0, 2, 4),
+            report(false, 20.0, 0.0, 1, 1),
+            report(true, 30.0, 2.0, 0, 0),
+        ];
+        let r = row("single-point", None, ControllerKind::Pathset, &runs);
+        assert_eq!(r.runs, 4);
+        assert_eq!(r.success_rate, 0.5);
+        assert_eq!(r.mean_duration_s, 30.0);
+        assert_eq!(r.do_obstacle_contact_s, 2.0);
+        assert_eq!(
+            r.ee_obstacle_contacts, 3,
+            "contacts are summed, not averaged"
+        );
+        assert_eq!(r.stuck_events, 1.5);
+        assert_eq!(r.min_do_obstacle_px, 10.0);
+        assert_eq!(r.max_strain, 0.05);
+        assert_eq!(r.failures.get("ee_path_stalled"), Some(&2));
+        assert_eq!(r.failures.len(), 1);
+    }
+}

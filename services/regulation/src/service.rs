@@ -25,8 +25,8 @@ use dom_proto::msg::{
     TargetRequest, TaskPlan, VelocityCommand,
 };
 use dom_proto::scenario::derive::{
-    carried_grasps, carry_ladder, clearance_fallbacks, derive_planner_params, task_insertion,
-    Insertion, TaskGeometry,
+    assumption_clearance_px, carried_grasps, carry_ladder, clearance_fallbacks,
+    derive_planner_params, task_insertion, Insertion, TaskGeometry,
 };
 use dom_proto::scenario::{
     ClockKind, ControllerKind, CostKind, Departure, BARE_PIVOT_CLEARANCE_PX,
@@ -232,7 +232,7 @@ async fn plan_once(
             .await;
             match reply {
                 Ok(r) => {
-                    pivot = Some((r.body, carry));
+                    pivot = Some((r.body, carry, delta));
                     break 'carry;
                 }
                 // no path in this δ-interior: a compressible object may still be squeezed
@@ -251,18 +251,23 @@ async fn plan_once(
             }
         }
     }
-    let Some((pivot, carry)) = pivot else {
+    let Some((pivot, carry, delta)) = pivot else {
         return Err(PlanningError::NoPivotPath {
             clearance_px: BARE_PIVOT_CLEARANCE_PX.min(clearance),
         });
     };
     // transfer assumption 1: a pivot path in the δ_p-interior, carrying what the pivot path
-    // carries (the forward transfer follows it); "no path" is an answer
+    // carries (the forward transfer follows it), and keeping the pivot's own δ
+    // (`assumption_clearance_px`); "no path" is an answer
     let delta_plan = query::<PivotPlanRequest, PivotPlanReply>(
         session,
         &keys.planner_rpc(),
         stamp_ns,
-        &plan_req(CostKind::Clearance, delta_p, carry),
+        &plan_req(
+            CostKind::Clearance,
+            assumption_clearance_px(&params, delta_p, delta),
+            carry,
+        ),
         t,
     )
     .await

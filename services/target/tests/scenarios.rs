@@ -6,19 +6,19 @@ use dom_target::{determine_target, SolveStatus, TargetParams};
 #[test]
 fn every_shipped_scenario_gets_a_feasible_target() {
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../sim/scenarios");
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
-    };
+    let entries = std::fs::read_dir(dir).expect("sim/scenarios is readable");
     let mut paths: Vec<_> = entries
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|x| x == "toml"))
         .collect();
     paths.sort();
+    let mut checked = 0;
     for path in paths {
         let sc = Scenario::load(&path).unwrap();
         let Ok((object, task)) = sc.closed_loop() else {
             continue;
         };
+        checked += 1;
         let r = determine_target(
             &sc.scene(),
             &object.rest_feedback(),
@@ -51,4 +51,7 @@ fn every_shipped_scenario_gets_a_feasible_target() {
             path.display()
         );
     }
+    // the seven task scenarios of the README's table at least: a folder that lost them (or a
+    // filter that skips them) must not pass by checking nothing
+    assert!(checked >= 7, "only {checked} closed-loop scenarios checked");
 }
