@@ -526,6 +526,9 @@ async fn actuation_watchdog_realtime() {
 
     let go = command(0, &[(l, Point::new(50.0, 0.0))], false);
     let (moving, zeroed) = until_watchdog(&mut w, now_ns(), &go).await;
+    eprintln!(
+        "watchdog: moving after {moving:?}, zeroed after {zeroed:?} (limits 200 ms, 78-400 ms)"
+    );
     // it runs from the next tick (one period at most, plus scheduling), and stops once it
     // is more than two periods old, at the first tick after that
     assert!(moving < Duration::from_millis(200), "{moving:?}");

@@ -438,6 +438,10 @@ async fn realtime_plant_streams_arm_states_faster_than_the_camera() {
     let states = arms.drain();
     served.stop().await.unwrap();
 
+    eprintln!(
+        "realtime plant: {} camera frames in 1 s (limit 20)",
+        frames.len()
+    );
     assert!(
         frames.len() >= 20,
         "about 30 camera frames: {}",

@@ -1,7 +1,8 @@
 //! `dom suite --ablation --generated N`: every departure from the paper
 //! ([`Departure::ALL`], docs/choices.md) switched off in turn on the generated tasks, against
 //! all of them on, path-set controller, lockstep. Each row is one variant over every task:
-//! success rate, mean time and mean contact time, and the change from all on.
+//! success rate, mean time and mean contact time, and the change from all on, and the
+//! end-effector contacts (summed).
 
 use crate::suite::{run_tasks, SuiteRow, SuiteTask};
 use dom_proto::scenario::{ControllerKind, Departure};
@@ -75,8 +76,8 @@ pub async fn ablation(tasks: &[SuiteTask], out: Option<&Path>) -> anyhow::Result
 /// The rows as a text table.
 pub fn table(rows: &[AblationRow]) -> String {
     let mut out = format!(
-        "{:<28} {:>5} {:>8} {:>8} {:>7} {:>7} {:>9} {:>8}  failures\n",
-        "variant", "runs", "success", "Δ", "mean_s", "Δ", "contact_s", "Δ"
+        "{:<28} {:>5} {:>8} {:>8} {:>7} {:>7} {:>9} {:>8} {:>7}  failures\n",
+        "variant", "runs", "success", "Δ", "mean_s", "Δ", "contact_s", "Δ", "ee_cont"
     );
     for r in rows {
         let fails: Vec<String> = r
@@ -86,7 +87,7 @@ pub fn table(rows: &[AblationRow]) -> String {
             .map(|(k, n)| format!("{k}:{n}"))
             .collect();
         out += &format!(
-            "{:<28} {:>5} {:>7.1}% {:>+7.1}% {:>7.1} {:>+7.1} {:>9.2} {:>+8.2}  {}\n",
+            "{:<28} {:>5} {:>7.1}% {:>+7.1}% {:>7.1} {:>+7.1} {:>9.2} {:>+8.2} {:>7}  {}\n",
             r.row.scenario,
             r.row.runs,
             100.0 * r.row.success_rate,
@@ -95,6 +96,7 @@ pub fn table(rows: &[AblationRow]) -> String {
             r.duration_change_s,
             r.row.do_obstacle_contact_s,
             r.contact_change_s,
+            r.row.ee_obstacle_contacts,
             if fails.is_empty() {
                 "-".to_string()
             } else {

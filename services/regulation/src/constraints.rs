@@ -2,10 +2,10 @@
 //! projection (eq. 31), c₂ → c₁ → c₃ → tracking.
 //!
 //! Every constraint term carries its velocity ṙ_ci and a set of *guard* directions g in ṙ
-//! space. Its nullspace projector N_ci acts on a lower-priority velocity v unilaterally: when
-//! gᵀv < 0 (v would move toward the violation: the end-effector toward its obstacle for c₂, p_o
-//! toward its obstacle for c₁, H away from the centre of its bounds for c₃) the component
-//! along g is removed, v ← v − (gᵀv/‖g‖²)g = (I − ĝĝᵀ)v; otherwise v passes unchanged. A
+//! space: a velocity v with gᵀv < 0 would move toward the violation (the end-effector toward
+//! its obstacle for c₂, p_o toward its obstacle for c₁, H away from the centre of its bounds
+//! for c₃). Its nullspace projector N_ci acts unilaterally: N_ci v is the point nearest to v
+//! where every guard of c_i holds ([`crate::cone`]), and v itself when it already does. A
 //! two-sided projector I − ĝĝᵀ would also forbid retreating from the obstacle, which only
 //! slows the task. The combination is
 //!
@@ -13,7 +13,19 @@
 //!
 //! i.e. eq. (31) with the tracking velocity in the innermost nullspace, as in Fig. 10. An
 //! inactive constraint has ṙ_ci = 0 and N_ci = I.
+//!
+//! What the priority guarantees: ṙ meets every guard of c₂, the highest (its own velocity
+//! backs each arm out along its guard, and N_c2's output lies in c₂'s cone); the velocity
+//! N_c1 hands up meets every guard of c₁, and N_c3's every guard of c₃, all of them at once.
+//! A lower constraint's guard is given up only where a higher constraint's correction
+//! crosses it, which is what the priority order asks. Removing one violated guard's
+//! component after another is not a projection when two guards of one constraint are not
+//! orthogonal (two violated c₃ rows): the second takes back what the first removed.
+//! Projecting every level onto the guards of all the levels above it as well was measured
+//! and not taken: it holds c₁'s guard against c₂'s correction too, and a sheet of two arms
+//! pressed on a gap's edge (generated dual-gap s7) stalled there, 109/120 against 110/120.
 
+use crate::cone::{project_onto_cone, MIN_GUARD_NORM};
 use dom_proto::msg::{EeClearance, ObjectClearance};
 use dom_proto::Point;
 use nalgebra::{DMatrix, DVector};
@@ -21,9 +33,6 @@ use nalgebra::{DMatrix, DVector};
 /// Shortest p_o − E vector used in eq. (30), px: near contact ‖p_o − E‖ → 0 and eq. (30) would
 /// stop pushing exactly when it matters; the push keeps at least this size along the normal.
 pub const C1_MIN_PUSH_PX: f64 = 2.0;
-
-/// Guard directions shorter than this are ignored (no direction to protect).
-const MIN_GUARD_NORM: f64 = 1e-9;
 
 /// One constraint's contribution: ṙ_ci and the guard directions of N_ci.
 #[derive(Clone, Debug, PartialEq)]
@@ -49,20 +58,10 @@ impl ConstraintTerm {
         !self.guards.is_empty() || self.velocity.norm() > 0.0
     }
 
-    /// N_ci v: the unilateral projection of every guard, in order.
+    /// N_ci v for this constraint's guards alone: the nearest velocity to `v` that meets
+    /// every one of them ([`project_onto_cone`]).
     pub fn project(&self, v: &DVector<f64>) -> DVector<f64> {
-        let mut out = v.clone();
-        for g in &self.guards {
-            let n2 = g.norm_squared();
-            if n2.sqrt() < MIN_GUARD_NORM {
-                continue;
-            }
-            let d = g.dot(&out);
-            if d < 0.0 {
-                out -= g * (d / n2);
-            }
-        }
-        out
+        project_onto_cone(v, &self.guards)
     }
 }
 
@@ -198,7 +197,7 @@ pub fn c3_term(
     }
 }
 
-/// ṙ = ṙ_c2 + N_c2(ṙ_c1 + N_c1(ṙ_c3 + N_c3 ṙ_S)).
+/// ṙ = ṙ_c2 + N_c2(ṙ_c1 + N_c1(ṙ_c3 + N_c3 ṙ_S)) (module doc).
 pub fn combine(
     c2: &ConstraintTerm,
     c1: &ConstraintTerm,
@@ -404,6 +403,43 @@ mod tests {
         // the guard forbids shortening it further
         let v = t.project(&DVector::from_row_slice(&[5.0, 1.0]));
         assert!(v[0].abs() < 1e-12 && (v[1] - 1.0).abs() < 1e-12, "{v}");
+    }
+
+    #[test]
+    fn every_guard_of_a_level_holds_together_and_c2s_hold_in_the_end() {
+        // two c₃ rows at an angle, both violated by the task: removing the first's part, then
+        // the second's, gives (−0.5, −0.5) and puts the first violation back
+        let c3 = ConstraintTerm {
+            velocity: DVector::zeros(2),
+            guards: vec![
+                DVector::from_row_slice(&[1.0, 0.0]),
+                DVector::from_row_slice(&[-1.0, 1.0]),
+            ],
+        };
+        let none = ConstraintTerm::inactive(2);
+        let v = combine(&none, &none, &c3, &DVector::from_row_slice(&[-1.0, -1.0]));
+        assert!(v.norm() < 1e-12, "{v}");
+        // random guards at every level: N_c1 hands up a velocity meeting all of c₁'s, and
+        // the command meets all of c₂'s, whatever the levels below asked
+        let mut rng = Rng::new(11);
+        for _ in 0..500 {
+            let mut r = || DVector::from_fn(4, |_, _| 2.0 * rng.next_f64() - 1.0);
+            let mut t = || ConstraintTerm {
+                velocity: DVector::zeros(4),
+                guards: vec![r(), r(), r()],
+            };
+            let (c1, mut c2, c3) = (t(), t(), t());
+            let task = DVector::from_fn(4, |_, _| 100.0 * (2.0 * rng.next_f64() - 1.0));
+            let mid = c1.project(&(&c3.velocity + c3.project(&task)));
+            for g in &c1.guards {
+                assert!(g.dot(&mid) >= -1e-7, "c₁: {g} · {mid} < 0");
+            }
+            // c₂'s own velocity: a push along its first guard
+            c2.velocity = &c2.guards[0] * 3.0;
+            c2.guards.truncate(1);
+            let v = combine(&c2, &c1, &c3, &task);
+            assert!(c2.guards[0].dot(&v) >= -1e-7, "c₂: {v}");
+        }
     }
 
     #[test]

@@ -17,6 +17,7 @@
 //!   (eq. 24);
 //! - [`constraints`]: constraint velocities (Table I, eq. 30) and their prioritised
 //!   nullspace combination (eq. 31);
+//! - [`cone`]: the exact projection onto the guards' cone that the nullspace projectors are;
 //! - [`stuck`]: stuck detection (§V-C, §VI-C);
 //! - [`ee_path`]: local end-effector path planning and tracking σ_EE (§V-C);
 //! - [`baseline`]: the pure deformation controller of eq. (34);
@@ -27,6 +28,7 @@
 //! also the columns of J_d. Feedback point `i` occupies rows `2i`, `2i + 1` of J_d.
 
 pub mod baseline;
+pub mod cone;
 pub mod config;
 pub mod constraints;
 pub mod controller;
