@@ -149,15 +149,39 @@ async fn narrow_passage_sheet_is_squeezed_through_the_wider_gap_where_the_baseli
         assert!(err <= 5.0, "{id} ends {err:.1} px from its target");
     }
     // the pure deformation controller pulls straight at the targets, into the obstacles,
-    // and stays there
-    // (on this seed it also drives an end-effector into E at 3.7 s despite c₂, and the arm
-    // faults: counted since the contact counter follows the plant's own rule)
+    // and stays there; c₂ keeps its end-effectors off them (the README: no end-effector
+    // contact with either controller)
     let b = run("narrow-passage", ControllerKind::Baseline).await;
     assert!(!b.success, "{}", b.summary());
+    assert_eq!(b.ee_obstacle_contacts, 0, "{}", b.summary());
     for (id, end, _) in final_errors("narrow-passage", &b) {
         assert!(end.x < 360.0, "the baseline's {id} got through: {end:?}");
     }
     assert!(b.do_obstacle_contact_s > 10.0, "{}", b.summary());
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn squeeze_sheet_goes_through_the_gap_without_pulling_the_sheet_apart() {
+    // two arms pull a 120 px sheet through an 80 px gap, on the scenario's own seed: the path
+    // set brings the grasps together through it and the sheet comes out unstretched
+    let r = run("squeeze-sheet", ControllerKind::Pathset).await;
+    assert_clean_success(&r);
+    // every feedback point (only the centre has a target) ends past the gap's far side
+    for (id, path) in &r.feedback_paths {
+        let end = *path.last().expect("a trajectory");
+        assert!(end.x > 340.0, "{id} did not get through: {end:?}");
+    }
+    assert!(r.max_strain < 0.05, "{}", r.summary());
+    // the baseline pulls straight at the targets: through as well on this seed, with the
+    // sheet stretched (21 % against 2 %), and no end-effector contact either
+    let b = run("squeeze-sheet", ControllerKind::Baseline).await;
+    assert_eq!(b.ee_obstacle_contacts, 0, "{}", b.summary());
+    assert!(
+        b.max_strain > 2.0 * r.max_strain,
+        "{} / {}",
+        b.summary(),
+        r.summary()
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
