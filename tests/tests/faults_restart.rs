@@ -5,13 +5,13 @@
 //!
 //! * perception killed mid-run, realtime: regulation gets no state, sends no command, and
 //!   actuation's watchdog brings the arm to rest — nothing moves on the last (stale) data;
-//!   perception started again, the task goes on and ends with a clear status, no
+//!   perception started again, the task goes on and succeeds, no
 //!   end-effector contact;
 //! * perception killed mid-run, lockstep: the frame being answered gets no answer, so the
 //!   plant waits — plant time stands still, nothing moves at all; started again, perception
 //!   never sees that frame (it went out while perception was gone), so the plant steps over
 //!   it on its lockstep timeout (a miss; shortened to 3 s here, 30 s by default) and the task
-//!   goes on to a clear end, no end-effector contact;
+//!   goes on and succeeds, no end-effector contact;
 //! * the planner killed while it answers a replan (both clocks): regulation keeps the plan
 //!   it had ("replanning failed; tracking the old plan"); the arm rests while regulation
 //!   waits for the planning services (realtime: actuation's watchdog; lockstep: the plant
@@ -104,7 +104,7 @@ async fn perception_killed_mid_run_nothing_moves_on_stale_data_then_it_recovers(
         "regulation commanded without perception: {} commands",
         late.len()
     );
-    // started again: the task goes on to a clear end
+    // started again: the task goes on and succeeds
     stack.start(Service::Perception).await;
     moves_again_then_ends_clean(stack, &s, &arms, &status, &truth, Vec::new(), 10).await;
 }
@@ -172,9 +172,9 @@ async fn lockstep_perception_killed_the_plant_waits_then_steps_over_the_unanswer
     moves_again_then_ends_clean(stack, &s, &arms, &status, &truth, seen, 20).await;
 }
 
-/// With perception back: the arm moves again within `move_within_s`, the task ends with a
-/// clear status, no service failed, and over the whole run (`seen`, then what `truth` holds)
-/// no end-effector touched an obstacle and the arm never left operational mode.
+/// With perception back: the arm moves again within `move_within_s`, the task succeeds, no
+/// service failed, and over the whole run (`seen`, then what `truth` holds) no end-effector
+/// touched an obstacle and the arm never left operational mode.
 async fn moves_again_then_ends_clean(
     stack: Stack,
     s: &Scenario,
@@ -197,7 +197,12 @@ async fn moves_again_then_ends_clean(
     .await
     .expect("the task did not end");
     eprintln!("ended {:?}: {}", end.body.phase, end.body.message);
-    assert!(!end.body.message.is_empty());
+    assert_eq!(
+        end.body.phase,
+        Phase::Succeeded,
+        "perception's restart cost the task: {}",
+        end.body.message
+    );
     let errors = stack.shutdown().await;
     assert!(errors.is_empty(), "{errors:?}");
     let mut rec = Recorder::new(s, ControllerKind::Pathset, s.run.seed).unwrap();

@@ -172,3 +172,82 @@ fn a_sheet_pulled_apart_is_reported_strained() {
         still.max_strain
     );
 }
+
+/// Runs `dom run` (the binary, lockstep, no recording) on `scenario` with `controller` and
+/// returns its report.json.
+fn dom_run(
+    scenario: &std::path::Path,
+    controller: &str,
+    out: &std::path::Path,
+) -> serde_json::Value {
+    let st = std::process::Command::new(env!("CARGO_BIN_EXE_dom"))
+        .args(["run", "--clock", "lockstep", "--quiet", "--no-record"])
+        .args(["--controller", controller, "--out"])
+        .arg(out)
+        .arg(scenario)
+        .status()
+        .expect("dom run starts");
+    // a failed task exits non-zero; the report is written either way
+    assert!(st.code().is_some(), "dom run was killed: {st:?}");
+    let text = std::fs::read_to_string(out.join("report.json")).expect("report.json");
+    serde_json::from_str(&text).expect("report.json is JSON")
+}
+
+/// Through `dom run`'s own report: on the generated task sheet-detour seed 19 the baseline
+/// controller (eq. 34, c₂ guarded in regulation and actuation) drags the sheet's grasp onto
+/// obstacle l1 and holds it there: the object pulls the arm at its pull limit, and the arm
+/// gives along the pull, which neither guard foresees. Its end-effector stops 0.05 px outside
+/// its disc, within the contact slack: report.json counts one contact (one rising edge,
+/// though it stays there for 48 s) and `min_ee_obstacle_px` is at most, and within 0.01 px
+/// of, the lowest clearance of the run's series (a sample of its frames). The path set on the same task keeps its end-effector clear: no contact.
+#[test]
+fn dom_run_counts_an_end_effector_contact_in_its_report() {
+    let dir = std::env::temp_dir().join(format!("dom-ee-contact-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let scenario = dir.join("sheet-detour-s19.toml");
+    let st = std::process::Command::new(env!("CARGO_BIN_EXE_dom"))
+        .args([
+            "gen",
+            "task",
+            "--family",
+            "sheet-detour",
+            "--seed",
+            "19",
+            "--out",
+        ])
+        .arg(&scenario)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let r_px = Scenario::load(&scenario)
+        .unwrap()
+        .arm(ArmName::Left)
+        .ee_radius_px;
+    let slack = dom_sim::EE_CONTACT_SLACK_PX;
+    let series_min = |r: &serde_json::Value| {
+        r["series"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x["ee_obstacle_px"].as_f64().unwrap())
+            .fold(f64::INFINITY, f64::min)
+    };
+
+    let base = dom_run(&scenario, "baseline", &dir.join("baseline"));
+    let min = base["min_ee_obstacle_px"].as_f64().unwrap();
+    eprintln!(
+        "baseline: min_ee_obstacle_px {min}, series min {}",
+        series_min(&base)
+    );
+    assert_eq!(base["ee_obstacle_contacts"], 1, "{}", base["message"]);
+    assert!((r_px..=r_px + slack).contains(&min), "{min}");
+    // the minimum is over every frame, the series a sample of them
+    assert!(min <= series_min(&base) && series_min(&base) - min < 0.01);
+
+    let path_set = dom_run(&scenario, "pathset", &dir.join("pathset"));
+    let min = path_set["min_ee_obstacle_px"].as_f64().unwrap();
+    eprintln!("path set: min_ee_obstacle_px {min}");
+    assert_eq!(path_set["ee_obstacle_contacts"], 0);
+    assert!(min > r_px + slack, "{min}");
+    std::fs::remove_dir_all(&dir).ok();
+}
