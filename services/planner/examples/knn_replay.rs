@@ -19,7 +19,12 @@ fn main() {
     let planner = dom_planner::RrtStar::new(&scene, &params, dom_planner::CostKind::Composite, 2.0)
         .expect("valid parameters");
     let run = planner.run(cfg.start, cfg.goal).expect("free end points");
-    let pts: Vec<_> = run.tree.nodes().iter().map(|n| n.point).collect();
+    // the tree points in order of insertion (a point may have several label nodes)
+    let mut at = vec![None; run.tree.points()];
+    for n in run.tree.nodes() {
+        at[n.vertex].get_or_insert(n.point);
+    }
+    let pts: Vec<_> = at.into_iter().flatten().collect();
     let free_area = scene.width * scene.height * planner.clearance_map().free_fraction();
     let mut out = Vec::new();
     let mut best = f64::INFINITY;

@@ -96,7 +96,8 @@ pub struct PivotPlan {
     pub crossings: Vec<PassageCrossing>,
     /// RRT* iterations run.
     pub iterations: usize,
-    /// Tree nodes at the end.
+    /// Tree points at the end ([`Tree::points`]; with the composite cost a point may keep
+    /// several labels, [`rrt::MAX_LABELS`]).
     pub nodes: usize,
     /// Wall-clock time of the whole plan (passages, maps, tree, crossings), ms.
     pub elapsed_ms: f64,
@@ -147,7 +148,7 @@ pub fn plan_pivot_carrying(
         planner = planner.carrying(c);
     }
     let run = planner.run(start, goal)?;
-    let nodes = run.tree.nodes().len();
+    let nodes = run.tree.points();
     let best = run.best.ok_or(PlanError::NoPath {
         iterations: run.iterations,
         nodes,
