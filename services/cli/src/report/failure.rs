@@ -69,6 +69,11 @@ pub struct FailureLog {
     /// The longest stretch without progress: (start, length), s.
     longest_stall: (f64, f64),
     stuck_events: u32,
+    /// When the fine phase began, s: the first `Fine` status since the last `Tracking` one
+    /// (σ_EE episodes from the fine phase return to it, so they do not end it).
+    fine_since: Option<f64>,
+    /// σ_EE episodes that ended since the fine phase began.
+    ee_ends_in_fine: u32,
 }
 
 impl FailureLog {
@@ -83,6 +88,14 @@ impl FailureLog {
             p if p.is_final() => {}
             p => {
                 self.paused = None;
+                match p {
+                    Phase::Fine if self.fine_since.is_none() => self.fine_since = Some(t_s),
+                    Phase::Tracking => {
+                        self.fine_since = None;
+                        self.ee_ends_in_fine = 0;
+                    }
+                    _ => {}
+                }
                 if self.active.is_none_or(|(a, _)| a != p) {
                     self.active = Some((p, t_s));
                 }
@@ -95,6 +108,9 @@ impl FailureLog {
     /// A σ_EE episode ended.
     pub fn on_ee_end(&mut self, how: EePathEnd) {
         self.ee_ends.push(how);
+        if self.fine_since.is_some() {
+            self.ee_ends_in_fine += 1;
+        }
     }
 
     /// The truth error at sim time `t_s`, with the point tolerance it is judged against.
@@ -174,12 +190,18 @@ impl FailureLog {
         } else {
             (false, since)
         };
-        match self.active {
-            Some((Phase::Fine, t)) => f(
+        if let Some(t) = self.fine_since {
+            let interrupted = match self.ee_ends_in_fine {
+                0 => String::new(),
+                n => format!(", interrupted by {n} stuck events and their σ_EE episodes"),
+            };
+            return f(
                 FailureKind::FineNotConverging,
                 t,
-                format!("in the fine phase from {t:.1} s; best true error {best:.1}"),
-            ),
+                format!("in the fine phase from {t:.1} s{interrupted}; best true error {best:.1}"),
+            );
+        }
+        match self.active {
             _ if stale && stalled > 0 && 2 * stalled >= self.ee_ends.len() => f(
                 FailureKind::EePathStalled,
                 since,
@@ -254,6 +276,37 @@ mod tests {
         let f = log.classify(false, 60.0, &[]).unwrap();
         assert_eq!(f.kind, FailureKind::FineNotConverging);
         assert_eq!(f.at_s, 12.0);
+    }
+
+    /// A fine phase that chatters with σ_EE episodes (stuck, σ_EE, back to fine) until the
+    /// time limit is the fine phase not converging, dated at its first entry, whichever of
+    /// the two phases the run ended in; a return to tracking (a new plan) ends the fine phase.
+    #[test]
+    fn a_fine_phase_interrupted_by_ee_paths_is_dated_at_its_first_entry() {
+        let mut log = FailureLog::default();
+        log.on_status(&status(Phase::Tracking, "", 0), 1.0);
+        log.on_status(&status(Phase::Fine, "", 0), 11.5);
+        for k in 0..3 {
+            let t = 14.0 + 2.0 * k as f64;
+            log.on_status(&status(Phase::EePath, "", k + 1), t);
+            log.on_ee_end(EePathEnd::Reached);
+            log.on_status(&status(Phase::Fine, "", k + 1), t + 0.04);
+        }
+        log.on_status(&status(Phase::EePath, "", 4), 58.4);
+        log.on_status(&status(Phase::TimedOut, "", 4), 60.0);
+        let f = log.classify(false, 60.0, &[]).unwrap();
+        assert_eq!((f.kind, f.at_s), (FailureKind::FineNotConverging, 11.5));
+        assert!(
+            f.detail.contains("interrupted by 3 stuck events"),
+            "{}",
+            f.detail
+        );
+        log.on_status(&status(Phase::Tracking, "", 4), 59.0);
+        log.on_status(&status(Phase::TimedOut, "", 4), 60.0);
+        assert_ne!(
+            log.classify(false, 60.0, &[]).unwrap().kind,
+            FailureKind::FineNotConverging
+        );
     }
 
     #[test]
