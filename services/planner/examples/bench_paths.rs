@@ -3,10 +3,9 @@
 //! (`cargo run --release -p dom-planner --example bench_paths`). The length-cost rows must be
 //! bit-identical across changes of the composite-cost code.
 
-use dom_planner::bench::{BENCH_ITERATIONS, BENCH_SCENES, BENCH_SEEDS};
+use dom_planner::bench::{bench_params, BENCH_SCENES, BENCH_SEEDS};
 use dom_planner::{
-    plan_pivot, random_scene, CostKind, NearKind, PlannerParams, SceneGenConfig,
-    BARE_PIVOT_CLEARANCE_PX,
+    plan_pivot, random_scene, CostKind, NearKind, SceneGenConfig, BARE_PIVOT_CLEARANCE_PX,
 };
 use std::collections::hash_map::DefaultHasher;
 use std::hash::{Hash, Hasher};
@@ -24,14 +23,7 @@ fn main() {
                 continue;
             };
             for seed in 1..=BENCH_SEEDS {
-                let params = PlannerParams {
-                    seed,
-                    cost,
-                    iterations: BENCH_ITERATIONS,
-                    time_budget_ms: 1e9,
-                    near,
-                    ..PlannerParams::default()
-                };
+                let params = bench_params(seed, cost, near);
                 match plan_pivot(
                     &scene,
                     cfg.start,

@@ -21,6 +21,20 @@ fn figure(name: &str, times: Vec<f64>) -> BenchFigure {
     BenchFigure::from_samples(name, &times)
 }
 
+/// The planner parameters of one benchmark RRT* run: `BENCH_ITERATIONS` iterations with no
+/// wall-clock budget (so a run ends on iterations on any machine), planner seed `seed`, cost
+/// `cost` and Near set `near`, everything else the defaults.
+pub fn bench_params(seed: u64, cost: CostKind, near: NearKind) -> PlannerParams {
+    PlannerParams {
+        seed,
+        cost,
+        iterations: BENCH_ITERATIONS,
+        time_budget_ms: 1e9,
+        near,
+        ..PlannerParams::default()
+    }
+}
+
 /// Runs the planner benchmarks whose name contains `filter` (all with `None`) and returns
 /// their figures:
 ///
@@ -68,14 +82,7 @@ pub fn bench_plan(filter: Option<&str>) -> Vec<BenchFigure> {
         let mut times = Vec::new();
         for scene in &scenes {
             for seed in 1..=BENCH_SEEDS {
-                let params = PlannerParams {
-                    seed,
-                    cost,
-                    iterations: BENCH_ITERATIONS,
-                    time_budget_ms: 1e9,
-                    near,
-                    ..PlannerParams::default()
-                };
+                let params = bench_params(seed, cost, near);
                 let t = Instant::now();
                 let plan = plan_pivot(
                     scene,
